@@ -1,0 +1,21 @@
+# SPEC 4: expert datasets. The profile sets the sizes; ds1..ds6 pick the dataset.
+name: ds1
+datasets: [ds1]             # datasets pooled for training (a pool lists several)
+# The six datasets of the paper's Table I: 1 = A/I ... 6 = C/II.
+catalog:
+  ds1: {map_type: A, task: I}
+  ds2: {map_type: B, task: I}
+  ds3: {map_type: C, task: I}
+  ds4: {map_type: A, task: II}
+  ds5: {map_type: B, task: II}
+  ds6: {map_type: C, task: II}
+pools:                      # per-task pooled training sets for the rollouts (SPEC 6)
+  task1: [ds1, ds2, ds3]
+  task2: [ds4, ds5, ds6]
+scenes: 40                  # maps per dataset
+snapshots_per_scene: 6      # robot redraws per map (SPEC D10)
+shards: 2                   # parallel expert jobs per dataset
+splits: [3, 1, 1]           # train:test:val, by map (SPEC D8)
+seed: 100000                # scene seeds: seed + 1e6 * dataset number + map index
+batch_size: 64
+num_workers: 0

@@ -1,0 +1,6 @@
+# Task II pooled: the three map types together, for the rollout policies (SPEC 6).
+defaults:
+  - default
+  - _self_
+name: task2
+datasets: ${data.pools.task2}

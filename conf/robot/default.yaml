@@ -1,0 +1,7 @@
+# SPEC 1 and 6: 15 homogeneous disc robots with unicycle limits.
+count: 15
+radius: 0.2                 # [m]
+r_protect: 0.25             # [m]
+v_max: 0.5                  # [m/s]
+w_max: 1.0                  # [rad/s]
+a_max: 0.5                  # [m/s^2]

@@ -1,0 +1,8 @@
+# SPEC 2: planar lidar.
+backend: fast               # fast|pybullet for rollouts; expert data uses expert.lidar_backend
+beams: 360
+r_fov: 2.5                  # [m]
+height: 0.2                 # [m] scan plane
+robots_in_scan: false       # SPEC D4
+map_size: 101               # local map cells per side (2 r_fov / res + 1)
+map_resolution: 0.05        # [m]
