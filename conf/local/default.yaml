@@ -1,0 +1,1 @@
+# Machine-local overrides (optional, git-ignored copies may replace this file).

@@ -1,0 +1,5 @@
+# GAT baseline (SPEC 5): same encoder and mapper as GIWT.
+defaults:
+  - giwt
+  - _self_
+name: gat

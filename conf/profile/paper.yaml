@@ -1,0 +1,17 @@
+# @package _global_
+# paper: the paper's sizes (500 evaluation maps per task, several seeds); GPU or cluster.
+profile: paper
+data:
+  scenes: 500
+  snapshots_per_scene: 10
+  shards: 16
+trainer:
+  max_epochs: 60
+  patience: 10
+  seeds: [0, 1, 2]
+  device: auto
+model:
+  encoder_channels: [16, 32, 64]
+eval:
+  maps_per_task: 500
+  shards: 20

@@ -1,0 +1,3 @@
+# Rollout simulator (SPEC 6).
+max_time: 300.0            # [s]
+dt: 0.1                    # [s] = 1 / planner.rate

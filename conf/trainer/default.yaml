@@ -1,0 +1,8 @@
+# Training (SPEC 5): cross-entropy, Adam, early stopping on validation accuracy.
+max_epochs: 12
+patience: 4                # epochs without val-acc improvement before stopping
+lr: 1.0e-3
+weight_decay: 0.0
+device: auto               # auto|cpu|cuda
+threads: 1                 # torch intra-op threads on CPU
+seeds: [0]                 # seeds trained per (dataset, model) by the workflow

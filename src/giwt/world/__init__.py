@@ -1,0 +1,20 @@
+"""World stage (SPEC 1): scenes, their JSON format, generation, and the occupancy grid."""
+
+from giwt.world.generate import SceneParams, generate_scene, scene_seed
+from giwt.world.grid import inflate_distance, occupancy_grid, world_to_cell, cell_to_world
+from giwt.world.scene import Box, Cylinder, Robot, Scene, SceneFormatError
+
+__all__ = [
+    "Box",
+    "Cylinder",
+    "Robot",
+    "Scene",
+    "SceneFormatError",
+    "SceneParams",
+    "cell_to_world",
+    "generate_scene",
+    "inflate_distance",
+    "occupancy_grid",
+    "scene_seed",
+    "world_to_cell",
+]
