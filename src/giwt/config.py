@@ -7,6 +7,7 @@ directory. :func:`validate_cfg` refuses bad values before any heavy work starts.
 
 from __future__ import annotations
 
+import functools
 import os
 import random
 from collections.abc import Sequence
@@ -139,3 +140,11 @@ def dataset_spec(cfg: DictConfig, name: str) -> tuple[str, str, int]:
         raise ConfigError(f"unknown dataset {name!r}; known: {list(cfg.data.catalog)}")
     entry = cfg.data.catalog[name]
     return entry.map_type, entry.task, list(cfg.data.catalog).index(name) + 1
+
+
+@functools.lru_cache(maxsize=1)
+def default_cfg() -> DictConfig:
+    """The repository's default config, composed once (read-only use)."""
+    cfg = compose_cfg()
+    OmegaConf.set_readonly(cfg, True)
+    return cfg
