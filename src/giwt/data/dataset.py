@@ -1,0 +1,71 @@
+"""The PyTorch Geometric dataset of one split, pooled over one or more expert datasets."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from omegaconf import DictConfig
+from torch_geometric.data import Data, Dataset
+
+from giwt.data.store import GraphStore
+
+
+class DatasetMismatchError(ValueError):
+    """A dataset split is missing, empty, or was built with other sensing parameters."""
+
+
+def fov_tag(r_fov: float) -> str:
+    """Directory tag of a perception radius, e.g. 2.5 -> ``r2.5``."""
+    return f"r{float(r_fov):.1f}"
+
+
+def dataset_dir(cfg: DictConfig, name: str, r_fov: float | None = None) -> Path:
+    """Directory of dataset ``name`` built at ``r_fov`` (the config's radius by default)."""
+    r = cfg.sensor.r_fov if r_fov is None else r_fov
+    return Path(cfg.paths.data_dir) / "datasets" / name / fov_tag(r)
+
+
+class ExpertGraphDataset(Dataset):
+    """Star-graph samples of one split (SPEC 4), read from one or more store files.
+
+    Args:
+        files: ``<split>.npz`` store files; several are pooled in order.
+        expected: attributes a consumer needs (``r_fov``, ``map_size``...); a file built
+            with other values is refused with a message naming both.
+    """
+
+    def __init__(self, files: list[str | Path], expected: dict | None = None):
+        super().__init__()
+        stores = []
+        for f in files:
+            store = GraphStore.load(f)
+            for key, want in (expected or {}).items():
+                have = store.attrs.get(key)
+                if have is None or abs(float(have) - float(want)) > 1e-9:
+                    raise DatasetMismatchError(
+                        f"{f}: built with {key}={have}, but the model config expects {key}={want}")
+            if len(store) == 0:
+                raise DatasetMismatchError(f"{f}: the split is empty (0 graphs)")
+            stores.append(store)
+        if not stores:
+            raise DatasetMismatchError("no dataset files given")
+        self.store = GraphStore.concat(stores)
+        self.files = [Path(f) for f in files]
+
+    def len(self) -> int:
+        return len(self.store)
+
+    def get(self, idx: int) -> Data:
+        return self.store[idx]
+
+
+def load_split(cfg: DictConfig, split: str, expected: dict | None = None) -> ExpertGraphDataset:
+    """The ``split`` (train/test/val) of the pooled datasets ``cfg.data.datasets``."""
+    if split not in ("train", "test", "val"):
+        raise ValueError(f"split={split!r}: must be train, test or val")
+    files = [dataset_dir(cfg, name) / f"{split}.npz" for name in cfg.data.datasets]
+    missing = [str(f) for f in files if not f.exists()]
+    if missing:
+        raise DatasetMismatchError(
+            f"dataset split missing: {', '.join(missing)} (build it with `snakemake -j2 datasets`)")
+    return ExpertGraphDataset(files, expected)

@@ -1,0 +1,172 @@
+"""Expert dataset generation (SPEC 4): scene sets, sharded key-point labelling, splits.
+
+The pipeline is scenes -> shards -> dataset. Each step is deterministic given the
+config and seed, writes atomically, and returns a summary dict (counts, timing) that the
+Snakemake scripts log to MLflow.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from giwt.config import dataset_spec
+from giwt.data.graph import build_graph
+from giwt.data.store import GraphStore
+from giwt.utils import write_json
+from giwt.world import Scene, SceneParams, generate_scene, occupancy_grid, scene_seed
+from giwt.world.generate import free_components, redraw_robots
+
+log = logging.getLogger(__name__)
+
+SPLITS = ("train", "test", "val")  # SPEC D8 ratio order 3:1:1
+
+
+def scene_files(scenes_dir: str | Path, n: int) -> list[Path]:
+    """The scene files of a set, in index order."""
+    return [Path(scenes_dir) / f"scene_{k:05d}.json" for k in range(n)]
+
+
+def generate_scenes(cfg: DictConfig, dataset: str, out_dir: str | Path) -> dict:
+    """Write ``data.scenes`` reachability-checked scenes of a dataset into ``out_dir``."""
+    map_type, task, number = dataset_spec(cfg, dataset)
+    t0 = time.perf_counter()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    obstacles = 0
+    for k, path in enumerate(tqdm(scene_files(out_dir, cfg.data.scenes), desc=f"scenes {dataset}",
+                                  mininterval=2)):
+        scene = generate_scene(map_type, task, scene_seed(cfg.data.seed, number, k), cfg)
+        scene.save(path)
+        obstacles += len(scene.obstacles)
+    summary = {"dataset": dataset, "map_type": map_type, "task": task,
+               "scenes": int(cfg.data.scenes), "mean_obstacles": obstacles / cfg.data.scenes,
+               "seconds": time.perf_counter() - t0}
+    write_json(out_dir / "index.json", {k: v for k, v in summary.items() if k != "seconds"})
+    return summary
+
+
+def expert_samples(scene: Scene, scene_index: int, cfg: DictConfig, store: GraphStore) -> int:
+    """Label every key point of ``data.snapshots_per_scene`` robot redraws of one map.
+
+    Returns the number of graphs appended to ``store``.
+    """
+    from giwt.expert import expert_label, is_key_point
+    from giwt.sensing import comm_neighbours, make_lidar
+
+    p = SceneParams.from_cfg(cfg)
+    free = ~occupancy_grid(scene, p.resolution, p.r_protect)
+    components = free_components(free)
+    geometry = scene.geometry()
+    s = cfg.sensor
+    lidar = make_lidar(scene, backend=cfg.expert.lidar_backend, beams=s.beams, r_fov=s.r_fov,
+                       height=s.height)
+    added = 0
+    try:
+        for snap_index in range(cfg.data.snapshots_per_scene):
+            rng = np.random.default_rng([scene.seed, snap_index, 4])  # SPEC D10 redraw
+            snap = redraw_robots(scene, rng, p, components)
+            if not snap.robots:
+                continue
+            pos = np.array([r.start for r in snap.robots])
+            goals = np.array([r.goal for r in snap.robots])
+            yaws = np.array([r.yaw for r in snap.robots])  # each robot faces its goal
+            scans = lidar.scan_many(np.column_stack([pos, yaws]))
+            adjacency = comm_neighbours(pos, geometry, cfg.comm.r_com, cfg.comm.require_los)
+            for i in range(len(pos)):
+                if not is_key_point(scans[i], yaws[i], pos[i], goals[i], p.r_protect,
+                                    cfg.expert.key_dist):
+                    continue
+                label = expert_label(snap, pos[i], goals[i], free=free, cfg=cfg)
+                if label.label == 0:  # unreachable from here: no label
+                    continue
+                data = build_graph(i, pos, goals[i], scans, yaws, adjacency, cfg)
+                store.append(data, y=0 if label.label > 0 else 1, path_length=label.length_m,
+                             scene_seed=scene.seed, scene_index=scene_index,
+                             snapshot=snap_index, robot=i, pos=pos[i], goal=goals[i])
+                added += 1
+    finally:
+        lidar.close()
+    return added
+
+
+def store_attrs(cfg: DictConfig) -> dict:
+    """Attributes that a model must agree with to read a store."""
+    s = cfg.sensor
+    return {"r_fov": float(s.r_fov), "map_size": int(s.map_size),
+            "resolution": float(s.map_resolution), "beams": int(s.beams)}
+
+
+def generate_shard(cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | Path,
+                   out_path: str | Path) -> dict:
+    """Label the scenes ``shard, shard + shards, ...`` of a dataset into one store file."""
+    if not 0 <= shard < cfg.data.shards:
+        raise ValueError(f"shard={shard}: must be in [0, data.shards={cfg.data.shards})")
+    files = scene_files(scenes_dir, cfg.data.scenes)
+    missing = [str(f) for f in files[shard::cfg.data.shards] if not f.exists()]
+    if missing:
+        raise FileNotFoundError(f"scene files missing for {dataset}: {missing[:3]}")
+    t0 = time.perf_counter()
+    store = GraphStore(attrs=store_attrs(cfg))
+    indices = list(range(shard, cfg.data.scenes, cfg.data.shards))
+    for k in tqdm(indices, desc=f"expert {dataset} shard {shard}", mininterval=2):
+        expert_samples(Scene.load(files[k]), k, cfg, store)
+    store.finalize()
+    store.save(out_path)
+    summary = {"dataset": dataset, "shard": shard, "scenes": len(indices),
+               "seconds": time.perf_counter() - t0, **store.label_balance()}
+    summary["samples_per_second"] = summary["graphs"] / max(summary["seconds"], 1e-9)
+    write_json(Path(out_path).with_suffix(".json"), summary)
+    return summary
+
+
+def split_of_scenes(n_scenes: int, splits, seed: int) -> np.ndarray:
+    """Assign each map index a split name, 3:1:1 by map (SPEC D8): no test map is trained on."""
+    splits = [int(v) for v in splits]
+    order = np.random.default_rng(seed).permutation(n_scenes)
+    n_train = int(round(n_scenes * splits[0] / sum(splits)))
+    n_test = int(round(n_scenes * splits[1] / sum(splits)))
+    out = np.empty(n_scenes, dtype=object)
+    out[order[:n_train]] = "train"
+    out[order[n_train:n_train + n_test]] = "test"
+    out[order[n_train + n_test:]] = "val"
+    return out
+
+
+def merge_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
+                 out_dir: str | Path) -> dict:
+    """Merge shards into ``train/test/val.npz`` and a ``manifest.json`` (SPEC 4)."""
+    t0 = time.perf_counter()
+    _, _, number = dataset_spec(cfg, dataset)
+    store = GraphStore.concat([GraphStore.load(p) for p in shard_paths])
+    key = np.lexsort((store.meta["robot"], store.meta["snapshot"], store.meta["scene_index"]))
+    store = store.select(key)
+    split_seed = int(cfg.data.seed) + number
+    assign = split_of_scenes(int(cfg.data.scenes), cfg.data.splits, split_seed)
+    out_dir = Path(out_dir)
+    counts = {}
+    for name in SPLITS:
+        part = store.select(np.flatnonzero(assign[store.meta["scene_index"]] == name))
+        part.save(out_dir / f"{name}.npz")
+        counts[name] = {**part.label_balance(), "maps": int((assign == name).sum())}
+    shard_seconds = 0.0
+    for p in shard_paths:
+        side = Path(p).with_suffix(".json")
+        if side.exists():
+            shard_seconds += json.loads(side.read_text())["seconds"]
+    manifest = {
+        "dataset": dataset, "seed": int(cfg.data.seed), "split_seed": split_seed,
+        "profile": str(cfg.get("profile", "")),
+        "config": {k: OmegaConf.to_container(cfg[k], resolve=True)
+                   for k in ("world", "robot", "task", "sensor", "comm", "expert", "data")},
+        "counts": counts, "total": store.label_balance(),
+        "seconds": {"shards": shard_seconds, "merge": time.perf_counter() - t0},
+    }
+    write_json(out_dir / "manifest.json", manifest)
+    return manifest
