@@ -148,3 +148,20 @@ def default_cfg() -> DictConfig:
     cfg = compose_cfg()
     OmegaConf.set_readonly(cfg, True)
     return cfg
+
+
+def script_config(smk) -> DictConfig:
+    """Set up a Snakemake script (STYLE 5): stderr and logging to its log, then the config.
+
+    ``smk`` is the ``snakemake`` object; the config comes from ``smk.params.overrides``.
+    """
+    import logging
+    import sys
+
+    if smk.log:
+        sys.stderr = open(smk.log[0], "w", buffering=1)  # noqa: SIM115 (lives with the job)
+    logging.basicConfig(stream=sys.stderr, level=logging.INFO,
+                        format="%(asctime)s %(name)s %(levelname)s: %(message)s", force=True)
+    overrides = list(getattr(smk.params, "overrides", []))
+    logging.getLogger("giwt").info("overrides: %s", overrides)
+    return compose_cfg(overrides)

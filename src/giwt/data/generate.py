@@ -170,3 +170,74 @@ def merge_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
     }
     write_json(out_dir / "manifest.json", manifest)
     return manifest
+
+
+# ---------------------------------------------------------------------- tracked entry points
+def _data_params(cfg: DictConfig) -> dict:
+    return {k: OmegaConf.to_container(cfg[k], resolve=True)
+            for k in ("world", "robot", "task", "sensor", "comm", "expert")} | {
+        "data": {k: v for k, v in OmegaConf.to_container(cfg.data, resolve=True).items()
+                 if k not in ("catalog", "pools")}, "seed": int(cfg.seed)}
+
+
+def _log_summary(mlflow, summary: dict) -> None:
+    if mlflow is None:
+        return
+    mlflow.log_metrics({k: float(v) for k, v in summary.items()
+                        if isinstance(v, (int, float)) and not isinstance(v, bool)})
+
+
+def generate_scenes_tracked(cfg: DictConfig, dataset: str, out_dir: str | Path) -> dict:
+    """:func:`generate_scenes` into a temporary directory renamed at the end, as an MLflow run."""
+    import shutil
+    import tempfile
+
+    from giwt.tracking import mlflow_run
+
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        with mlflow_run(cfg, "data", f"scenes-{dataset}", _data_params(cfg),
+                        {"dataset": dataset, "step": "scenes"}) as mlflow:
+            summary = generate_scenes(cfg, dataset, tmp)
+            _log_summary(mlflow, summary)
+        if out_dir.exists():
+            shutil.rmtree(out_dir)
+        tmp.rename(out_dir)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp)
+    log.info("scenes %s: %s", dataset, summary)
+    return summary
+
+
+def generate_shard_tracked(cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | Path,
+                           out_path: str | Path) -> dict:
+    """:func:`generate_shard` as an MLflow run with its params, counts and timing."""
+    from giwt.tracking import mlflow_run
+
+    with mlflow_run(cfg, "data", f"expert-{dataset}-{shard}", _data_params(cfg),
+                    {"dataset": dataset, "step": "expert", "shard": shard}) as mlflow:
+        summary = generate_shard(cfg, dataset, shard, scenes_dir, out_path)
+        _log_summary(mlflow, summary)
+    log.info("expert %s shard %d: %s", dataset, shard, summary)
+    return summary
+
+
+def merge_shards_tracked(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
+                         out_dir: str | Path) -> dict:
+    """:func:`merge_shards` as an MLflow run; the manifest is logged as an artifact."""
+    from giwt.tracking import mlflow_run
+
+    with mlflow_run(cfg, "data", f"dataset-{dataset}", _data_params(cfg),
+                    {"dataset": dataset, "step": "dataset"}) as mlflow:
+        manifest = merge_shards(cfg, dataset, shard_paths, out_dir)
+        if mlflow is not None:
+            flat = {f"{split}_{k}": v for split, c in manifest["counts"].items()
+                    for k, v in c.items()}
+            _log_summary(mlflow, {**flat, **{f"total_{k}": v for k, v in manifest["total"].items()},
+                                  "seconds_shards": manifest["seconds"]["shards"]})
+            mlflow.log_artifact(str(Path(out_dir) / "manifest.json"))
+    log.info("dataset %s: %s", dataset, manifest["counts"])
+    return manifest

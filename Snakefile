@@ -1,0 +1,15 @@
+# GIWT reproduction pipeline: `snakemake -j2 all [--config profile=tiny|quick|paper]`.
+# Every parameter comes from the Hydra configs in conf/ (read in workflow/rules/common.smk).
+from snakemake.utils import min_version
+
+min_version("9.0")
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/data.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        get_final_output(),
