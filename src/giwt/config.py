@@ -134,6 +134,11 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
+def fov_tag(r_fov: float) -> str:
+    """Directory tag of a perception radius, e.g. 2.5 -> ``r2.5``."""
+    return f"r{float(r_fov):.1f}"
+
+
 def dataset_spec(cfg: DictConfig, name: str) -> tuple[str, str, int]:
     """Return (map_type, task, number) of a dataset name such as ``ds4``."""
     if name not in cfg.data.catalog:

@@ -4,7 +4,7 @@ import os
 
 from snakemake.utils import validate
 
-from giwt.config import compose_cfg
+from giwt.config import compose_cfg, fov_tag
 
 
 validate(config, schema="../schemas/config.schema.yaml")
@@ -32,9 +32,7 @@ wildcard_constraints:
 
 
 def get_fov_tag(r_fov=None):
-    """Directory tag of a perception radius, e.g. ``r2.5`` (as giwt.data.dataset.fov_tag)."""
-    from giwt.data.dataset import fov_tag
-
+    """Directory tag of a perception radius, e.g. ``r2.5``."""
     return fov_tag(CFG.sensor.r_fov if r_fov is None else r_fov)
 
 

@@ -7,16 +7,12 @@ from pathlib import Path
 from omegaconf import DictConfig
 from torch_geometric.data import Data, Dataset
 
+from giwt.config import fov_tag
 from giwt.data.store import GraphStore
 
 
 class DatasetMismatchError(ValueError):
     """A dataset split is missing, empty, or was built with other sensing parameters."""
-
-
-def fov_tag(r_fov: float) -> str:
-    """Directory tag of a perception radius, e.g. 2.5 -> ``r2.5``."""
-    return f"r{float(r_fov):.1f}"
 
 
 def dataset_dir(cfg: DictConfig, name: str, r_fov: float | None = None) -> Path:
