@@ -25,3 +25,12 @@ defaults:
 
 # Seeds python, numpy and torch in every stage (STYLE 10).
 seed: 0
+
+hydra:
+  job:
+    chdir: false           # SPEC 10: never change the working directory
+  run:
+    dir: ${paths.output_dir}/train/${data.name}/${model.name}/seed${seed}
+  sweep:
+    dir: ${paths.output_dir}/multirun/${data.name}
+    subdir: ${hydra.job.override_dirname}

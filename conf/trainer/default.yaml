@@ -6,3 +6,4 @@ weight_decay: 0.0
 device: auto               # auto|cpu|cuda
 threads: 1                 # torch intra-op threads on CPU
 seeds: [0]                 # seeds trained per (dataset, model) by the workflow
+group: null                # MLflow tag grouping runs of one sweep (set by the workflow)

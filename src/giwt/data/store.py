@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch_geometric.data import Data
+from torch_geometric.data import Batch, Data
 
 from giwt.utils import atomic_path
 
@@ -94,6 +94,34 @@ class GraphStore:
             robot=torch.tensor([int(self.meta["robot"][g])]),
             num_nodes=n,
         )
+
+    def batch(self, graphs: np.ndarray) -> Batch:
+        """Collate graphs straight from the columns into a PyG ``Batch`` (no per-graph
+        ``Data`` objects: the fast path of training and evaluation)."""
+        graphs = np.asarray(graphs, dtype=np.int64)
+        starts, ends = self.node_ptr[graphs], self.node_ptr[graphs + 1]
+        sizes = ends - starts
+        nodes = np.concatenate([np.arange(a, b) for a, b in zip(starts, ends)])
+        edges = np.concatenate([np.arange(a - g, b - g - 1) for a, b, g in zip(starts, ends, graphs)])
+        ptr = np.concatenate([[0], np.cumsum(sizes)])
+        batch_vec = np.repeat(np.arange(len(graphs)), sizes)
+        # edges j -> 0 of each graph: sources are the non-root nodes, targets their root
+        is_root = np.zeros(len(nodes), dtype=bool)
+        is_root[ptr[:-1]] = True
+        src = np.flatnonzero(~is_root)
+        dst = ptr[:-1][batch_vec[src]]
+        out = Batch(
+            x=torch.from_numpy(self.maps[nodes]),
+            edge_index=torch.from_numpy(np.stack([src, dst]).astype(np.int64)),
+            dist=torch.from_numpy(self.dist[edges]),
+            bearing=torch.from_numpy(self.bearing[edges]),
+            cell=torch.from_numpy(self.cell[nodes].astype(np.int64)),
+            y=torch.from_numpy(np.asarray(self.meta["y"])[graphs].astype(np.int64)),
+            batch=torch.from_numpy(batch_vec),
+            ptr=torch.from_numpy(ptr.astype(np.int64)),
+        )
+        out._num_graphs = len(graphs)
+        return out
 
     def select(self, graphs: np.ndarray) -> GraphStore:
         """A new store holding the given graph indices, in that order."""

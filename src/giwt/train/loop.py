@@ -1,0 +1,165 @@
+"""Training of one model on one (pooled) dataset: cross-entropy, Adam, early stopping on
+validation accuracy, the best checkpoint kept, test accuracy reported (SPEC 5)."""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from giwt.config import ConfigError, seed_everything
+from giwt.data.dataset import load_split
+from giwt.data.store import GraphStore
+from giwt.tracking import mlflow_run
+from giwt.train.checkpoint import save_checkpoint
+from giwt.utils import write_json, write_text
+
+log = logging.getLogger(__name__)
+
+
+def pick_device(name: str = "auto") -> torch.device:
+    """``auto`` takes CUDA when present, else the CPU."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("config field trainer.device='cuda': CUDA is not available here")
+    if name not in ("cpu", "cuda"):
+        raise ConfigError(f"config field trainer.device={name!r}: must be auto, cpu or cuda")
+    return torch.device(name)
+
+
+def iterate(store: GraphStore, batch_size: int, rng: np.random.Generator | None = None):
+    """Yield batches over the store, shuffled when ``rng`` is given."""
+    order = rng.permutation(len(store)) if rng is not None else np.arange(len(store))
+    for start in range(0, len(order), batch_size):
+        yield store.batch(order[start:start + batch_size])
+
+
+@torch.no_grad()
+def evaluate(model: torch.nn.Module, store: GraphStore, batch_size: int,
+             device: torch.device) -> dict[str, Any]:
+    """Loss, accuracy and the 2 x 2 confusion matrix (rows true, cols predicted)."""
+    model.eval()
+    loss, correct, cm = 0.0, 0, np.zeros((2, 2), dtype=np.int64)
+    for batch in iterate(store, batch_size):
+        batch = batch.to(device)
+        logits = model(batch)
+        loss += float(torch.nn.functional.cross_entropy(logits, batch.y, reduction="sum"))
+        pred = logits.argmax(1)
+        correct += int((pred == batch.y).sum())
+        np.add.at(cm, (batch.y.cpu().numpy(), pred.cpu().numpy()), 1)
+    n = max(len(store), 1)
+    return {"loss": loss / n, "acc": correct / n, "confusion": cm.tolist()}
+
+
+def _train_epoch(model, store, opt, batch_size, device, rng) -> dict[str, float]:
+    model.train()
+    loss_sum, correct = 0.0, 0
+    for batch in iterate(store, batch_size, rng):
+        batch = batch.to(device)
+        opt.zero_grad(set_to_none=True)
+        logits = model(batch)
+        loss = torch.nn.functional.cross_entropy(logits, batch.y)
+        loss.backward()
+        opt.step()
+        loss_sum += float(loss) * batch.num_graphs
+        correct += int((logits.argmax(1) == batch.y).sum())
+    return {"loss": loss_sum / len(store), "acc": correct / len(store)}
+
+
+def _confusion_figure(cm, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(3, 3))
+    ax.imshow(np.asarray(cm), cmap="Blues")
+    for (i, j), v in np.ndenumerate(np.asarray(cm)):
+        ax.text(j, i, str(v), ha="center", va="center")
+    ax.set_xticks([0, 1], ["left", "right"])
+    ax.set_yticks([0, 1], ["left", "right"])
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("expert")
+    ax.set_title(title, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
+          ) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Train ``cfg.model`` on ``cfg.data.datasets``; returns (metrics, objects).
+
+    Writes ``checkpoint.pt``, ``metrics.json``, ``config.yaml`` and ``confusion.png``
+    into ``run_dir`` and, when ``logger.enabled``, an MLflow run in the train experiment.
+    """
+    from giwt.models import build_model_from_cfg
+
+    t0 = time.perf_counter()
+    run_dir = Path(run_dir)
+    device = pick_device(cfg.trainer.device)
+    if device.type == "cpu":
+        torch.set_num_threads(int(cfg.trainer.threads))
+    seed_everything(int(cfg.seed))
+    model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
+    expected = {"r_fov": cfg.model.r_fov, "map_size": cfg.model.map_size}
+    # SPEC D8 splits; every split must exist, be non-empty and match the model config
+    splits = {name: load_split(cfg, name, expected).store for name in ("train", "val", "test")}
+    model = build_model_from_cfg(model_cfg).to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.trainer.lr,
+                           weight_decay=cfg.trainer.weight_decay)
+    rng = np.random.default_rng(int(cfg.seed))
+    bs = int(cfg.data.batch_size)
+    tags = {"dataset": cfg.data.name, "model": cfg.model.name, "seed": int(cfg.seed),
+            "group": group or "single"}
+    run_name = f"{cfg.data.name}-{cfg.model.name}-seed{cfg.seed}"
+    history, best, best_state, best_epoch, stale = [], -1.0, None, -1, 0
+    with mlflow_run(cfg, "train", run_name, params=cfg, tags=tags) as mlflow:
+        for epoch in range(int(cfg.trainer.max_epochs)):
+            tr = _train_epoch(model, splits["train"], opt, bs, device, rng)
+            va = evaluate(model, splits["val"], bs, device)
+            row = {"epoch": epoch, "train_loss": tr["loss"], "train_acc": tr["acc"],
+                   "val_loss": va["loss"], "val_acc": va["acc"]}
+            history.append(row)
+            log.info("%s epoch %d: %s", run_name, epoch, row)
+            if mlflow is not None:
+                mlflow.log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=epoch)
+            if va["acc"] > best:
+                best, best_epoch, stale = va["acc"], epoch, 0
+                best_state = copy.deepcopy(model.state_dict())
+            else:
+                stale += 1
+                if stale >= int(cfg.trainer.patience):
+                    break
+        model.load_state_dict(best_state)
+        te = evaluate(model, splits["test"], bs, device)
+        metrics = {"test_acc": te["acc"], "test_loss": te["loss"], "val_acc": best,
+                   "best_epoch": best_epoch, "epochs": len(history),
+                   "train_graphs": len(splits["train"]), "val_graphs": len(splits["val"]),
+                   "test_graphs": len(splits["test"]), "confusion": te["confusion"],
+                   "dataset": cfg.data.name, "model": cfg.model.name, "seed": int(cfg.seed),
+                   "seconds": time.perf_counter() - t0, "device": device.type,
+                   "history": history}
+        meta = {k: metrics[k] for k in ("dataset", "seed", "test_acc", "val_acc", "best_epoch")}
+        meta["data_attrs"] = splits["train"].attrs
+        run_dir.mkdir(parents=True, exist_ok=True)
+        save_checkpoint(run_dir / "checkpoint.pt", model, model_cfg, meta)
+        write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+        _confusion_figure(te["confusion"], run_dir / "confusion.png",
+                          f"{run_name} test acc {te['acc']:.3f}")
+        if mlflow is not None:
+            mlflow.log_metrics({"test_acc": te["acc"], "test_loss": te["loss"],
+                                "best_val_acc": best, "train_seconds": metrics["seconds"]})
+            for name in ("checkpoint.pt", "config.yaml", "confusion.png"):
+                mlflow.log_artifact(str(run_dir / name))
+            metrics["mlflow_run_id"] = mlflow.active_run().info.run_id
+        write_json(run_dir / "metrics.json", metrics)  # last: marks the run complete
+    return metrics, {"model": model, "run_dir": run_dir}
