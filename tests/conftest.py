@@ -1,0 +1,46 @@
+"""Shared fixtures (STYLE 15): a package-scoped tiny config and a per-test copy in tmp_path."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+from omegaconf import OmegaConf, open_dict
+
+from giwt.config import compose_cfg
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="package")
+def cfg_global():
+    """The tiny profile on the CPU with MLflow off: what every stage test starts from."""
+    cfg = compose_cfg(["profile=tiny", "trainer.device=cpu", "logger.enabled=false",
+                       "data.num_workers=0"])
+    return cfg
+
+
+@pytest.fixture
+def cfg(cfg_global, tmp_path):
+    """A copy of the tiny config whose paths all point into ``tmp_path``."""
+    cfg = OmegaConf.create(OmegaConf.to_container(cfg_global, resolve=True))
+    with open_dict(cfg):
+        cfg.paths.root_dir = str(tmp_path)
+        cfg.paths.data_dir = str(tmp_path / "data")
+        cfg.paths.results_dir = str(tmp_path / "results")
+        cfg.paths.log_dir = str(tmp_path / "logs")
+        cfg.paths.output_dir = str(tmp_path / "results" / "runs")
+        cfg.paths.mlflow_dir = str(tmp_path / "results" / "mlflow")
+        cfg.paths.mlflow_uri = f"sqlite:///{tmp_path}/results/mlflow/mlflow.db"
+        cfg.logger.tracking_uri = cfg.paths.mlflow_uri
+    yield cfg
+
+
+@pytest.fixture
+def repo_env(tmp_path):
+    """Environment for subprocesses that run the repository's CLIs against tmp_path."""
+    env = dict(os.environ)
+    env["GIWT_ROOT"] = str(tmp_path)
+    env["MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR"] = "false"
+    return env
