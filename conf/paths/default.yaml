@@ -1,6 +1,7 @@
-# Every directory the pipeline uses (STYLE 9). root_dir is the repository root, or the
-# GIWT_ROOT environment variable when set (tests point it at tmp_path).
-root_dir: ${oc.env:GIWT_ROOT,${oc.env:PWD,.}}
+# Every directory the pipeline uses (STYLE 9). root_dir is the working directory (the
+# repository root when run as documented), or $GIWT_ROOT when set (tests point it at
+# tmp_path).
+root_dir: ${oc.env:GIWT_ROOT,${giwt_cwd:}}
 data_dir: ${paths.root_dir}/data
 results_dir: ${paths.root_dir}/results
 log_dir: ${paths.root_dir}/logs

@@ -25,6 +25,12 @@ BETA_VARIANTS = ("paper", "taylor", "geometric", "none")
 PROFILES = ("tiny", "quick", "paper")
 
 
+if not OmegaConf.has_resolver("giwt_cwd"):
+    # paths.root_dir defaults to the working directory (os.getcwd, not $PWD, which a
+    # parent process may have left stale).
+    OmegaConf.register_new_resolver("giwt_cwd", os.getcwd)
+
+
 class ConfigError(ValueError):
     """A config value is invalid; the message names the field and the value."""
 
