@@ -2,3 +2,4 @@
 formats: [pdf, png]
 tsne_samples: 400
 tsne_perplexity: 30
+models: [cnn, sage, gat, giwt]   # rows of Table I, in order

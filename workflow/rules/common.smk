@@ -1,6 +1,7 @@
 # Config and helpers of the workflow (STYLE 3): the Hydra config is composed once at parse
 # time; rules get their parameters as Hydra override strings, never as a second copy.
 import os
+import shlex
 
 from snakemake.utils import validate
 
@@ -20,6 +21,7 @@ CFG = compose_cfg(get_base_overrides())
 DATA = os.path.relpath(CFG.paths.data_dir)
 RESULTS = os.path.relpath(CFG.paths.results_dir)
 LOGS = os.path.relpath(CFG.paths.log_dir)
+RUNS = os.path.relpath(CFG.paths.output_dir)
 MLFLOW_READY = f"{os.path.relpath(CFG.paths.mlflow_dir)}/.initialized"
 DATASETS = list(CFG.data.catalog)
 
@@ -29,6 +31,9 @@ wildcard_constraints:
     fov=r"r[0-9]+\.[0-9]",
     shard=r"[0-9]+",
     split="train|test|val",
+    model="cnn|sage|gat|giwt",
+    data="ds[0-9]+|task[0-9]+",
+    seed=r"[0-9]+",
 
 
 def get_fov_tag(r_fov=None):
@@ -66,6 +71,43 @@ def get_dataset_files(fov=None):
     )
 
 
+def get_pool(name):
+    """The datasets a training set pools: a pool's members, or the dataset itself."""
+    return list(CFG.data.pools[name]) if name in CFG.data.pools else [name]
+
+
+def get_train_inputs(wildcards):
+    """The three split files of every dataset pooled by the ``data`` wildcard."""
+    return expand(
+        f"{DATA}/datasets/{{dataset}}/{{fov}}/{{split}}.npz",
+        dataset=get_pool(wildcards.data),
+        fov=get_fov_tag(),
+        split=["train", "test", "val"],
+    )
+
+
+def get_train_overrides(wildcards, output):
+    """Hydra CLI arguments of one training run, quoted for the shell."""
+    args = get_overrides(
+        f"data={wildcards.data}",
+        f"model={wildcards.model}",
+        f"seed={wildcards.seed}",
+        f"trainer.group=workflow-{CFG.profile}",
+        f"hydra.run.dir={os.path.dirname(output.metrics)}",
+    )
+    return " ".join(shlex.quote(a) for a in args)
+
+
+def get_table1_metrics():
+    """Metrics of every model on every dataset and seed of the profile (Table I)."""
+    return expand(
+        f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/metrics.json",
+        data=DATASETS,
+        model=list(CFG.report.models),
+        seed=list(CFG.trainer.seeds),
+    )
+
+
 def get_final_output():
     """Everything `snakemake all` builds."""
-    return get_dataset_files()
+    return get_dataset_files() + rules.table1.output

@@ -1,0 +1,34 @@
+# Train stage (SPEC 5): every model on every dataset and seed, the per-task pools, Table I.
+
+
+rule train:
+    input:
+        ready=rules.mlflow_init.output.ready,
+        splits=get_train_inputs,
+    output:
+        metrics=f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/metrics.json",
+        checkpoint=f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/checkpoint.pt",
+    log:
+        f"{LOGS}/train/{{data}}_{{model}}_seed{{seed}}.log",
+    benchmark:
+        f"{LOGS}/benchmarks/train/{{data}}_{{model}}_seed{{seed}}.tsv"
+    params:
+        overrides=get_train_overrides,
+    shell:
+        "python -m giwt.train {params.overrides} > {log} 2>&1"
+
+
+rule table1:
+    input:
+        metrics=get_table1_metrics(),
+    output:
+        tex=f"{RESULTS}/tables/table1_accuracy.tex",
+        csv=f"{RESULTS}/tables/table1_accuracy.csv",
+    log:
+        f"{LOGS}/report/table1.log",
+    benchmark:
+        f"{LOGS}/benchmarks/report/table1.tsv"
+    params:
+        overrides=get_overrides(),
+    script:
+        "../scripts/table1.py"
