@@ -32,5 +32,5 @@ hydra:
   run:
     dir: ${paths.output_dir}/train/${data.name}/${model.name}/seed${seed}
   sweep:
-    dir: ${paths.output_dir}/multirun/${data.name}
+    dir: ${paths.output_dir}/multirun
     subdir: ${hydra.job.override_dirname}
