@@ -1,0 +1,98 @@
+"""Teammates, communication links, the goal observation and the 7 x 7 cell grid (SPEC 2, 4).
+
+Line of sight is the exact segment test of :mod:`giwt.sensing.fast` against the obstacles
+and walls (robots do not block it). Communication follows SPEC D5: j is a neighbour of i
+when r_ij < ``comm.r_com`` and, when ``comm.require_los``, j is in line of sight of i.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from giwt.sensing.fast import line_of_sight, los_matrix
+
+#: Cells per side of the neighbour position grid over [-r_fov, r_fov]^2 (SPEC 4).
+GRID_CELLS = 7
+
+
+def comm_neighbours(positions: np.ndarray, geometry, r_com: float,
+                    require_los: bool = True) -> np.ndarray:
+    """Communication graph (SPEC D5).
+
+    Args:
+        positions: (N, 2) robot positions [m].
+        geometry: the scene geometry tuple (boxes, circles).
+        r_com: communication range [m]; a link needs r_ij < r_com.
+        require_los: also require line of sight (``comm.require_los``).
+
+    Returns:
+        (N, N) bool adjacency, symmetric, diagonal False.
+    """
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    d = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=-1)
+    adj = d < r_com
+    if require_los:  # SPEC D5
+        adj &= los_matrix(geometry, positions, max_range=r_com)
+    np.fill_diagonal(adj, False)
+    return adj
+
+
+def goal_observation(pos, goal, geometry, r_fov: float) -> tuple[float, float | None]:
+    """What a robot knows of its goal (SPEC 2).
+
+    Args:
+        pos: (2,) robot position [m].
+        goal: (2,) goal position [m].
+        geometry: the scene geometry tuple (boxes, circles).
+        r_fov: sensing range [m].
+
+    Returns:
+        (bearing [rad] in the world frame, always known; distance [m] when the goal is
+        within r_fov and in line of sight, else None).
+    """
+    dx, dy = float(goal[0]) - float(pos[0]), float(goal[1]) - float(pos[1])
+    bearing = math.atan2(dy, dx)
+    dist = math.hypot(dx, dy)
+    if dist <= r_fov and line_of_sight(geometry, pos, goal):
+        return bearing, dist
+    return bearing, None
+
+
+def to_frame(points: np.ndarray, origin, frame_yaw: float) -> np.ndarray:
+    """Coordinates of world points in the frame at ``origin`` rotated by ``frame_yaw``.
+
+    Args:
+        points: (..., 2) world points [m].
+        origin: (2,) frame origin [m] (the deciding robot).
+        frame_yaw: frame x-axis direction [rad] (toward the deciding robot's goal).
+
+    Returns:
+        (..., 2) frame coordinates [m]: x along the goal direction, y to its left.
+    """
+    rel = np.asarray(points, dtype=np.float64) - np.asarray(origin, dtype=np.float64)
+    c, s = math.cos(frame_yaw), math.sin(frame_yaw)
+    return np.stack([c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1]],
+                    axis=-1)
+
+
+def cell_index(rel_xy: np.ndarray, r_fov: float) -> np.ndarray:
+    """Index (0..48) of the 7 x 7 grid cell over [-r_fov, r_fov]^2 holding each point.
+
+    col = floor((x + r_fov) / (2 r_fov / 7)) and row likewise from y, both clipped to
+    0..6; index = row * 7 + col, so the origin is cell 24 and +x (toward the goal)
+    increases the column.
+
+    Args:
+        rel_xy: (..., 2) positions in the deciding robot's goal frame [m].
+        r_fov: half width of the grid [m].
+
+    Returns:
+        (...) int64 cell indices.
+    """
+    rel = np.asarray(rel_xy, dtype=np.float64)
+    cell = 2.0 * r_fov / GRID_CELLS
+    col = np.clip(np.floor((rel[..., 0] + r_fov) / cell), 0, GRID_CELLS - 1).astype(np.int64)
+    row = np.clip(np.floor((rel[..., 1] + r_fov) / cell), 0, GRID_CELLS - 1).astype(np.int64)
+    return row * GRID_CELLS + col
