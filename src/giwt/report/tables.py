@@ -29,26 +29,38 @@ def format_mean_std(values: Iterable[float], digits: int = 3) -> str:
     return f"{v.mean():.{digits}f} $\\pm$ {v.std(ddof=1):.{digits}f}"
 
 
-def latex_table(cells: pd.DataFrame, means: pd.DataFrame, caption: str, label: str,
-                higher_is_better: dict | bool = True) -> str:
-    """A booktabs table of the string ``cells``; the best mean of each column is bold.
+def best_mask(means: pd.DataFrame, higher_is_better: bool = True, axis: int = 0,
+              exclude: Iterable = ()) -> pd.DataFrame:
+    """True where a value is the best of its column (axis 0) or row (axis 1).
 
-    Args:
-        cells: formatted strings, rows x columns.
-        means: the numbers behind the cells (NaN where missing), same shape.
-        caption, label: LaTeX caption and label.
-        higher_is_better: per column (dict) or for all columns.
+    Rows (axis 0) or columns (axis 1) named in ``exclude`` (an oracle, say) never win.
     """
-    shown = cells.copy()
-    for col in cells.columns:
-        hib = higher_is_better.get(col, True) if isinstance(higher_is_better, dict) else higher_is_better
-        col_means = pd.to_numeric(means[col], errors="coerce")
-        if col_means.notna().any():
-            best = col_means.max() if hib else col_means.min()
-            for idx in cells.index[np.isclose(col_means.fillna(np.nan), best)]:
+    m = means.apply(pd.to_numeric, errors="coerce").astype(float)
+    eligible = m.drop(index=list(exclude), errors="ignore") if axis == 0 else m.drop(
+        columns=list(exclude), errors="ignore")
+    best = eligible.max(axis=axis) if higher_is_better else eligible.min(axis=axis)
+    mask = pd.DataFrame(False, index=m.index, columns=m.columns)
+    for key, b in best.items():
+        if np.isnan(b):
+            continue
+        if axis == 0:
+            mask.loc[eligible.index, key] = np.isclose(eligible[key], b)
+        else:
+            mask.loc[key, eligible.columns] = np.isclose(eligible.loc[key], b)
+    return mask
+
+
+def latex_table(cells: pd.DataFrame, bold: pd.DataFrame, caption: str, label: str) -> str:
+    """A booktabs table of the string ``cells``, bold where ``bold`` is True."""
+    shown = cells.copy().astype(object)
+    for idx in cells.index:
+        for col in cells.columns:
+            if bool(bold.loc[idx, col]):
                 shown.loc[idx, col] = f"\\textbf{{{cells.loc[idx, col]}}}"
     styler = shown.style.format_index(escape="latex", axis=1).format_index(escape="latex", axis=0)
-    body = styler.to_latex(hrules=True, column_format="l" + "c" * len(shown.columns))
+    ncols = len(shown.columns)
+    body = styler.to_latex(hrules=True, column_format="l" + "c" * ncols,
+                           multicol_align="c")
     return ("\\begin{table}[t]\n\\centering\n"
             f"\\caption{{{caption}}}\n\\label{{{label}}}\n{body}\\end{{table}}\n")
 
@@ -81,9 +93,83 @@ def table1(metrics_files: Iterable[str | os.PathLike], profile: str = "") -> tup
             cells.loc[MODEL_LABELS[m], col] = format_mean_std(vals)
             means.loc[MODEL_LABELS[m], col] = vals.mean() if len(vals) else np.nan
     seeds = int(agg["count"].max())
+    spread = ", mean $\\pm$ std" if seeds > 1 else ""
     caption = (f"Test accuracy of the models on the six expert datasets "
                f"(profile {profile or 'unknown'}, {seeds} seed{'s' if seeds > 1 else ''}"
-               f"{', mean $\\pm$ std' if seeds > 1 else ''}).")
-    tex = latex_table(cells, means, caption, "table:expert_data_performance")
+               f"{spread}).")
+    tex = latex_table(cells, best_mask(means), caption, "table:expert_data_performance")
     return agg.rename(columns={"mean": "test_acc_mean", "std": "test_acc_std",
                                "count": "seeds"}), tex
+
+
+POLICY_LABELS = {"left": "turn left", "right": "turn right", "random": "random", "cnn": "CNN",
+                 "sage": "GraphSAGE", "gat": "GAT", "astar": "A*", "giwt": "GIWT"}
+TABLE2_ORDER = ("left", "right", "random", "cnn", "sage", "gat", "astar", "giwt")
+
+
+def _ci(point: float, lo: float, hi: float, fmt: str) -> str:
+    if np.isnan(point):
+        return "--"
+    return f"{point:{fmt}} {{\\scriptsize [{lo:{fmt}}, {hi:{fmt}}]}}"
+
+
+def table2(metrics: pd.DataFrame, profile: str = "", episodes: int | None = None) -> str:
+    """Table II: Acc / APL / SR per policy on Tasks I and II with 95 % bootstrap intervals.
+
+    ``metrics`` is :func:`giwt.sim.evaluate.policy_metrics` output. A* (the oracle) is
+    shown but never bold.
+    """
+    policies = [p for p in TABLE2_ORDER if p in set(metrics.policy)]
+    tasks = [t for t in ("I", "II") if t in set(metrics.task)]
+    cols = pd.MultiIndex.from_tuples([(f"Task {t}", k) for t in tasks
+                                      for k in ("Acc", "APL [m]", "SR")])
+    rows = [POLICY_LABELS[p] for p in policies]
+    cells = pd.DataFrame("--", index=rows, columns=cols, dtype=object)
+    means = pd.DataFrame(np.nan, index=rows, columns=cols)
+    for p in policies:
+        for t in tasks:
+            r = metrics[(metrics.policy == p) & (metrics.task == t)]
+            if r.empty:
+                continue
+            r = r.iloc[0]
+            for key, name, fmt in (("acc", "Acc", ".3f"), ("apl", "APL [m]", ".2f"),
+                                   ("sr", "SR", ".3f")):
+                cells.loc[POLICY_LABELS[p], (f"Task {t}", name)] = _ci(
+                    r[key], r[f"{key}_lo"], r[f"{key}_hi"], fmt)
+                means.loc[POLICY_LABELS[p], (f"Task {t}", name)] = r[key]
+    bold = pd.DataFrame(False, index=rows, columns=cols)
+    for col in cols:
+        hib = col[1] != "APL [m]"
+        bold[col] = best_mask(means[[col]], hib, exclude=["A*"])[col]
+    n = f", {episodes} episodes per task and policy" if episodes else ""
+    caption = (f"DHbug with each turn policy on new maps (profile {profile or 'unknown'}{n}; "
+               "95\\% bootstrap intervals in brackets; A* is the oracle and not ranked).")
+    return latex_table(cells, bold, caption, "table:ros_test")
+
+
+TABLE3_POLICIES = ("left", "right", "random", "cnn", "giwt")
+
+
+def table3(episodes: pd.DataFrame, maps: int, profile: str = "") -> tuple[pd.DataFrame, str]:
+    """Table III analogue: APL per map (all moving robots that arrived) over the first
+    ``maps`` Task II evaluation maps, for left, right, random, CNN and GIWT."""
+    df = episodes[(episodes.task == "II") & episodes.policy.isin(TABLE3_POLICIES)]
+    scenes = sorted(set(df.scene))[:maps]
+    policies = [p for p in TABLE3_POLICIES if p in set(df.policy)]
+    means = pd.DataFrame(np.nan, index=[str(k + 1) for k in range(len(scenes))] + ["average"],
+                         columns=[POLICY_LABELS[p] for p in policies])
+    for k, scene in enumerate(scenes):
+        for p in policies:
+            row = df[(df.scene == scene) & (df.policy == p)]
+            if row.empty:
+                continue
+            ok = [l for l, r in zip(row.iloc[0].moving_lengths, row.iloc[0].moving_reached) if r]
+            means.loc[str(k + 1), POLICY_LABELS[p]] = np.mean(ok) if ok else np.nan
+    means.loc["average"] = means.iloc[:-1].mean()
+    cells = means.map(lambda v: "--" if np.isnan(v) else f"{v:.2f}")
+    caption = (f"Average path length [m] of the robots on {len(scenes)} Task II maps "
+               f"(simulated analogue of the physical test; profile {profile or 'unknown'}).")
+    tex = latex_table(cells, best_mask(means, higher_is_better=False, axis=1), caption,
+                      "table:physical_test")
+    means.index.name = "map"
+    return means, tex

@@ -1,0 +1,149 @@
+"""Rollout evaluation (SPEC 6): evaluation maps, sharded episodes, metrics with bootstrap CIs.
+
+Evaluation maps are new: seeds disjoint from every training set, map types A, B, C in
+turn. Each episode is summarised by its observed robot: reached, path length, time and
+its key-point decisions with the expert label at the same pose.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from omegaconf import DictConfig
+from tqdm import tqdm
+
+from giwt.utils import write_text
+from giwt.world import Scene, generate_scene
+
+log = logging.getLogger(__name__)
+
+TASK_NUMBER = {"I": 1, "II": 2}
+MODEL_POLICIES = ("cnn", "sage", "gat", "giwt")
+
+
+def eval_scene_seed(cfg: DictConfig, task: str, index: int) -> int:
+    """Seed of evaluation map ``index`` of a task: above every training seed range."""
+    return int(cfg.eval.seed) + 1_000_000 * TASK_NUMBER[task] + int(index)
+
+
+def eval_map_type(index: int) -> str:
+    """Map types drawn evenly: A, B, C, A, B, C, ..."""
+    return "ABC"[index % 3]
+
+
+def generate_eval_scenes(cfg: DictConfig, task: str, out_dir: str | Path) -> list[Path]:
+    """Write the ``eval.maps_per_task`` evaluation scenes of a task."""
+    out_dir = Path(out_dir)
+    paths = []
+    for k in tqdm(range(int(cfg.eval.maps_per_task)), desc=f"eval scenes {task}", mininterval=2):
+        scene = generate_scene(eval_map_type(k), task, eval_scene_seed(cfg, task, k), cfg)
+        path = out_dir / f"scene_{k:05d}.json"
+        scene.save(path)
+        paths.append(path)
+    return paths
+
+
+def observed_robot(index: int, count: int) -> int:
+    """The robot whose metrics an episode reports: robots take turns across maps."""
+    return index % count
+
+
+def run_shard(cfg: DictConfig, task: str, policy: str, shard: int, scenes_dir: str | Path,
+              checkpoint: str | None = None, trajectories: int = 0) -> dict:
+    """Run one policy on the shard's evaluation maps; returns episodes and a few trajectories."""
+    from giwt.sim import run_episode
+
+    files = sorted(Path(scenes_dir).glob("scene_*.json"))
+    mine = files[shard::int(cfg.eval.shards)]
+    episodes, kept = [], []
+    t0 = time.perf_counter()
+    for path in tqdm(mine, desc=f"rollouts {task} {policy} {shard}", mininterval=2):
+        index = int(path.stem.split("_")[1])
+        scene = Scene.load(path)
+        obs = observed_robot(index, len(scene.robots))
+        result = run_episode(scene, policy=policy, moving="observed" if task == "I" else "all",
+                             observed=obs, max_time=float(cfg.sim.max_time), seed=index,
+                             checkpoint=checkpoint, cfg=cfg)
+        robot = result.robots[obs]
+        decisions = [{"choice": int(d["choice"] if isinstance(d, dict) else d.choice),
+                      "expert": int(d["expert"] if isinstance(d, dict) else d.expert)}
+                     for d in robot.decisions]
+        episodes.append({
+            "task": task, "policy": policy, "scene": index, "map_type": scene.map_type,
+            "seed": scene.seed, "observed": obs, "reached": bool(robot.reached),
+            "unreachable": bool(robot.unreachable), "path_length": float(robot.path_length),
+            "time": float(robot.time), "collisions": int(result.collisions),
+            "sim_time": float(result.sim_time), "decisions": decisions,
+            "moving_reached": [bool(r.reached) for r in result.robots],
+            "moving_lengths": [float(r.path_length) for r in result.robots],
+        })
+        if len(kept) < trajectories:
+            kept.append({"scene": index, "observed": obs, "policy": policy,
+                         "result": result.to_dict()})
+    return {"episodes": episodes, "trajectories": kept, "seconds": time.perf_counter() - t0}
+
+
+def write_shard(result: dict, episodes_path: str | Path, trajectories_path: str | Path) -> None:
+    """Episodes as JSON lines and the kept trajectories as JSON, atomically."""
+    write_text(episodes_path, "".join(json.dumps(e, sort_keys=True) + "\n"
+                                      for e in result["episodes"]))
+    write_text(trajectories_path, json.dumps(result["trajectories"]))
+
+
+def read_episodes(files: Iterable[str | Path]) -> pd.DataFrame:
+    """All episodes of the given JSON-lines files."""
+    rows = [json.loads(line) for f in files for line in Path(f).read_text().splitlines() if line]
+    if not rows:
+        raise ValueError("no episodes in the given rollout files")
+    return pd.DataFrame(rows)
+
+
+def add_flowtime(df: pd.DataFrame) -> pd.DataFrame:
+    """FT = (l - l*) / l*, l* the shortest path any policy produced on that episode."""
+    df = df.copy()
+    ok = df[df.reached]
+    best = ok.groupby(["task", "scene"]).path_length.min().rename("l_star")
+    df = df.join(best, on=["task", "scene"])
+    df["ft"] = np.where(df.reached, (df.path_length - df.l_star) / df.l_star, np.nan)
+    solved_by_all = df.groupby(["task", "scene"]).reached.transform("all")
+    df["solved_by_all"] = solved_by_all
+    return df
+
+
+def _episode_metrics(g: pd.DataFrame) -> dict:
+    choices = [d for ds in g.decisions for d in ds]
+    acc = (np.mean([d["choice"] == d["expert"] for d in choices if d["expert"] != 0])
+           if choices else np.nan)
+    reached = g[g.reached]
+    common = g[g.solved_by_all]
+    return {"acc": acc, "apl": reached.path_length.mean() if len(reached) else np.nan,
+            "apl_common": common.path_length.mean() if len(common) else np.nan,
+            "sr": g.reached.mean(), "ft": reached.ft.mean() if len(reached) else np.nan,
+            "decisions": float(len(choices)), "episodes": float(len(g)),
+            "collisions": float(g.collisions.sum())}
+
+
+def policy_metrics(df: pd.DataFrame, n_boot: int = 1000, seed: int = 0) -> pd.DataFrame:
+    """Acc, APL, APL on commonly solved episodes, SR and FT per task and policy, each
+    with a 95 % percentile bootstrap interval over episodes (resampled by scene)."""
+    df = add_flowtime(df)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for (task, policy), g in df.groupby(["task", "policy"], sort=False):
+        point = _episode_metrics(g)
+        g = g.reset_index(drop=True)
+        boots = [_episode_metrics(g.iloc[rng.integers(0, len(g), len(g))]) for _ in range(n_boot)]
+        row = {"task": task, "policy": policy, **point}
+        for key in ("acc", "apl", "apl_common", "sr", "ft"):
+            vals = np.array([b[key] for b in boots], dtype=float)
+            vals = vals[~np.isnan(vals)]
+            row[f"{key}_lo"], row[f"{key}_hi"] = (np.percentile(vals, [2.5, 97.5])
+                                                  if len(vals) else (np.nan, np.nan))
+        rows.append(row)
+    return pd.DataFrame(rows)
