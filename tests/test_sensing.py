@@ -23,6 +23,7 @@ from giwt.sensing import (
     main,
     make_lidar,
     random_free_poses,
+    scan_team,
     to_frame,
 )
 from giwt.sensing.bullet import RAY_BATCH_CAP
@@ -189,6 +190,18 @@ class TestBatching:
             assert ranges[180] == pytest.approx(0.8, abs=TOL_CIRCLE[backend])
             assert np.isinf(ranges[:165]).all()  # the teammate spans +-11.5 deg
             assert np.isinf(lidar.scan(*ROBOT, 0.0)).all()  # gone after the call
+
+    def test_scan_team_d4(self, backend):
+        """SPEC D4: teammates appear in the scans only with robots_in_scan."""
+        poses = np.array([[*ROBOT, 0.0], [11.0, 10.0, math.pi]])
+        with make_lidar(Scene(), backend, 360, 2.5, 0.2) as lidar:
+            hidden = scan_team(lidar, poses, 0.2, robots_in_scan=False)
+            shown = scan_team(lidar, poses, 0.2, robots_in_scan=True)
+            default = scan_team(lidar, poses)  # conf/sensor: robots_in_scan false
+        assert np.isinf(hidden).all() and np.isinf(default).all()
+        # each robot sees the other 0.8 m straight ahead (beam 180), never itself
+        np.testing.assert_allclose(shown[:, 180], [0.8, 0.8], atol=TOL_CIRCLE[backend])
+        assert np.isinf(shown[:, :165]).all()
 
     def test_bad_poses(self):
         """Poses of the wrong shape are refused."""

@@ -8,13 +8,13 @@
 - :func:`benchmark_lidar` measures both backends' rays per second (SPEC 9).
 
 Teammates are not drawn into the obstacle scan by default (SPEC D4,
-``sensor.robots_in_scan``); pass them as ``extra_circles`` to ``scan_many`` to draw them.
+``sensor.robots_in_scan``); :func:`scan_team` draws them when that flag is set.
 """
 
 from giwt.sensing.bench import benchmark_lidar, random_free_poses
 from giwt.sensing.demo import main
 from giwt.sensing.fast import FastLidar, cast_rays, line_of_sight, los_matrix
-from giwt.sensing.lidar import BACKENDS, Lidar, beam_offsets, make_lidar
+from giwt.sensing.lidar import BACKENDS, Lidar, beam_offsets, make_lidar, scan_team
 from giwt.sensing.localmap import local_map, local_maps
 from giwt.sensing.neighbours import cell_index, comm_neighbours, goal_observation, to_frame
 
@@ -35,5 +35,6 @@ __all__ = [
     "main",
     "make_lidar",
     "random_free_poses",
+    "scan_team",
     "to_frame",
 ]

@@ -198,3 +198,37 @@ def make_lidar(scene: Any, backend: str | None = None, beams: int | None = None,
     from giwt.sensing.bullet import BulletLidar
 
     return BulletLidar(geometry, int(beams), float(r_fov), float(height))
+
+
+def scan_team(lidar: Lidar, poses: Any, radius: float | None = None,
+              robots_in_scan: bool | None = None, *, cfg: Any = None) -> np.ndarray:
+    """Scans of a whole team, drawing the robots into each other's scans only if asked.
+
+    SPEC D4: teammates are not drawn into the obstacle scan by default
+    (``sensor.robots_in_scan: false``); they are detected separately (within r_fov and in
+    line of sight, :func:`giwt.sensing.comm_neighbours`). With ``robots_in_scan`` true,
+    every robot is a disc of ``robot.radius`` in the others' scans (its own disc holds its
+    pose and is ignored).
+
+    Args:
+        lidar: the lidar of the scene.
+        poses: (N, 3) robot poses [x [m], y [m], yaw [rad]].
+        radius: robot radius [m] (``robot.radius`` when None).
+        robots_in_scan: draw the robots (``sensor.robots_in_scan`` when None).
+        cfg: a composed config to read the defaults from (the default one when None).
+
+    Returns:
+        (N, beams) ranges [m].
+    """
+    poses = as_poses(poses)
+    if robots_in_scan is None or radius is None:
+        if cfg is None:
+            from giwt.config import default_cfg
+
+            cfg = default_cfg()
+        robots_in_scan = cfg.sensor.robots_in_scan if robots_in_scan is None else robots_in_scan
+        radius = cfg.robot.radius if radius is None else radius
+    if not robots_in_scan:  # SPEC D4
+        return lidar.scan_many(poses)
+    discs = np.column_stack([poses[:, :2], np.full(poses.shape[0], float(radius))])
+    return lidar.scan_many(poses, extra_circles=discs)
