@@ -80,6 +80,7 @@ SHAPES = {
 
 @pytest.fixture(params=BACKENDS)
 def backend(request):
+    """Each lidar backend in turn."""
     return request.param
 
 

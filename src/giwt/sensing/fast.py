@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from giwt.sensing.lidar import Lidar, as_circles
+from giwt.sensing.lidar import Lidar
 
 # Columns of a prepared box row: centre, rotation and half extents.
 _CX, _CY, _COS, _SIN, _HX, _HY = range(6)
@@ -295,7 +295,7 @@ class FastLidar(Lidar):
 
     def _scan(self, poses: np.ndarray, extra: np.ndarray) -> np.ndarray:
         circles = self._circles if extra.shape[0] == 0 else np.concatenate(
-            [self._circles, as_circles(extra)])
+            [self._circles, extra])
         out = np.empty((poses.shape[0], self.beams), dtype=np.float64)
         _scan_kernel(poses, self._cos_off, self._sin_off, self._boxes, circles, self.r_fov, out)
         return out
