@@ -5,3 +5,4 @@ seed: 900000000
 policies: [left, right, random, cnn, sage, gat, giwt, astar]
 bootstrap: 1000
 table3_maps: 10
+trajectories: 3            # episodes per policy whose full trajectories are kept (figures)

@@ -34,6 +34,8 @@ wildcard_constraints:
     model="cnn|sage|gat|giwt",
     data="ds[0-9]+|task[0-9]+",
     seed=r"[0-9]+",
+    task="I|II",
+    policy="|".join(CFG.eval.policies),
 
 
 def get_fov_tag(r_fov=None):
@@ -108,6 +110,30 @@ def get_table1_metrics():
     )
 
 
+TASK_POOLS = {"I": "task1", "II": "task2"}
+MODEL_POLICIES = ("cnn", "sage", "gat", "giwt")
+
+
+def get_policy_checkpoint(wildcards):
+    """The per-task pooled checkpoint of a model policy (SPEC 6); none for the others."""
+    if wildcards.policy not in MODEL_POLICIES:
+        return []
+    seed = CFG.trainer.seeds[0]
+    return f"{RUNS}/train/{TASK_POOLS[wildcards.task]}/{wildcards.policy}/seed{seed}/checkpoint.pt"
+
+
+def get_rollout_files(kind):
+    """Rollout shard outputs (``jsonl`` episodes or ``json`` trajectories) of every
+    policy on both tasks."""
+    suffix = ".jsonl" if kind == "jsonl" else "_trajectories.json"
+    return expand(
+        f"{RUNS}/eval/{{task}}/{{policy}}/shard{{shard}}{suffix}",
+        task=list(TASK_POOLS),
+        policy=list(CFG.eval.policies),
+        shard=range(CFG.eval.shards),
+    )
+
+
 def get_final_output():
     """Everything `snakemake all` builds."""
-    return get_dataset_files() + rules.table1.output
+    return get_dataset_files() + rules.table1.output + rules.rollout_tables.output

@@ -19,7 +19,7 @@ from tqdm import tqdm
 from giwt.config import dataset_spec
 from giwt.data.graph import build_graph
 from giwt.data.store import GraphStore
-from giwt.utils import write_json
+from giwt.utils import atomic_dir, write_json
 from giwt.world import Scene, SceneParams, generate_scene, occupancy_grid, scene_seed
 from giwt.world.generate import free_components, redraw_robots
 
@@ -189,25 +189,13 @@ def _log_summary(mlflow, summary: dict) -> None:
 
 def generate_scenes_tracked(cfg: DictConfig, dataset: str, out_dir: str | Path) -> dict:
     """:func:`generate_scenes` into a temporary directory renamed at the end, as an MLflow run."""
-    import shutil
-    import tempfile
-
     from giwt.tracking import mlflow_run
 
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
-        with mlflow_run(cfg, "data", f"scenes-{dataset}", _data_params(cfg),
-                        {"dataset": dataset, "step": "scenes"}) as mlflow:
-            summary = generate_scenes(cfg, dataset, tmp)
-            _log_summary(mlflow, summary)
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        tmp.rename(out_dir)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp)
+    with atomic_dir(out_dir) as tmp, mlflow_run(
+            cfg, "data", f"scenes-{dataset}", _data_params(cfg),
+            {"dataset": dataset, "step": "scenes"}) as mlflow:
+        summary = generate_scenes(cfg, dataset, tmp)
+        _log_summary(mlflow, summary)
     log.info("scenes %s: %s", dataset, summary)
     return summary
 

@@ -18,7 +18,7 @@ import pandas as pd
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from giwt.utils import write_text
+from giwt.utils import atomic_dir, write_text
 from giwt.world import Scene, generate_scene
 
 log = logging.getLogger(__name__)
@@ -47,6 +47,13 @@ def generate_eval_scenes(cfg: DictConfig, task: str, out_dir: str | Path) -> lis
         scene.save(path)
         paths.append(path)
     return paths
+
+
+def generate_eval_scenes_atomic(cfg: DictConfig, task: str, out_dir: str | Path) -> int:
+    """:func:`generate_eval_scenes` into a temporary directory renamed at the end."""
+    with atomic_dir(out_dir) as tmp:
+        n = len(generate_eval_scenes(cfg, task, tmp))
+    return n
 
 
 def observed_robot(index: int, count: int) -> int:
@@ -147,3 +154,29 @@ def policy_metrics(df: pd.DataFrame, n_boot: int = 1000, seed: int = 0) -> pd.Da
                                                   if len(vals) else (np.nan, np.nan))
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def run_shard_tracked(cfg: DictConfig, task: str, policy: str, shard: int,
+                      scenes_dir: str | Path, episodes_path: str | Path,
+                      trajectories_path: str | Path, checkpoint: str | None = None) -> dict:
+    """:func:`run_shard` as an MLflow run of the eval experiment; writes both outputs."""
+    from giwt.tracking import mlflow_run
+
+    params = {"task": task, "policy": policy, "shard": shard, "checkpoint": checkpoint or "",
+              "sim": dict(cfg.sim), "planner": dict(cfg.planner), "eval": dict(cfg.eval)}
+    with mlflow_run(cfg, "eval", f"rollout-{task}-{policy}-{shard}", params,
+                    {"task": task, "policy": policy, "shard": shard,
+                     "model": policy if policy in MODEL_POLICIES else "none"}) as mlflow:
+        result = run_shard(cfg, task, policy, shard, scenes_dir, checkpoint,
+                           trajectories=int(cfg.eval.trajectories) if shard == 0 else 0)
+        write_shard(result, episodes_path, trajectories_path)
+        if mlflow is not None and result["episodes"]:
+            df = pd.DataFrame(result["episodes"])
+            choices = [d for ds in df.decisions for d in ds]
+            mlflow.log_metrics({
+                "episodes": len(df), "sr": float(df.reached.mean()),
+                "apl": float(df[df.reached].path_length.mean()) if df.reached.any() else 0.0,
+                "acc": float(np.mean([d["choice"] == d["expert"] for d in choices]))
+                if choices else 0.0,
+                "collisions": float(df.collisions.sum()), "seconds": result["seconds"]})
+    return result
