@@ -1,0 +1,111 @@
+"""Report stage: tables from saved metrics, and rollout metrics on hand-built episodes."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from giwt.report.tables import best_mask, format_mean_std, table1, table2, table3
+from giwt.sim.evaluate import add_flowtime, eval_map_type, eval_scene_seed, policy_metrics
+
+
+def _episode(policy, scene, reached, length, decisions=(), task="I"):
+    return {"task": task, "policy": policy, "scene": scene, "map_type": "A", "seed": scene,
+            "observed": 0, "reached": reached, "unreachable": False, "path_length": length,
+            "time": length * 2, "collisions": 0, "sim_time": 10.0,
+            "decisions": [{"choice": c, "expert": e} for c, e in decisions],
+            "moving_reached": [reached, True], "moving_lengths": [length, 10.0]}
+
+
+class TestTable1:
+    """Table I aggregates seeds and bolds the best model per dataset."""
+
+    def test_values_and_bold(self, tmp_path):
+        files = []
+        values = {("cnn", "ds1"): [0.70, 0.72], ("giwt", "ds1"): [0.80, 0.84],
+                  ("cnn", "ds4"): [0.90, 0.90], ("giwt", "ds4"): [0.85, 0.87]}
+        for (model, ds), accs in values.items():
+            for seed, acc in enumerate(accs):
+                f = tmp_path / f"{model}_{ds}_{seed}.json"
+                f.write_text(json.dumps({"dataset": ds, "model": model, "seed": seed,
+                                         "test_acc": acc}))
+                files.append(f)
+        frame, tex = table1(files, profile="tiny")
+        row = frame[(frame.model == "giwt") & (frame.dataset == "ds1")].iloc[0]
+        assert row.test_acc_mean == pytest.approx(0.82)
+        assert row.test_acc_std == pytest.approx(np.std([0.80, 0.84], ddof=1))
+        assert "\\toprule" in tex and "\\bottomrule" in tex
+        assert "\\textbf{0.820 $\\pm$ 0.028}" in tex  # GIWT best on dataset 1
+        assert "\\textbf{0.900 $\\pm$ 0.000}" in tex  # CNN best on dataset 4
+        assert "profile tiny, 2 seeds" in tex
+
+    def test_format(self):
+        assert format_mean_std([0.5]) == "0.500"
+        assert format_mean_std([]) == "--"
+
+
+class TestBestMask:
+    """Bold masks by column or by row, with excluded oracle rows."""
+
+    def test_exclude(self):
+        m = pd.DataFrame({"a": [1.0, 3.0, 2.0]}, index=["x", "oracle", "z"])
+        assert best_mask(m, exclude=["oracle"])["a"].tolist() == [False, False, True]
+        assert best_mask(m, higher_is_better=False)["a"].tolist() == [True, False, False]
+        rows = best_mask(pd.DataFrame([[1.0, 2.0]], columns=["p", "q"]), False, axis=1)
+        assert rows.iloc[0].tolist() == [True, False]
+
+
+class TestRolloutMetrics:
+    """Acc, APL, SR and FT on episodes with known answers."""
+
+    @pytest.fixture
+    def episodes(self):
+        return pd.DataFrame([
+            _episode("left", 0, True, 12.0, [(1, 1), (1, -1)]),
+            _episode("right", 0, True, 10.0, [(-1, -1)]),
+            _episode("left", 1, False, 30.0, [(1, 1)]),
+            _episode("right", 1, True, 20.0, [(-1, 1)]),
+        ])
+
+    def test_flowtime(self, episodes):
+        """FT uses the shortest successful path of any policy on the same episode."""
+        df = add_flowtime(episodes)
+        ft = dict(zip(zip(df.policy, df.scene), df.ft))
+        assert ft[("left", 0)] == pytest.approx(0.2) and ft[("right", 0)] == 0.0
+        assert np.isnan(ft[("left", 1)]) and ft[("right", 1)] == 0.0
+        assert df.solved_by_all.tolist() == [True, True, False, False]
+
+    def test_metrics(self, episodes):
+        """Point values and bootstrap intervals that contain them."""
+        m = policy_metrics(episodes, n_boot=200, seed=0).set_index("policy")
+        assert m.loc["left", "acc"] == pytest.approx(2 / 3)
+        assert m.loc["right", "acc"] == pytest.approx(1 / 2)
+        assert m.loc["left", "sr"] == 0.5 and m.loc["right", "sr"] == 1.0
+        assert m.loc["left", "apl"] == 12.0 and m.loc["right", "apl"] == 15.0
+        assert m.loc["left", "apl_common"] == 12.0 and m.loc["right", "apl_common"] == 10.0
+        for p in ("left", "right"):
+            assert m.loc[p, "sr_lo"] <= m.loc[p, "sr"] <= m.loc[p, "sr_hi"]
+
+    def test_tables(self, episodes):
+        """Table II shows every policy row; Table III averages the moving robots per map."""
+        both = pd.concat([episodes, episodes.assign(task="II")])
+        tex = table2(policy_metrics(both, n_boot=50), "tiny", 2)
+        assert "turn left" in tex and "turn right" in tex and "Task II" in tex
+        means, tex3 = table3(both, maps=2, profile="tiny")
+        assert means.loc["1", "turn left"] == pytest.approx(11.0)  # mean(12, 10)
+        assert means.loc["2", "turn left"] == pytest.approx(10.0)  # observed did not arrive
+        assert means.loc["average", "turn right"] == pytest.approx((10 + 15) / 2)
+        assert "\\textbf{" in tex3
+
+
+class TestEvalMaps:
+    """Evaluation seeds are disjoint from training seeds; map types are drawn evenly."""
+
+    def test_disjoint(self, cfg_global):
+        train_max = cfg_global.data.seed + 1_000_000 * 7
+        assert eval_scene_seed(cfg_global, "I", 0) > train_max
+        assert eval_scene_seed(cfg_global, "I", 5) != eval_scene_seed(cfg_global, "II", 5)
+        assert [eval_map_type(k) for k in range(6)] == list("ABCABC")
