@@ -6,6 +6,11 @@ reads the side on which it leaves: in the goal frame (+x from the start toward t
 point farther than ``expert.label_dist`` from the start, +1 = left and -1 = right, as in
 the paper's Table III (Turn = 1 left, Turn = -1 right).
 
+The grid path is first pulled taut (``expert.label_path: taut``, the default; ``grid``
+reads the raw cell path): equal-length grid paths differ in the order of their straight
+and diagonal moves, which can put the 1 m point on the wrong side when the first corner
+lies far ahead and almost straight on (see :mod:`giwt.expert.taut`).
+
 Source: the GIWT paper, Section III-C ("the directions taken by the shortest path
 planned using the A* algorithm on the global map are used as data labels").
 """
@@ -18,6 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from giwt.expert.astar import shortest_path
+from giwt.expert.grid_query import check_free
+from giwt.expert.taut import densify, taut_vertices
+
+#: The paths a label can be read from (SPEC D7, ``expert.label_path``).
+LABEL_PATHS = ("taut", "grid")
 
 #: Lateral offsets [m] smaller than this count as zero (rounding of exactly 0).
 ZERO_OFFSET = 1e-9
@@ -142,22 +152,26 @@ def expert_label(scene, start_xy, goal_xy, free: np.ndarray | None = None,
         free: the inflated free grid of ``scene`` (``expert_free_grid``), to reuse across
             the robots of one scene; computed when None.
         cfg: config for ``world.resolution``, ``robot.r_protect``, ``expert.label_dist``,
-            ``expert.snap_cells`` and ``expert.straight_label`` (default when None).
+            ``expert.snap_cells``, ``expert.straight_label`` and ``expert.label_path``
+            (default when None).
 
     Returns:
         An :class:`ExpertLabel`; label 0, length inf and path None when the goal cannot
         be reached (also when start or goal has no free cell within snap_cells).
 
     Raises:
-        ValueError: when ``free`` does not match the scene's grid, or start and goal
-            coincide.
+        ValueError: when ``free`` does not match the scene's grid, start and goal
+            coincide, or ``expert.label_path`` is unknown.
     """
     cfg = _cfg(cfg)
+    label_path = str(cfg.expert.label_path)
+    if label_path not in LABEL_PATHS:
+        raise ValueError(f"expert.label_path={label_path!r}: must be one of {LABEL_PATHS}")
     res = float(cfg.world.resolution)  # [m]
     shape = (int(round(scene.size[1] / res)), int(round(scene.size[0] / res)))
     if free is None:
         free = expert_free_grid(scene, cfg)
-    free = np.asarray(free)
+    free = check_free(free)
     if free.shape != shape:
         raise ValueError(f"free: shape {free.shape} does not match the scene grid {shape} "
                          f"at world.resolution={res}")
@@ -174,7 +188,14 @@ def expert_label(scene, start_xy, goal_xy, free: np.ndarray | None = None,
     if path is None:
         return ExpertLabel(0, math.inf, None)
     path_xy = (path[:, ::-1] + 0.5) * res  # cell centres [m]
-    label = label_from_path(path_xy, start_xy, goal_xy, float(cfg.expert.label_dist),
+    label_xy = path_xy
+    if label_path == "taut":
+        pts = path + 0.5  # (row, col) [cells]
+        if tuple(np.floor(start_xy[::-1] / res).astype(int)) == s:
+            pts[0] = start_xy[::-1] / res  # pull taut from the robot itself, not its cell
+        keep = taut_vertices(free, pts)
+        label_xy = densify(pts[keep][:, ::-1] * res, 0.5 * res)
+    label = label_from_path(label_xy, start_xy, goal_xy, float(cfg.expert.label_dist),
                             int(cfg.expert.straight_label))
     return ExpertLabel(label, length * res, path_xy)
 
