@@ -1,5 +1,6 @@
-# CNN baseline (SPEC 5): same encoder and mapper as GIWT.
+# CNN baseline (SPEC 5): same encoder and mapper as GIWT, node 0 only.
 defaults:
   - giwt
   - _self_
+_target_: giwt.models.nets.CNNNet
 name: cnn

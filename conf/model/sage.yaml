@@ -1,5 +1,7 @@
-# SAGE baseline (SPEC 5): same encoder and mapper as GIWT.
+# SAGE baseline (SPEC 5): same encoder and mapper as GIWT, SAGEConv with its root weight.
 defaults:
   - giwt
   - _self_
+_target_: giwt.models.nets.SAGENet
 name: sage
+aggr: mean                      # SAGEConv neighbour aggregation

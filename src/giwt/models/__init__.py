@@ -1,0 +1,42 @@
+"""Models stage (SPEC 5): encoder, mapper, the CNN / SAGE / GAT / GIWT networks.
+
+``build_model(name, **overrides)`` builds a network from ``conf/model/<name>.yaml``;
+every network maps a PyG batch of star graphs to the (left, right) logits of node 0.
+"""
+
+from giwt.models.build import build_model, build_model_from_cfg, model_cfg, model_names
+from giwt.models.encoder import MiniVGG
+from giwt.models.giwt_conv import GIWTConv
+from giwt.models.info_gain import VARIANTS, info_gain_weight
+from giwt.models.mapper import DirectionMapper
+from giwt.models.nets import CNNNet, GATNet, GIWTNet, SAGENet, TurnNet, root_index
+from giwt.models.synthetic import (
+    benchmark_throughput,
+    grid_cell,
+    random_graph,
+    star_graph,
+    tune_cpu_allocator,
+)
+
+__all__ = [
+    "CNNNet",
+    "DirectionMapper",
+    "GATNet",
+    "GIWTConv",
+    "GIWTNet",
+    "MiniVGG",
+    "SAGENet",
+    "TurnNet",
+    "VARIANTS",
+    "benchmark_throughput",
+    "build_model",
+    "build_model_from_cfg",
+    "grid_cell",
+    "info_gain_weight",
+    "model_cfg",
+    "model_names",
+    "random_graph",
+    "root_index",
+    "star_graph",
+    "tune_cpu_allocator",
+]

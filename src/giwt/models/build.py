@@ -1,0 +1,100 @@
+"""Build a model from its config group ``conf/model/<name>.yaml`` (SPEC 5, STYLE 8)."""
+
+from __future__ import annotations
+
+import inspect
+import logging
+from collections.abc import Mapping
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+from torch import nn
+
+log = logging.getLogger(__name__)
+
+#: Keys that describe a model config but are no constructor argument.
+_CONFIG_ONLY_KEYS = ("name",)
+
+
+def model_names() -> list[str]:
+    """The models with a config file in ``conf/model/`` (cnn, gat, giwt, sage)."""
+    from giwt.config import CONF_DIR
+
+    return sorted(p.stem for p in (CONF_DIR / "model").glob("*.yaml"))
+
+
+def model_cfg(name: str, **overrides: Any) -> dict[str, Any]:
+    """The resolved config of model ``name`` with ``overrides`` replacing its keys.
+
+    Raises:
+        ValueError: unknown model name (the message lists the valid ones), or an override
+            key that the model config does not have.
+    """
+    from giwt.config import compose_cfg
+
+    names = model_names()
+    if name not in names:
+        raise ValueError(f"unknown model {name!r}: choose one of {', '.join(names)}")
+    cfg = OmegaConf.to_container(compose_cfg([f"model={name}"]).model, resolve=True)
+    unknown = sorted(set(overrides) - set(cfg))
+    if unknown:
+        raise ValueError(
+            f"unknown model config key(s) {', '.join(unknown)} for model {name!r}; "
+            f"known keys: {', '.join(sorted(cfg))}"
+        )
+    cfg.update(overrides)
+    return cfg
+
+
+def build_model(name: str, **overrides: Any) -> nn.Module:
+    """Build model ``name`` (cnn | sage | gat | giwt) from ``conf/model/<name>.yaml``.
+
+    Args:
+        name: the model config to compose.
+        **overrides: replacements for keys of that config, e.g. ``encoder_channels=[4, 8,
+            16]`` or ``beta="none"``.
+
+    Raises:
+        ValueError: unknown name or override key.
+    """
+    return build_model_from_cfg(model_cfg(name, **overrides))
+
+
+def build_model_from_cfg(cfg: Mapping[str, Any] | DictConfig) -> nn.Module:
+    """Instantiate the ``_target_`` of a model config (a dict or a ``DictConfig``).
+
+    Keys the target's constructor does not take (``name``, and e.g. ``beta`` for the CNN)
+    are left out and logged, so that one config schema serves every network.
+
+    Raises:
+        ValueError: the config has no ``_target_``.
+    """
+    from hydra.utils import get_class, instantiate
+
+    if isinstance(cfg, DictConfig):
+        cfg = OmegaConf.to_container(cfg, resolve=True)
+    cfg = dict(cfg)
+    target = cfg.get("_target_")
+    if not target:
+        raise ValueError(f"model config has no _target_: {cfg}")
+    accepted = _constructor_params(get_class(target))
+    kwargs = {k: v for k, v in cfg.items() if k in accepted}
+    ignored = sorted(k for k in cfg if k not in accepted and k != "_target_")
+    log.info("building model %s: %s", cfg.get("name", "?"), target)
+    if ignored:
+        log.debug("%s does not use the config keys %s", target, ", ".join(ignored))
+    return instantiate({"_target_": target, **kwargs}, _convert_="all")
+
+
+def _constructor_params(cls: type) -> set[str]:
+    """Keyword names that ``cls(...)`` accepts, following ``**kwargs`` up the MRO."""
+    names: set[str] = set()
+    for klass in cls.__mro__:
+        if "__init__" not in vars(klass):
+            continue
+        params = inspect.signature(vars(klass)["__init__"]).parameters.values()
+        names.update(p.name for p in params
+                      if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name != "self")
+        if not any(p.kind == p.VAR_KEYWORD for p in params):
+            break
+    return names - set(_CONFIG_ONLY_KEYS)

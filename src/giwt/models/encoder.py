@@ -1,0 +1,81 @@
+"""The feature encoder f_i = Encoder(Input_i) (SPEC 5, paper eq. 3): a mini VGG."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import Tensor, nn
+
+
+class MiniVGG(nn.Module):
+    r"""Mini VGG encoder of a local map: three blocks, a flatten and a linear layer.
+
+    Each block is ``Conv3x3-BN-ReLU-MaxPool2`` then ``Conv3x3-BN-ReLU``, as in the paper.
+    The first half runs as ``Conv3x3-BN-MaxPool2-ReLU``: ReLU and max commute, so the
+    output is identical and the ReLU touches a quarter of the cells. Convolutions run in
+    the channels-last layout, which oneDNN executes faster on the CPU.
+
+    Args:
+        in_channels (int): channels of the local map (occupied, observed free).
+        map_size (int): cells per side of the square map (101); the flattened size is
+            ``channels[-1] * (map_size // 8) ** 2`` (101 -> 50 -> 25 -> 12).
+        channels (Sequence[int]): widths of the three blocks.
+        feature_dim (int): size F of the output feature (128).
+
+    Shapes:
+        - **input:** maps :math:`(N, C_{in}, S, S)`, float
+        - **output:** features :math:`(N, F)`
+    """
+
+    def __init__(
+        self,
+        in_channels: int,
+        map_size: int,
+        channels: Sequence[int],
+        feature_dim: int,
+    ) -> None:
+        super().__init__()
+        channels = [int(c) for c in channels]
+        if len(channels) != 3 or min(channels) < 1:
+            raise ValueError(f"encoder_channels must be three positive widths, got {channels}")
+        if map_size < 8:
+            raise ValueError(f"map_size must be >= 8 for three 2x2 poolings, got {map_size}")
+        self.in_channels = in_channels
+        self.map_size = map_size
+        self.channels = channels
+        self.feature_dim = feature_dim
+        layers: list[nn.Module] = []
+        width_in = in_channels
+        for width in channels:
+            layers += [
+                nn.Conv2d(width_in, width, 3, padding=1),
+                nn.BatchNorm2d(width),
+                nn.MaxPool2d(2),
+                nn.ReLU(inplace=True),
+                nn.Conv2d(width, width, 3, padding=1),
+                nn.BatchNorm2d(width),
+                nn.ReLU(inplace=True),
+            ]
+            width_in = width
+        self.features = nn.Sequential(*layers)
+        self.flat_dim = channels[-1] * self.out_side(map_size) ** 2
+        self.fc = nn.Linear(self.flat_dim, feature_dim)
+
+    @staticmethod
+    def out_side(map_size: int) -> int:
+        """Side of the last feature map: three floor halvings (101 -> 12)."""
+        return map_size // 2 // 2 // 2
+
+    def forward(self, x: Tensor) -> Tensor:
+        """Encode maps ``(N, C, S, S)`` into features ``(N, F)``."""
+        if x.shape[1:] != (self.in_channels, self.map_size, self.map_size):
+            raise ValueError(
+                f"expected maps of shape (N, {self.in_channels}, {self.map_size}, "
+                f"{self.map_size}), got {tuple(x.shape)}"
+            )
+        x = x.contiguous(memory_format=torch.channels_last)
+        return self.fc(self.features(x).flatten(1))
+
+    def extra_repr(self) -> str:
+        return f"map_size={self.map_size}, channels={self.channels}, F={self.feature_dim}"

@@ -1,0 +1,217 @@
+"""The GIWT message-passing layer (SPEC 5, STYLE 11)."""
+
+from __future__ import annotations
+
+from typing import Optional, Tuple, Union
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+from torch.nn import Embedding, Parameter
+
+from torch_geometric.nn.conv import MessagePassing
+from torch_geometric.nn.dense.linear import Linear
+from torch_geometric.nn.inits import glorot, zeros
+from torch_geometric.nn.resolver import activation_resolver
+from torch_geometric.typing import Adj, OptTensor
+from torch_geometric.utils import add_self_loops, remove_self_loops, softmax
+
+from giwt.models.info_gain import VARIANTS, info_gain_weight
+
+
+class GIWTConv(MessagePassing):
+    r"""The graph attention with information gain weight operator from the
+    `"Efficient Collaborative Navigation via Perception Fusion for Multi-Robots in
+    Unknown Environments" <https://arxiv.org/abs/2411.01274>`_ paper (the arXiv
+    link is our best identification of the paper; the title is the reference).
+
+    Each node carries an encoded local map :math:`f_i` and the index :math:`P(i)`
+    of its cell in the 7 x 7 grid over the deciding robot's field of view. The
+    positional feature adds a learnable positional embedding to the projected map
+    feature:
+
+    .. math::
+        PF(i) = \mathbf{W} f_i + PE(P(i)).
+
+    The attention over the node itself and its neighbours is
+
+    .. math::
+        \alpha(i,j) = \frac{\exp\left(\mathrm{LeakyReLU}\left(\mathbf{a}^{\top}
+        [PF(i) \, \Vert \, PF(j)]\right)\right)}{\sum_{k \in \{i\} \cup
+        \mathcal{N}(i)} \exp\left(\mathrm{LeakyReLU}\left(\mathbf{a}^{\top}
+        [PF(i) \, \Vert \, PF(k)]\right)\right)},
+
+    the information gain weight of a neighbour at distance :math:`r_{ij}`, with
+    :math:`q = r_{ij} / R_{FOV}` (:obj:`beta="paper"`; see
+    :func:`giwt.models.info_gain_weight` for the other variants), is
+
+    .. math::
+        \beta(i,j) = 1 - \frac{2 \arccos(q)}{\pi} + \frac{2 q \sqrt{1 - q^2}}{\pi},
+        \qquad \beta(i,i) = 0,
+
+    and the output aggregates the positional features with both weights:
+
+    .. math::
+        h_i = \sigma\left(\sum_{k \in \{i\} \cup \mathcal{N}(i)}
+        \left(\alpha(i,k) + \beta(i,k)\right) \mathbf{W}_2 PF(k) + \mathbf{b}\right),
+
+    where :math:`\sigma` is ELU by default. Self loops are added inside the layer
+    (existing ones are removed first), so :math:`\beta(i,i) = 0` holds exactly.
+
+    Args:
+        in_channels (int): Size F of each input feature :math:`f_i`.
+        out_channels (int): Size of :math:`PF(i)` and of each output :math:`h_i`.
+        r_fov (float, optional): Perception radius :math:`R_{FOV}` [m] that scales
+            the distances in :math:`\beta`. (default: :obj:`2.5`)
+        beta (str, optional): Information gain variant, one of :obj:`"paper"`,
+            :obj:`"taylor"`, :obj:`"geometric"` or :obj:`"none"` (SPEC D9); with
+            :obj:`"none"` the layer is plain positional attention.
+            (default: :obj:`"paper"`)
+        pos_embedding (bool, optional): If set to :obj:`False`, the layer uses
+            :math:`PF(i) = \mathbf{W} f_i` (an ablation). (default: :obj:`True`)
+        num_cells (int, optional): Number of grid cells embedded by :math:`PE`.
+            (default: :obj:`49`)
+        negative_slope (float, optional): LeakyReLU angle of the negative slope.
+            (default: :obj:`0.2`)
+        dropout (float, optional): Dropout probability of the normalized attention
+            coefficients during training. (default: :obj:`0.0`)
+        act (str or Callable, optional): The non-linearity :math:`\sigma`.
+            (default: :obj:`"elu"`)
+        bias (bool, optional): If set to :obj:`False`, the layer will not learn the
+            additive bias :math:`\mathbf{b}`. (default: :obj:`True`)
+        **kwargs (optional): Additional arguments of
+            :class:`torch_geometric.nn.conv.MessagePassing`.
+
+    Shapes:
+        - **inputs:**
+          node features :math:`(|\mathcal{V}|, F_{in})`,
+          edge indices :math:`(2, |\mathcal{E}|)`,
+          cell indices :math:`(|\mathcal{V}|)` (needed when
+          :obj:`pos_embedding=True`),
+          edge distances :math:`(|\mathcal{E}|)` [m] (needed unless
+          :obj:`beta="none"`)
+        - **outputs:** node features :math:`(|\mathcal{V}|, F_{out})` or
+          :math:`((|\mathcal{V}|, F_{out}), ((2, |\mathcal{E}| + |\mathcal{V}|),
+          (|\mathcal{E}| + |\mathcal{V}|)))` if :obj:`return_attention_weights=True`
+    """
+
+    def __init__(
+        self,
+        in_channels: int,
+        out_channels: int,
+        r_fov: float = 2.5,
+        beta: str = "paper",
+        pos_embedding: bool = True,
+        num_cells: int = 49,
+        negative_slope: float = 0.2,
+        dropout: float = 0.0,
+        act: Union[str, torch.nn.Module] = "elu",
+        bias: bool = True,
+        **kwargs,
+    ):
+        kwargs.setdefault("aggr", "add")
+        super().__init__(node_dim=0, **kwargs)
+        if beta not in VARIANTS:
+            raise ValueError(f"unknown beta variant {beta!r}: choose one of {', '.join(VARIANTS)}")
+        if not r_fov > 0:
+            raise ValueError(f"r_fov must be > 0, got {r_fov!r}")
+
+        self.in_channels = in_channels
+        self.out_channels = out_channels
+        self.r_fov = float(r_fov)
+        self.beta = beta
+        self.pos_embedding = bool(pos_embedding)
+        self.num_cells = num_cells
+        self.negative_slope = negative_slope
+        self.dropout = dropout
+
+        self.lin = Linear(in_channels, out_channels, bias=False,
+                          weight_initializer="glorot")
+        self.pos_emb = Embedding(num_cells, out_channels) if self.pos_embedding else None
+        self.att_dst = Parameter(torch.empty(1, out_channels))
+        self.att_src = Parameter(torch.empty(1, out_channels))
+        self.lin2 = Linear(out_channels, out_channels, bias=False,
+                           weight_initializer="glorot")
+        if bias:
+            self.bias = Parameter(torch.empty(out_channels))
+        else:
+            self.register_parameter("bias", None)
+        self.act = activation_resolver(act)
+
+        self.reset_parameters()
+
+    def reset_parameters(self):
+        super().reset_parameters()
+        self.lin.reset_parameters()
+        if self.pos_emb is not None:
+            torch.nn.init.normal_(self.pos_emb.weight, std=self.out_channels**-0.5)
+        glorot(self.att_dst)
+        glorot(self.att_src)
+        self.lin2.reset_parameters()
+        zeros(self.bias)
+
+    def forward(
+        self,
+        x: Tensor,
+        edge_index: Adj,
+        cell: OptTensor = None,
+        dist: OptTensor = None,
+        return_attention_weights: Optional[bool] = None,
+    ) -> Union[Tensor, Tuple[Tensor, Tuple[Tensor, Tensor]]]:
+        r"""Runs the forward pass of the module.
+
+        Args:
+            x (torch.Tensor): The node features :math:`f_i`.
+            edge_index (torch.Tensor): The edge indices, source row 0, target
+                row 1.
+            cell (torch.Tensor, optional): The grid cell :math:`P(i)` of each
+                node, long in :obj:`[0, num_cells)`. (default: :obj:`None`)
+            dist (torch.Tensor, optional): The distance :math:`r_{ij}` [m] of each
+                edge. (default: :obj:`None`)
+            return_attention_weights (bool, optional): If set to :obj:`True`,
+                also returns :obj:`(edge_index, alpha)` with the self loops that
+                the layer added (they come last). (default: :obj:`None`)
+        """
+        num_nodes = x.size(0)
+        pf = self.lin(x)
+        if self.pos_emb is not None:
+            if cell is None:
+                raise ValueError("GIWTConv with pos_embedding=True needs the node cells")
+            pf = pf + self.pos_emb(cell)
+
+        if self.beta != "none" and dist is None:
+            raise ValueError(f"GIWTConv with beta={self.beta!r} needs the edge distances")
+        if dist is None:
+            dist = x.new_zeros(edge_index.size(1))
+        edge_index, dist = remove_self_loops(edge_index, dist)
+        edge_index, _ = add_self_loops(edge_index, num_nodes=num_nodes)
+        beta = torch.cat([  # beta(i, i) = 0 on the self loops, which come last
+            info_gain_weight(dist, self.r_fov, self.beta).to(pf.dtype),
+            pf.new_zeros(num_nodes),
+        ])
+
+        alpha_dst = (pf * self.att_dst).sum(dim=-1)
+        alpha_src = (pf * self.att_src).sum(dim=-1)
+        alpha = self.edge_updater(edge_index, alpha=(alpha_src, alpha_dst))
+
+        out = self.propagate(edge_index, x=self.lin2(pf), coef=alpha + beta)
+        if self.bias is not None:
+            out = out + self.bias
+        out = self.act(out)
+
+        if return_attention_weights:
+            return out, (edge_index, alpha)
+        return out
+
+    def edge_update(self, alpha_j: Tensor, alpha_i: Tensor, index: Tensor,
+                    ptr: OptTensor, dim_size: Optional[int]) -> Tensor:
+        alpha = F.leaky_relu(alpha_j + alpha_i, self.negative_slope)
+        alpha = softmax(alpha, index, ptr, dim_size)
+        return F.dropout(alpha, p=self.dropout, training=self.training)
+
+    def message(self, x_j: Tensor, coef: Tensor) -> Tensor:
+        return coef.unsqueeze(-1) * x_j
+
+    def __repr__(self) -> str:
+        return (f"{self.__class__.__name__}({self.in_channels}, {self.out_channels}, "
+                f"beta={self.beta!r}, pos_embedding={self.pos_embedding})")

@@ -1,0 +1,186 @@
+"""Tests of the GIWT message-passing layer (STYLE 12): toy graphs, options, exact maths."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from giwt.models import GIWTConv
+
+R_FOV = 2.5  # [m]
+VARIANTS = ["paper", "taylor", "geometric", "none"]
+
+
+def toy_graph(seed: int = 0):
+    """Five nodes: a star 1..4 -> 0 plus the edges 0 -> 1 and 2 -> 3, random features."""
+    gen = torch.Generator().manual_seed(seed)
+    x = torch.randn(5, 16, generator=gen)
+    edge_index = torch.tensor([[1, 2, 3, 4, 0, 2], [0, 0, 0, 0, 1, 3]])
+    dist = torch.rand(edge_index.size(1), generator=gen) * R_FOV  # [m]
+    cell = torch.tensor([24, 3, 17, 30, 48])
+    return x, edge_index, cell, dist
+
+
+def beta_by_hand(r: float, variant: str) -> float:
+    """The SPEC D9 formulas written out for one distance r [m]."""
+    if variant == "none":
+        return 0.0
+    if variant == "taylor":
+        q = min(r / R_FOV, 1.0)
+        return 4 * q / math.pi - 2 * q**3 / (3 * math.pi)
+    q = min(r / (2 * R_FOV if variant == "geometric" else R_FOV), 1.0)
+    return 1 - 2 * math.acos(q) / math.pi + 2 * q * math.sqrt(1 - q * q) / math.pi
+
+
+def dense_reference(conv: GIWTConv, x, edge_index, cell, dist) -> torch.Tensor:
+    """h_i = ELU(sum_k (alpha(i,k) + beta(i,k)) W2 PF(k) + b), node by node, by hand."""
+    pf = x @ conv.lin.weight.T
+    if conv.pos_embedding:
+        pf = pf + conv.pos_emb.weight[cell]
+    v = pf @ conv.lin2.weight.T
+    out = []
+    for i in range(x.size(0)):
+        into_i = [e for e in range(edge_index.size(1)) if int(edge_index[1, e]) == i]
+        ks = [i] + [int(edge_index[0, e]) for e in into_i]
+        betas = [0.0] + [beta_by_hand(float(dist[e]), conv.beta) for e in into_i]
+        scores = torch.stack([
+            F.leaky_relu((conv.att_dst[0] * pf[i]).sum() + (conv.att_src[0] * pf[k]).sum(),
+                         conv.negative_slope) for k in ks])
+        alpha = torch.softmax(scores, dim=0)
+        coef = alpha + torch.tensor(betas)
+        out.append(F.elu((coef[:, None] * v[ks]).sum(0) + conv.bias))
+    return torch.stack(out)
+
+
+class TestGIWTConvOptions:
+    """Shapes, repr, attention normalisation and repeatability over every option."""
+
+    @pytest.mark.parametrize("beta", VARIANTS)
+    @pytest.mark.parametrize("pos_embedding", [True, False])
+    def test_repr_and_shape(self, beta, pos_embedding):
+        """str(layer) names the options; the output is (|V|, F_out)."""
+        conv = GIWTConv(16, 32, r_fov=R_FOV, beta=beta, pos_embedding=pos_embedding)
+        assert str(conv) == f"GIWTConv(16, 32, beta='{beta}', pos_embedding={pos_embedding})"
+        x, edge_index, cell, dist = toy_graph()
+        assert conv(x, edge_index, cell=cell, dist=dist).shape == (5, 32)
+
+    @pytest.mark.parametrize("beta", VARIANTS)
+    @pytest.mark.parametrize("pos_embedding", [True, False])
+    def test_attention_sums_to_one_per_target(self, beta, pos_embedding):
+        """alpha over {i} + N(i) sums to 1 for every node, self loops included last."""
+        conv = GIWTConv(16, 16, r_fov=R_FOV, beta=beta, pos_embedding=pos_embedding)
+        x, edge_index, cell, dist = toy_graph()
+        _, (ei, alpha) = conv(x, edge_index, cell=cell, dist=dist, return_attention_weights=True)
+        assert ei.shape == (2, edge_index.size(1) + 5)
+        assert torch.equal(ei[:, -5:], torch.arange(5).repeat(2, 1))
+        sums = torch.zeros(5).index_add_(0, ei[1], alpha)
+        torch.testing.assert_close(sums, torch.ones(5))
+        assert (alpha > 0).all()
+
+    @pytest.mark.parametrize("beta", VARIANTS)
+    def test_fixed_seed_repeats(self, beta):
+        """The same seed gives the same weights and the same output."""
+        x, edge_index, cell, dist = toy_graph()
+        outs = []
+        for _ in range(2):
+            torch.manual_seed(7)
+            conv = GIWTConv(16, 16, r_fov=R_FOV, beta=beta)
+            outs.append(conv(x, edge_index, cell=cell, dist=dist))
+        assert torch.equal(outs[0], outs[1])
+
+
+class TestGIWTConvMaths:
+    """The layer computes the paper's equations exactly."""
+
+    @pytest.mark.parametrize("beta", VARIANTS)
+    @pytest.mark.parametrize("pos_embedding", [True, False])
+    def test_matches_dense_reference(self, beta, pos_embedding):
+        """Output equals the node-by-node evaluation of PF, alpha, beta and h."""
+        torch.manual_seed(0)
+        conv = GIWTConv(16, 8, r_fov=R_FOV, beta=beta, pos_embedding=pos_embedding)
+        torch.nn.init.normal_(conv.bias)  # a non-zero bias must sit inside sigma
+        x, edge_index, cell, dist = toy_graph(1)
+        with torch.no_grad():
+            got = conv(x, edge_index, cell=cell, dist=dist)
+            want = dense_reference(conv, x, edge_index, cell, dist)
+        torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-5)
+
+    def test_isolated_node_keeps_its_own_feature(self):
+        """With no edges, alpha(i,i) = 1 and beta(i,i) = 0: h = ELU(W2 PF(i) + b)."""
+        torch.manual_seed(0)
+        conv = GIWTConv(16, 8, r_fov=R_FOV)
+        x, _, cell, _ = toy_graph()
+        empty = torch.empty(2, 0, dtype=torch.long)
+        with torch.no_grad():
+            got = conv(x, empty, cell=cell, dist=torch.empty(0))
+            pf = conv.lin(x) + conv.pos_emb(cell)
+            want = F.elu(conv.lin2(pf) + conv.bias)
+        torch.testing.assert_close(got, want)
+
+    def test_given_self_loops_are_replaced(self):
+        """A self loop in the input (with a distance) changes nothing: beta(i,i) stays 0."""
+        torch.manual_seed(0)
+        conv = GIWTConv(16, 8, r_fov=R_FOV)
+        x, edge_index, cell, dist = toy_graph()
+        loops = torch.cat([edge_index, torch.tensor([[0, 2], [0, 2]])], dim=1)
+        loop_dist = torch.cat([dist, torch.tensor([2.0, 1.0])])
+        torch.testing.assert_close(conv(x, loops, cell=cell, dist=loop_dist),
+                                   conv(x, edge_index, cell=cell, dist=dist))
+
+    def test_beta_raises_far_neighbours_weight(self):
+        """With the paper's beta, moving a neighbour from 0 m to R_FOV adds W2 PF(j)."""
+        torch.manual_seed(0)
+        conv = GIWTConv(16, 8, r_fov=R_FOV, act=torch.nn.Identity())
+        x = torch.randn(2, 16)
+        edge_index = torch.tensor([[1], [0]])
+        cell = torch.tensor([24, 25])
+        with torch.no_grad():
+            near = conv(x, edge_index, cell=cell, dist=torch.tensor([0.0]))
+            far = conv(x, edge_index, cell=cell, dist=torch.tensor([R_FOV]))
+            v1 = conv.lin2(conv.lin(x[1]) + conv.pos_emb(cell[1]))
+        torch.testing.assert_close(far[0] - near[0], v1, rtol=1e-5, atol=1e-5)
+
+    def test_without_pos_embedding_cells_do_not_matter(self):
+        """pos_embedding=False ignores the cells (and needs none)."""
+        torch.manual_seed(0)
+        conv = GIWTConv(16, 8, r_fov=R_FOV, pos_embedding=False)
+        x, edge_index, cell, dist = toy_graph()
+        torch.testing.assert_close(conv(x, edge_index, cell=cell, dist=dist),
+                                   conv(x, edge_index, dist=dist))
+        with_pe = GIWTConv(16, 8, r_fov=R_FOV, pos_embedding=True)
+        assert not torch.allclose(with_pe(x, edge_index, cell=cell, dist=dist),
+                                  with_pe(x, edge_index, cell=cell.flip(0), dist=dist))
+
+    def test_gradients_reach_every_parameter(self):
+        """Every weight (W, PE, a, W2, b) receives a gradient."""
+        torch.manual_seed(0)
+        conv = GIWTConv(16, 8, r_fov=R_FOV)
+        x, edge_index, cell, dist = toy_graph()
+        conv(x, edge_index, cell=cell, dist=dist).square().sum().backward()
+        for name, p in conv.named_parameters():
+            assert p.grad is not None and p.grad.abs().sum() > 0, name
+
+
+class TestGIWTConvErrors:
+    """Bad options and missing inputs are refused with a clear message."""
+
+    def test_unknown_beta(self):
+        """An unknown beta variant names the valid ones."""
+        with pytest.raises(ValueError, match="paper, taylor, geometric, none"):
+            GIWTConv(16, 16, beta="exact")
+
+    def test_missing_dist(self):
+        """beta != none needs the edge distances."""
+        x, edge_index, cell, _ = toy_graph()
+        with pytest.raises(ValueError, match="distances"):
+            GIWTConv(16, 16)(x, edge_index, cell=cell)
+        assert GIWTConv(16, 16, beta="none")(x, edge_index, cell=cell).shape == (5, 16)
+
+    def test_missing_cell(self):
+        """pos_embedding=True needs the node cells."""
+        x, edge_index, _, dist = toy_graph()
+        with pytest.raises(ValueError, match="cells"):
+            GIWTConv(16, 16)(x, edge_index, dist=dist)
