@@ -69,7 +69,7 @@ def _train_epoch(model, store, opt, batch_size, device, rng) -> dict[str, float]
         loss = torch.nn.functional.cross_entropy(logits, batch.y)
         loss.backward()
         opt.step()
-        loss_sum += float(loss) * batch.num_graphs
+        loss_sum += float(loss.detach()) * batch.num_graphs
         correct += int((logits.argmax(1) == batch.y).sum())
     return {"loss": loss_sum / len(store), "acc": correct / len(store)}
 
