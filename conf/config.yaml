@@ -19,9 +19,11 @@ defaults:
   - fov: default
   - report: default
   - profile: quick
-  - experiment: null
   - optional local: default
   - debug: null
+
+# Experiments are appended with +experiment=NAME (the issue's documented command), so the
+# defaults list has no `experiment: null` entry (Hydra refuses + on an existing entry).
 
 # Seeds python, numpy and torch in every stage (STYLE 10).
 seed: 0

@@ -44,6 +44,7 @@ def compose_cfg(overrides: Sequence[str] = (), validate: bool = True) -> DictCon
     """
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
+    import yaml
     from hydra.errors import HydraException
 
     overrides = list(overrides)
@@ -57,7 +58,7 @@ def compose_cfg(overrides: Sequence[str] = (), validate: bool = True) -> DictCon
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
             cfg = compose(config_name="config", overrides=overrides)
-    except HydraException as err:  # unknown group option, bad override syntax
+    except (HydraException, ValueError, yaml.YAMLError) as err:  # unknown option, bad syntax, bad YAML
         raise ConfigError(f"invalid config override {overrides}: {err}") from err
     OmegaConf.resolve(cfg)
     if validate:
