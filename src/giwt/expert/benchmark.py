@@ -46,26 +46,33 @@ def make_queries(n_queries: int, size: int, seed: int, cfg=None) -> list[tuple]:
     return queries
 
 
-def benchmark_shortest_path(n_queries: int = 20, size: int = 400, seed: int = 0) -> dict:
+def benchmark_shortest_path(n_queries: int = 20, size: int = 400, seed: int = 0,
+                            repeats: int = 5) -> dict:
     """Queries per second of :func:`shortest_path` and of the heapq reference.
 
-    The numba kernel is compiled (or loaded from its cache) before the clock starts.
+    The numba kernel is compiled (or loaded from its cache) before the clock starts. Its
+    pass over the queries takes milliseconds, so it is timed ``repeats`` times and the
+    median pass is reported (the reference's single pass takes about a second).
 
     Args:
         n_queries: number of start/goal queries (one generated scene each).
         size: grid side [cells] (400 = the 20 m map at 0.05 m).
         seed: base seed.
+        repeats: timed passes of the numba planner over all queries.
 
     Returns:
         dict with ``n_queries``, ``size``, ``numba_qps``, ``reference_qps``, ``ratio``
-        (numba over reference), ``numba_s`` and ``reference_s`` (total seconds), and
+        (numba over reference), ``numba_s`` and ``reference_s`` (seconds per pass over all queries), and
         ``lengths_equal`` (True when both agree on every length to 1e-9).
     """
     queries = make_queries(n_queries, size, seed)
     shortest_path(*queries[0])  # compile / load the cache outside the timing
-    t0 = time.perf_counter()
-    fast = [shortest_path(*q)[1] for q in queries]
-    t_fast = time.perf_counter() - t0
+    passes = []
+    for _ in range(max(int(repeats), 1)):
+        t0 = time.perf_counter()
+        fast = [shortest_path(*q)[1] for q in queries]
+        passes.append(time.perf_counter() - t0)
+    t_fast = float(np.median(passes))
     t0 = time.perf_counter()
     ref = [shortest_path_reference(*q)[1] for q in queries]
     t_ref = time.perf_counter() - t0
