@@ -59,7 +59,7 @@ def assert_valid_path(free: np.ndarray, path: np.ndarray, start, goal, length: f
     total = 0.0
     for (i, j), (di, dj) in zip(path[:-1], steps):
         if di and dj:
-            assert free[i + di, j] and free[i, j + dj], f"corner cut at {(i, j)} -> {(i + di, j + dj)}"
+            assert free[i + di, j] and free[i, j + dj], f"corner cut at {(i, j)}"
             total += math.sqrt(2.0)
         else:
             total += 1.0

@@ -62,8 +62,8 @@ def benchmark_shortest_path(n_queries: int = 20, size: int = 400, seed: int = 0,
 
     Returns:
         dict with ``n_queries``, ``size``, ``numba_qps``, ``reference_qps``, ``ratio``
-        (numba over reference), ``numba_s`` and ``reference_s`` (seconds per pass over all queries), and
-        ``lengths_equal`` (True when both agree on every length to 1e-9).
+        (numba over reference), ``numba_s`` and ``reference_s`` (seconds per pass over
+        all queries), and ``lengths_equal`` (True when both agree on every length to 1e-9).
     """
     queries = make_queries(n_queries, size, seed)
     shortest_path(*queries[0])  # compile / load the cache outside the timing
