@@ -14,6 +14,15 @@ R_FOV = 2.5  # [m]
 VARIANTS = ["paper", "taylor", "geometric", "none"]
 
 
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    """One intra-op thread: OpenMP threads on tiny tensors contend on a shared CPU."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 def toy_graph(seed: int = 0):
     """Five nodes: a star 1..4 -> 0 plus the edges 0 -> 1 and 2 -> 3, random features."""
     gen = torch.Generator().manual_seed(seed)

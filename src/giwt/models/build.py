@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import functools
 import inspect
 import logging
 from collections.abc import Mapping
@@ -30,12 +32,10 @@ def model_cfg(name: str, **overrides: Any) -> dict[str, Any]:
         ValueError: unknown model name (the message lists the valid ones), or an override
             key that the model config does not have.
     """
-    from giwt.config import compose_cfg
-
     names = model_names()
     if name not in names:
         raise ValueError(f"unknown model {name!r}: choose one of {', '.join(names)}")
-    cfg = OmegaConf.to_container(compose_cfg([f"model={name}"]).model, resolve=True)
+    cfg = copy.deepcopy(_composed_model_cfg(name))
     unknown = sorted(set(overrides) - set(cfg))
     if unknown:
         raise ValueError(
@@ -44,6 +44,14 @@ def model_cfg(name: str, **overrides: Any) -> dict[str, Any]:
         )
     cfg.update(overrides)
     return cfg
+
+
+@functools.lru_cache(maxsize=None)
+def _composed_model_cfg(name: str) -> dict[str, Any]:
+    """``compose_cfg([f"model={name}"]).model`` as a plain dict, composed once per process."""
+    from giwt.config import compose_cfg
+
+    return OmegaConf.to_container(compose_cfg([f"model={name}"]).model, resolve=True)
 
 
 def build_model(name: str, **overrides: Any) -> nn.Module:
