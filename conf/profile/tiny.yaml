@@ -16,4 +16,5 @@ eval:
   table3_maps: 3
 fov:
   radii: [1.5, 2.5]
-  datasets: [ds1]
+  datasets: [ds4]
+  max_epochs: 2

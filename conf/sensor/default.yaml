@@ -4,5 +4,5 @@ beams: 360
 r_fov: 2.5                  # [m]
 height: 0.2                 # [m] scan plane
 robots_in_scan: false       # SPEC D4
-map_size: 101               # local map cells per side (2 r_fov / res + 1)
+map_size: ${giwt_map_cells:${sensor.r_fov},${sensor.map_resolution}}  # 2 r_fov / res + 1 (101 at 2.5 m)
 map_resolution: 0.05        # [m]

@@ -7,3 +7,4 @@ device: auto               # auto|cpu|cuda
 threads: 1                 # torch intra-op threads on CPU
 seeds: [0]                 # seeds trained per (dataset, model) by the workflow
 group: null                # MLflow tag grouping runs of one sweep (set by the workflow)
+experiment: train          # MLflow experiment (logger.experiments key): train, or fov for sweep points

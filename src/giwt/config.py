@@ -29,6 +29,10 @@ if not OmegaConf.has_resolver("giwt_cwd"):
     # paths.root_dir defaults to the working directory (os.getcwd, not $PWD, which a
     # parent process may have left stale).
     OmegaConf.register_new_resolver("giwt_cwd", os.getcwd)
+if not OmegaConf.has_resolver("giwt_map_cells"):
+    # local maps span [-r_fov, r_fov] at map_resolution: 2 r_fov / res + 1 cells (101 at 2.5 m)
+    OmegaConf.register_new_resolver(
+        "giwt_map_cells", lambda r_fov, res: int(round(2 * float(r_fov) / float(res))) + 1)
 
 
 class ConfigError(ValueError):

@@ -134,6 +134,47 @@ def get_rollout_files(kind):
     )
 
 
+def get_fov_train_inputs(wildcards):
+    """The three splits of one dataset built at the sweep radius."""
+    return expand(
+        f"{DATA}/datasets/{{dataset}}/{{fov}}/{{split}}.npz",
+        dataset=wildcards.dataset,
+        fov=wildcards.fov,
+        split=["train", "test", "val"],
+    )
+
+
+def get_fov_train_overrides(wildcards, output):
+    """Hydra CLI arguments of one FOV-sweep training run (an MLflow run of giwt-fov)."""
+    args = get_overrides(
+        f"data={wildcards.dataset}",
+        f"model={wildcards.model}",
+        f"seed={wildcards.seed}",
+        f"sensor.r_fov={wildcards.fov[1:]}",
+        f"trainer.max_epochs={CFG.fov.max_epochs}",
+        "trainer.experiment=fov",
+        f"trainer.group=fov-{CFG.profile}",
+        f"hydra.run.dir={os.path.dirname(output.metrics)}",
+    )
+    return " ".join(shlex.quote(a) for a in args)
+
+
+def get_fov_metrics():
+    """Metrics of every FOV-sweep point."""
+    return expand(
+        f"{RUNS}/fov/{{dataset}}/{{fov}}/{{model}}/seed{{seed}}/metrics.json",
+        dataset=list(CFG.fov.datasets),
+        fov=[fov_tag(r) for r in CFG.fov.radii],
+        model=list(CFG.fov.models),
+        seed=list(CFG.fov.seeds),
+    )
+
+
 def get_final_output():
     """Everything `snakemake all` builds."""
-    return get_dataset_files() + rules.table1.output + rules.rollout_tables.output
+    return (
+        get_dataset_files()
+        + rules.table1.output
+        + rules.rollout_tables.output
+        + rules.fov_sweep.output
+    )

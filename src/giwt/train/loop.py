@@ -122,7 +122,9 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
             "group": group or "single"}
     run_name = f"{cfg.data.name}-{cfg.model.name}-seed{cfg.seed}"
     history, best, best_state, best_epoch, stale = [], -1.0, None, -1, 0
-    with mlflow_run(cfg, "train", run_name, params=cfg, tags=tags) as mlflow:
+    stage = str(cfg.trainer.get("experiment", "train"))
+    tags["r_fov"] = float(cfg.sensor.r_fov)
+    with mlflow_run(cfg, stage, run_name, params=cfg, tags=tags) as mlflow:
         for epoch in range(int(cfg.trainer.max_epochs)):
             tr = _train_epoch(model, splits["train"], opt, bs, device, rng)
             va = evaluate(model, splits["val"], bs, device)

@@ -1,0 +1,33 @@
+# FOV sweep (SPEC 7): data regenerated at each perception radius, every model trained on it.
+
+
+rule fov_train:
+    input:
+        ready=rules.mlflow_init.output.ready,
+        splits=get_fov_train_inputs,
+    output:
+        metrics=f"{RUNS}/fov/{{dataset}}/{{fov}}/{{model}}/seed{{seed}}/metrics.json",
+        checkpoint=f"{RUNS}/fov/{{dataset}}/{{fov}}/{{model}}/seed{{seed}}/checkpoint.pt",
+    log:
+        f"{LOGS}/fov/{{dataset}}_{{fov}}_{{model}}_seed{{seed}}.log",
+    benchmark:
+        f"{LOGS}/benchmarks/fov/{{dataset}}_{{fov}}_{{model}}_seed{{seed}}.tsv"
+    params:
+        overrides=get_fov_train_overrides,
+    shell:
+        "python -m giwt.train {params.overrides} > {log} 2>&1"
+
+
+rule fov_sweep:
+    input:
+        metrics=get_fov_metrics(),
+    output:
+        csv=f"{RESULTS}/figures/fov_sweep.csv",
+    log:
+        f"{LOGS}/report/fov_sweep.log",
+    benchmark:
+        f"{LOGS}/benchmarks/report/fov_sweep.tsv"
+    params:
+        overrides=get_overrides(),
+    script:
+        "../scripts/fov_sweep.py"
