@@ -6,11 +6,13 @@ theta_1: 10.0              # [deg] margin; key point when no safe |theta| < pi/2
 r_goal: 0.3                # [m]
 # Choices the paper leaves open (SPEC 6); each is named in giwt.planner.dhbug.
 v_safe_min: 0.1            # [m/s] a direction is "safe" when its safe speed (eq. 2) is at least this
-v_follow: 0.3              # [m/s] E/F follow the most obstacle-side direction at this safe speed
+follow_dist: 0.30          # [m] E/F keep this range to the followed obstacle (corridor half-width)
+follow_lookahead: 0.6      # [m] E/F corridor length: steering ~ (range - follow_dist) / lookahead
 w_turn: 1.0                # [rad/s] C/D turn-in-place rate (clipped to robot.w_max)
 leave_margin: 0.1          # [m] leave only this much closer to the goal than the hit point (DistBug/Bug2)
 loop_radius: 0.5           # [m] back this close to the hit point ...
-loop_winding: 300.0        # [deg] ... after turning this far while following: unreachable
+loop_winding: 300.0        # [deg] ... after turning this far while following ...
+loop_min_length: 2.0       # [m] ... and driving at least this far: unreachable
 follow_lost_dist: 1.0      # [m] nothing this close while following: back to A
 safety_dist: 1.2           # [m] collision avoidance: wait for a higher-priority robot this close
 goal_fix_tol: 1.0e-8       # bearing triangulation of the goal: det > tol trace^2

@@ -1,0 +1,34 @@
+"""Sim stage (SPEC 6): the multi-robot simulator and the rollout episodes.
+
+- :func:`run_episode` rolls out the DHbug team on a scene with a turn policy and returns an
+  :class:`EpisodeResult` (per-robot trajectories, mode traces, key-point decisions with the
+  expert label, collisions).
+- :class:`MultiRobotSim` is the vectorised unicycle simulator with exact collision checks.
+- :func:`benchmark_rtf` measures the real-time factor of a Task II episode (SPEC 9).
+- ``python -m giwt.sim scene=PATH policy=NAME [checkpoint=PATH] [moving=all] ...`` prints
+  the result as JSON.
+"""
+
+from giwt.sim.episode import (
+    TRACE_LETTERS,
+    EpisodeResult,
+    RobotResult,
+    benchmark_rtf,
+    check_episode_inputs,
+    main,
+    plot_episode,
+    run_episode,
+)
+from giwt.sim.simulator import MultiRobotSim
+
+__all__ = [
+    "TRACE_LETTERS",
+    "EpisodeResult",
+    "MultiRobotSim",
+    "RobotResult",
+    "benchmark_rtf",
+    "check_episode_inputs",
+    "main",
+    "plot_episode",
+    "run_episode",
+]

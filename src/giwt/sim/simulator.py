@@ -1,0 +1,157 @@
+"""Vectorised multi-robot simulator: unicycle kinematics, lidar, exact collision checks (SPEC 6).
+
+Every robot is a disc of ``robot.radius``. A step applies the limits 0 <= v <= v_max,
+|w| <= w_max and |dv/dt| <= a_max to the commands, integrates the unicycle exactly (an arc
+of radius v / w over dt), and then checks, for all robots at once, that no two robots
+overlap (centre distance < 2 radius) and that no robot touches an obstacle or wall
+(clearance < radius). Violations are counted, never corrected: a colliding robot is not
+pushed back.
+
+Scans come from the ``sensor.backend`` lidar (``fast`` by default), one ``scan_many`` call
+per step for the robots that moved; a robot that has not moved keeps its scan (the scene
+is static and teammates are not drawn into scans, SPEC D4).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def clearances(points, boxes, circles):  # pragma: no cover - compiled
+    """Exact distance [m] from each point (M, 2) to the nearest box or circle, 0 inside.
+
+    boxes (B, 5) [cx, cy, sx, sy, yaw] (walls included), circles (C, 3) [cx, cy, r].
+    """
+    m = points.shape[0]
+    out = np.empty(m)
+    for i in range(m):
+        px, py = points[i, 0], points[i, 1]
+        best = np.inf
+        for b in range(boxes.shape[0]):
+            c, s = math.cos(boxes[b, 4]), math.sin(boxes[b, 4])
+            dx, dy = px - boxes[b, 0], py - boxes[b, 1]
+            ex = max(abs(c * dx + s * dy) - 0.5 * boxes[b, 2], 0.0)
+            ey = max(abs(-s * dx + c * dy) - 0.5 * boxes[b, 3], 0.0)
+            best = min(best, math.hypot(ex, ey))
+        for k in range(circles.shape[0]):
+            d = math.hypot(px - circles[k, 0], py - circles[k, 1]) - circles[k, 2]
+            best = min(best, max(d, 0.0))
+        out[i] = best
+    return out
+
+
+@njit(cache=True)
+def integrate_unicycle(poses, v, w, dt):  # pragma: no cover - compiled
+    """Advance poses (N, 3) in place by constant (v, w) over dt: exact arcs."""
+    for i in range(poses.shape[0]):
+        th = poses[i, 2]
+        if abs(w[i]) > 1e-9:
+            r = v[i] / w[i]
+            poses[i, 0] += r * (math.sin(th + w[i] * dt) - math.sin(th))
+            poses[i, 1] -= r * (math.cos(th + w[i] * dt) - math.cos(th))
+        else:
+            poses[i, 0] += v[i] * dt * math.cos(th)
+            poses[i, 1] += v[i] * dt * math.sin(th)
+        poses[i, 2] = (th + w[i] * dt + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class MultiRobotSim:
+    """N disc robots with unicycle kinematics in a static scene.
+
+    Args:
+        scene: the :class:`giwt.world.Scene` (robots start at their starts and yaws).
+        cfg: composed config (robot limits, sensor, sim.dt).
+        lidar: a lidar to use (built from cfg.sensor when None).
+
+    Attributes:
+        poses: (N, 3) [x, y, yaw]. speeds: (N,) v [m/s]. turn_rates: (N,) w [rad/s].
+        odometer: (N,) path length driven [m]. time: [s].
+        collisions: number of collision events (a pair starting to overlap, or a robot
+            starting to touch an obstacle). events: (time, kind, i, j) of each event.
+    """
+
+    def __init__(self, scene, cfg, lidar=None) -> None:
+        from giwt.sensing import make_lidar
+
+        r, s = cfg.robot, cfg.sensor
+        self.scene = scene
+        self.n = len(scene.robots)
+        self.radius = float(r.radius)  # [m]
+        self.v_max, self.w_max, self.a_max = float(r.v_max), float(r.w_max), float(r.a_max)
+        self.dt = float(cfg.sim.dt)  # [s]
+        self.geometry = scene.geometry()
+        self.lidar = lidar if lidar is not None else make_lidar(
+            scene, backend=s.backend, beams=int(s.beams), r_fov=float(s.r_fov),
+            height=float(s.height))
+        self.poses = np.array([[*rb.start, rb.yaw] for rb in scene.robots],
+                              dtype=np.float64).reshape(self.n, 3)
+        self.goals = np.array([rb.goal for rb in scene.robots], dtype=np.float64).reshape(self.n, 2)
+        self.speeds = np.zeros(self.n)
+        self.turn_rates = np.zeros(self.n)
+        self.odometer = np.zeros(self.n)
+        self.time = 0.0
+        self.collisions = 0
+        self.events: list[tuple[float, str, int, int]] = []
+        self._pair_contact = np.zeros((self.n, self.n), dtype=bool)
+        self._wall_contact = np.zeros(self.n, dtype=bool)
+        self._scans: np.ndarray | None = None
+        self._scan_poses = np.full((self.n, 3), np.nan)
+        self.check_collisions()
+
+    # ------------------------------------------------------------------ sensing
+    def scan(self) -> np.ndarray:
+        """(N, beams) scans at the current poses; unmoved robots keep their last scan."""
+        stale = ~np.all(self._scan_poses == self.poses, axis=1)
+        if self._scans is None:
+            self._scans = self.lidar.scan_many(self.poses)
+        elif stale.any():
+            self._scans[stale] = self.lidar.scan_many(self.poses[stale])
+        self._scan_poses[stale] = self.poses[stale]
+        return self._scans
+
+    # ------------------------------------------------------------------ motion
+    def apply_limits(self, v_cmd: np.ndarray, w_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Commands clipped to the robot limits: v in [0, v_max], |dv| <= a_max dt, |w| <= w_max."""
+        dv = self.a_max * self.dt
+        v = np.clip(np.asarray(v_cmd, dtype=np.float64), self.speeds - dv, self.speeds + dv)
+        v = np.clip(v, 0.0, self.v_max)
+        w = np.clip(np.asarray(w_cmd, dtype=np.float64), -self.w_max, self.w_max)
+        return v, w
+
+    def step(self, v_cmd: np.ndarray, w_cmd: np.ndarray) -> int:
+        """Advance dt under the commands; returns the number of new collision events."""
+        v, w = self.apply_limits(v_cmd, w_cmd)
+        integrate_unicycle(self.poses, v, w, self.dt)
+        self.speeds, self.turn_rates = v, w
+        self.odometer += v * self.dt  # arc length [m]
+        self.time += self.dt
+        return self.check_collisions()
+
+    # ------------------------------------------------------------------ checks
+    def clearances(self) -> np.ndarray:
+        """(N,) exact clearance of each robot centre to the obstacles and walls [m]."""
+        boxes, circles = self.geometry
+        return clearances(np.ascontiguousarray(self.poses[:, :2]), boxes, circles)
+
+    def check_collisions(self) -> int:
+        """Count new overlaps (centre distance < 2 radius) and obstacle contacts
+        (clearance < radius); returns how many started at this step."""
+        xy = self.poses[:, :2]
+        d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+        pair = d < 2.0 * self.radius
+        np.fill_diagonal(pair, False)
+        wall = self.clearances() < self.radius
+        new = 0
+        for i, j in zip(*np.nonzero(np.triu(pair & ~self._pair_contact, 1))):
+            self.events.append((self.time, "robot", int(i), int(j)))
+            new += 1
+        for i in np.flatnonzero(wall & ~self._wall_contact):
+            self.events.append((self.time, "obstacle", int(i), -1))
+            new += 1
+        self._pair_contact, self._wall_contact = pair, wall
+        self.collisions += new
+        return new
