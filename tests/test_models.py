@@ -10,6 +10,7 @@ import torch
 from omegaconf import OmegaConf
 from torch_geometric.data import Batch, Data
 
+from giwt.config import BETA_VARIANTS
 from giwt.models import (
     CNNNet,
     GATNet,
@@ -115,7 +116,7 @@ class TestInfoGainWeight:
         assert np.array_equal(info_gain_weight(r, R_FOV, "none"), np.zeros(4))
         assert info_gain_weight(7.0, R_FOV) == pytest.approx(1.0)
 
-    @pytest.mark.parametrize("variant", ["paper", "taylor", "geometric", "none"])
+    @pytest.mark.parametrize("variant", BETA_VARIANTS)
     def test_numpy_and_torch_agree_and_keep_type(self, variant):
         """Arrays give arrays, tensors give tensors, with the same values and shape."""
         r = np.array([[0.0, 0.4], [1.25, 2.5]])
@@ -261,6 +262,22 @@ class TestForward:
         torch.nn.functional.cross_entropy(model(batch), batch.y).backward()
         opt.step()
         assert not torch.equal(before, model.encoder.fc.weight)
+
+
+    @pytest.mark.parametrize("name", MODELS)
+    def test_training_repeats_with_the_seed(self, name):
+        """Two runs of three Adam steps from the same seed end with identical logits."""
+        batch = toy_batch()
+        outs = []
+        for _ in range(2):
+            model = small_model(name, seed=3).train()
+            opt = torch.optim.Adam(model.parameters(), lr=1e-2)
+            for _ in range(3):
+                opt.zero_grad()
+                torch.nn.functional.cross_entropy(model(batch), batch.y).backward()
+                opt.step()
+            outs.append(model.eval()(batch))
+        assert torch.equal(outs[0], outs[1])
 
 
 class TestNeighbours:

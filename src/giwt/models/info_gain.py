@@ -19,8 +19,10 @@ from typing import TypeVar
 import numpy as np
 import torch
 
-#: The beta variants of SPEC D9; ``giwt.config.BETA_VARIANTS`` validates the config.
-VARIANTS = ("paper", "taylor", "geometric", "none")
+from giwt.config import BETA_VARIANTS
+
+#: The beta variants of SPEC D9 (the list the config validation uses).
+VARIANTS = BETA_VARIANTS
 
 ArrayT = TypeVar("ArrayT", np.ndarray, torch.Tensor, float)
 

@@ -8,6 +8,7 @@ of node 0 of each graph: column 0 = left, column 1 = right.
 
 from __future__ import annotations
 
+import abc
 from collections.abc import Sequence
 
 import torch
@@ -32,7 +33,7 @@ def root_index(batch: Data) -> Tensor:
     return ptr[:-1]
 
 
-class TurnNet(nn.Module):
+class TurnNet(nn.Module, abc.ABC):
     """Encoder, graph layer and direction mapper; subclasses define the graph layer.
 
     Args:
@@ -60,9 +61,9 @@ class TurnNet(nn.Module):
         """Encoded features ``(nodes, F)`` of every node: the message a robot shares."""
         return self.encoder(batch.x.float())
 
+    @abc.abstractmethod
     def graph(self, features: Tensor, batch: Data) -> Tensor:
         """The graph layer on the encoded features of every node, ``(nodes, F)``."""
-        raise NotImplementedError
 
     def root_features(self, batch: Data) -> tuple[Tensor, Tensor]:
         """Encoder and graph-layer outputs of node 0 of each graph, ``(num_graphs, F)``."""
