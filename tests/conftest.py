@@ -13,6 +13,14 @@ from giwt.config import compose_cfg
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.fixture(scope="session", autouse=True)
+def one_torch_thread():
+    """Tests train on one thread: on 2 shared cores, 2 threads are slower on small tensors."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
 @pytest.fixture(scope="package")
 def cfg_global():
     """The tiny profile on the CPU with MLflow off: what every stage test starts from."""

@@ -18,7 +18,7 @@ from giwt.utils import atomic_path
 FORMAT = "giwt-checkpoint/1"
 #: Model-config keys that must agree between a checkpoint and the config that loads it.
 ARCH_KEYS = ("name", "in_channels", "map_size", "r_fov", "encoder_channels", "feature_dim",
-             "mapper_hidden", "beta", "pos_embedding")
+             "mapper_hidden", "beta", "pos_embedding", "act", "heads", "aggr")
 
 
 class CheckpointError(ValueError):

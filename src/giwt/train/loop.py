@@ -101,13 +101,14 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
     Writes ``checkpoint.pt``, ``metrics.json``, ``config.yaml`` and ``confusion.png``
     into ``run_dir`` and, when ``logger.enabled``, an MLflow run in the train experiment.
     """
-    from giwt.models import build_model_from_cfg
+    from giwt.models import build_model_from_cfg, tune_cpu_allocator
 
     t0 = time.perf_counter()
     run_dir = Path(run_dir)
     device = pick_device(cfg.trainer.device)
     if device.type == "cpu":
         torch.set_num_threads(int(cfg.trainer.threads))
+        tune_cpu_allocator()
     seed_everything(int(cfg.seed))
     model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
     expected = {"r_fov": cfg.model.r_fov, "map_size": cfg.model.map_size}

@@ -1,0 +1,154 @@
+"""Train stage: the loop, checkpoints, the Hydra CLI (single run and multirun) and MLflow."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+from omegaconf import OmegaConf, open_dict
+
+from giwt.data.dataset import DatasetMismatchError, dataset_dir
+from giwt.data.generate import generate_scenes, generate_shard, merge_shards
+from giwt.train import CheckpointError, load_checkpoint, train
+
+
+@pytest.fixture(scope="module")
+def tiny_root(tmp_path_factory, cfg_global):
+    """A root with the tiny ds4 dataset built once for this module."""
+    root = tmp_path_factory.mktemp("root")
+    cfg = OmegaConf.create(OmegaConf.to_container(cfg_global, resolve=True))
+    with open_dict(cfg):
+        cfg.paths.data_dir = str(root / "data")
+    generate_scenes(cfg, "ds4", root / "scenes")
+    shards = [root / f"s{k}.npz" for k in range(cfg.data.shards)]
+    for k, p in enumerate(shards):
+        generate_shard(cfg, "ds4", k, root / "scenes", p)
+    merge_shards(cfg, "ds4", shards, dataset_dir(cfg, "ds4"))
+    return root
+
+
+@pytest.fixture
+def tcfg(cfg, tiny_root):
+    """The tiny config reading the module's dataset, trained on ds4."""
+    with open_dict(cfg):
+        cfg.paths.data_dir = str(tiny_root / "data")
+        cfg.data.name, cfg.data.datasets = "ds4", ["ds4"]
+    return cfg
+
+
+class TestTrainLoop:
+    """Seeded, repeatable training with checkpoints that carry their config."""
+
+    def test_repeatable(self, tcfg, tmp_path):
+        """Two runs with one seed give identical metrics and weights."""
+        m1, o1 = train(tcfg, tmp_path / "a")
+        m2, o2 = train(tcfg, tmp_path / "b")
+        for key in ("test_acc", "val_acc", "best_epoch"):
+            assert m1[key] == m2[key]
+        assert [h["train_loss"] for h in m1["history"]] == [h["train_loss"] for h in m2["history"]]
+        for (k, a), (_, b) in zip(o1["model"].state_dict().items(), o2["model"].state_dict().items()):
+            assert torch.equal(a, b), k
+        saved = json.loads((tmp_path / "a" / "metrics.json").read_text())
+        assert saved["test_acc"] == m1["test_acc"] and 0.0 <= saved["test_acc"] <= 1.0
+        assert (tmp_path / "a" / "confusion.png").stat().st_size > 0
+
+    def test_checkpoint_roundtrip_and_mismatch(self, tcfg, tmp_path):
+        """A checkpoint reloads to the same outputs; a mismatched config names both."""
+        _, objects = train(tcfg, tmp_path / "run")
+        ckpt = tmp_path / "run" / "checkpoint.pt"
+        model, mcfg = load_checkpoint(ckpt, expected_model="giwt")
+        assert mcfg["name"] == "giwt"
+        ref = objects["model"].eval()
+        from giwt.data.dataset import load_split
+
+        batch = load_split(tcfg, "test").store.batch(list(range(3)))
+        assert torch.allclose(model(batch), ref(batch), atol=1e-6)
+        with pytest.raises(CheckpointError, match="'giwt'.*'cnn'"):
+            load_checkpoint(ckpt, expected_model="cnn")
+        other = dict(mcfg, encoder_channels=[8, 16, 32])
+        with pytest.raises(CheckpointError, match="encoder_channels.*checkpoint config.*requested"):
+            load_checkpoint(ckpt, model_cfg=other)
+        (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+        with pytest.raises(CheckpointError, match="junk.pt"):
+            load_checkpoint(tmp_path / "junk.pt")
+
+
+class TestBadInput:
+    """Clear errors before any training."""
+
+    def test_missing_split(self, cfg, tmp_path):
+        """A dataset that was never built names the missing file."""
+        with open_dict(cfg):
+            cfg.data.name, cfg.data.datasets = "ds2", ["ds2"]
+        with pytest.raises(DatasetMismatchError, match="ds2.*train.npz"):
+            train(cfg, tmp_path / "x")
+        assert not (tmp_path / "x").exists()
+
+    def test_other_radius(self, tcfg, tmp_path):
+        """Data built at r_fov 2.5 are refused by a model configured for 2.0."""
+        with open_dict(tcfg):
+            tcfg.model.r_fov = 2.0
+        with pytest.raises(DatasetMismatchError, match="r_fov=2.5.*r_fov=2.0"):
+            train(tcfg, tmp_path / "x")
+
+    def test_unknown_model_cli(self, tiny_root, repo_env):
+        """python -m giwt.train model=foo fails with a message naming the option."""
+        out = subprocess.run([sys.executable, "-m", "giwt.train", "model=foo"], cwd=tiny_root,
+                             env=repo_env, capture_output=True, text=True, timeout=120)
+        assert out.returncode != 0 and "foo" in out.stderr
+        assert "Traceback" not in out.stderr
+
+
+class TestHydraCLI:
+    """The Hydra app as users type it; runs land in the MLflow store."""
+
+    def _run(self, args, root, env):
+        env = dict(env, GIWT_ROOT=str(root))
+        flags = [a for a in args if a == "-m"]
+        rest = [a for a in args if a != "-m"]
+        return subprocess.run([sys.executable, "-m", "giwt.train", *flags, "profile=tiny",
+                               "data=ds4", "trainer.device=cpu", *rest], cwd=root, env=env,
+                              capture_output=True, text=True, timeout=600)
+
+    def test_single_run_logs_mlflow(self, tiny_root, repo_env):
+        """A tiny train writes its run directory and an MLflow run with test_acc."""
+        out = self._run(["model=cnn", "seed=3"], tiny_root, repo_env)
+        assert out.returncode == 0, out.stderr[-3000:]
+        run_dir = tiny_root / "results" / "runs" / "train" / "ds4" / "cnn" / "seed3"
+        assert (run_dir / "checkpoint.pt").exists() and (run_dir / "metrics.json").exists()
+        from mlflow import MlflowClient
+
+        client = MlflowClient(f"sqlite:///{tiny_root}/results/mlflow/mlflow.db")
+        exp = client.get_experiment_by_name("giwt-train")
+        runs = client.search_runs([exp.experiment_id], "tags.model = 'cnn' and tags.seed = '3'")
+        assert len(runs) == 1
+        run = runs[0]
+        assert "test_acc" in run.data.metrics and run.data.tags["dataset"] == "ds4"
+        assert run.data.params["model.name"] == "cnn"
+        assert {a.path for a in client.list_artifacts(run.info.run_id)} >= {
+            "checkpoint.pt", "confusion.png", "config.yaml"}
+        history = client.get_metric_history(run.info.run_id, "val_acc")
+        assert len(history) == json.loads((run_dir / "metrics.json").read_text())["epochs"]
+
+    def test_multirun_ablation(self, tiny_root, repo_env):
+        """The documented ablation multirun runs every variant, grouped by one tag."""
+        out = self._run(["-m", "+experiment=giwt_ablation", "model.beta=paper,none",
+                         "model.pos_embedding=true,false", "logger.enabled=false"],
+                        tiny_root, repo_env)
+        assert out.returncode == 0, out.stderr[-3000:]
+        metrics = list((tiny_root / "results" / "runs" / "multirun").rglob("metrics.json"))
+        assert len(metrics) == 4
+
+    def test_multirun_models(self, tiny_root, repo_env):
+        """`-m model=cnn,giwt seed=0,1` trains four runs sharing the sweep's group tag."""
+        out = self._run(["-m", "model=cnn,giwt", "seed=0,1"], tiny_root, repo_env)
+        assert out.returncode == 0, out.stderr[-3000:]
+        from mlflow import MlflowClient
+
+        client = MlflowClient(f"sqlite:///{tiny_root}/results/mlflow/mlflow.db")
+        exp = client.get_experiment_by_name("giwt-train")
+        runs = client.search_runs([exp.experiment_id], "tags.group LIKE 'multirun:%'")
+        assert len(runs) == 4 and len({r.data.tags["group"] for r in runs}) == 1
