@@ -13,6 +13,7 @@ leave_margin: 0.1          # [m] leave only this much closer to the goal than th
 loop_radius: 0.5           # [m] back this close to the hit point ...
 loop_winding: 300.0        # [deg] ... after turning this far while following ...
 loop_min_length: 2.0       # [m] ... and driving at least this far: unreachable
+loop_anchor_step: 0.5      # [m] follow-path marks for loops round another boundary (then leave freely)
 follow_lost_dist: 1.0      # [m] nothing this close while following: back to A
 safety_dist: 1.2           # [m] collision avoidance: wait for a higher-priority robot this close
 goal_fix_tol: 1.0e-8       # bearing triangulation of the goal: det > tol trace^2

@@ -70,6 +70,8 @@ MODE_LETTERS = "SABCDEFGU"
 WAIT_LETTER, INACTIVE_LETTER = "W", "I"
 #: Turn sides: +1 = left (C then E), -1 = right (D then F).
 LEFT, RIGHT = 1, -1
+#: Follow-path marks kept per robot for the loop test (planner.loop_anchor_step apart).
+ANCHORS = 128
 
 
 class PlannerParams(NamedTuple):
@@ -96,6 +98,7 @@ class PlannerParams(NamedTuple):
     loop_radius: float  # [m]
     loop_winding: float  # [rad]
     loop_min_length: float  # [m]
+    loop_anchor_step: float  # [m]
     follow_lost_dist: float  # [m]
     safety_dist: float  # [m]
     disc_horizon: float  # [m] teammates farther than this are not drawn into the scan
@@ -119,6 +122,10 @@ class PlannerState(NamedTuple):
     goal_xy: np.ndarray  # (N, 2) goal in the odom frame [m]
     nearest: np.ndarray  # (N,) nearest merged range this step [m]
     spin: np.ndarray  # (N,) int64 sense of the current turn in place (0 = none)
+    anchors: np.ndarray  # (N, K, 4) follow path marks [x, y, winding, length], a ring
+    n_anchors: np.ndarray  # (N,) int64 marks recorded since following began
+    free_leave: np.ndarray  # (N,) bool: looped round another boundary; leave without the
+    #                         distance condition
 
     @classmethod
     def zeros(cls, n: int) -> PlannerState:
@@ -127,7 +134,8 @@ class PlannerState(NamedTuple):
                    np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros((n, 3)),
                    np.zeros(n, np.bool_), np.zeros((n, 3)), np.zeros((n, 2)),
                    np.zeros(n, np.int64), np.zeros((n, 2)), np.full(n, np.inf),
-                   np.zeros(n, np.int64))
+                   np.zeros(n, np.int64), np.zeros((n, ANCHORS, 4)), np.zeros(n, np.int64),
+                   np.zeros(n, np.bool_))
 
 
 class TeamArrays(NamedTuple):
@@ -359,7 +367,8 @@ def find_follow_direction(ranges, angles, close, n_close, start, side, inc,
     ``planner.follow_lookahead`` and which is safe (eq. 2). Beside a straight wall at range h this steers by about
     (h - follow_dist) / follow_lookahead toward it, a proportional distance keeper;
     round a corner it circles at follow_dist; passing an opening wider than
-    2 follow_dist it turns into it, as a Bug boundary follower must.
+    2 follow_dist it turns into it, as a Bug boundary follower must. In a passage
+    narrower than the corridor the first safe direction (eq. 2) is taken instead.
     """
     reach = math.hypot(p.follow_dist, p.follow_lookahead)
     near = np.empty(ranges.shape[0], dtype=np.int64)
@@ -369,6 +378,10 @@ def find_follow_direction(ranges, angles, close, n_close, start, side, inc,
         phi = wrap_angle(start + side * s * inc)
         if (corridor_free(ranges, angles, near, n_near, phi, p.follow_dist, p.follow_lookahead)
                 and speed_along(ranges, angles, close, n_close, phi, p) >= p.v_safe_min):
+            return phi
+    for s in range(steps):  # a passage narrower than the corridor: safe (eq. 2) is enough
+        phi = wrap_angle(start + side * s * inc)
+        if speed_along(ranges, angles, close, n_close, phi, p) >= p.v_safe_min:
             return phi
     return np.nan
 
@@ -388,12 +401,38 @@ def command_along(ranges, angles, close, n_close, phi, in_b, i, spin, p):  # pra
     if v_ahead < p.v_safe_min:
         if spin[i] == 0:
             spin[i] = 1 if phi >= 0.0 else -1
-        return 0.0, clip(spin[i] * p.w_turn, -p.w_max, p.w_max)
+        rate = p.w_turn
+        if spin[i] * phi > 0.0:
+            rate = min(rate, abs(phi) / p.dt)  # land on phi, do not jump a narrow sector
+        return 0.0, clip(spin[i] * rate, -p.w_max, p.w_max)
     spin[i] = 0
     v = min(v_ahead, p.v_max * max(math.cos(phi), 0.0))
     if in_b:
         v = min(v, speed_along(ranges, angles, close, n_close, phi, p))
     return v, clip(p.k * phi, -p.w_max, p.w_max)
+
+
+@njit(cache=True)
+def closes_loop(i, x, y, st, p):  # pragma: no cover - compiled
+    """Mark the follow path every loop_anchor_step and tell whether it has closed a loop.
+
+    A loop is closed when the robot is back within loop_radius of an earlier mark, at
+    least loop_min_length of path and loop_winding of heading change after it: it has
+    gone all the way round some boundary (not necessarily the one it met at the hit
+    point, as a follower can slip from one obstacle to the next).
+    """
+    k_max = st.anchors.shape[1]
+    if st.follow_len[i] >= st.n_anchors[i] * p.loop_anchor_step:
+        j = st.n_anchors[i] % k_max
+        st.anchors[i, j, 0], st.anchors[i, j, 1] = x, y
+        st.anchors[i, j, 2], st.anchors[i, j, 3] = st.winding[i], st.follow_len[i]
+        st.n_anchors[i] += 1
+    for j in range(min(st.n_anchors[i], k_max)):
+        if (st.follow_len[i] - st.anchors[i, j, 3] >= p.loop_min_length
+                and math.hypot(x - st.anchors[i, j, 0], y - st.anchors[i, j, 1]) < p.loop_radius
+                and abs(st.winding[i] - st.anchors[i, j, 2]) >= p.loop_winding):
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -466,6 +505,8 @@ def plan_step(ranges, a0, inc, angles, goal_bearing, goal_dist, odom, speed, act
                 st.spin[i] = 0
                 st.winding[i] = 0.0
                 st.follow_len[i] = 0.0
+                st.n_anchors[i] = 0
+                st.free_leave[i] = False
             elif not math.isnan(phi):
                 out_w[i] = clip(side * p.w_turn, -p.w_max, p.w_max)
             # else: hold still; no direction is safe whatever the heading
@@ -474,14 +515,26 @@ def plan_step(ranges, a0, inc, angles, goal_bearing, goal_dist, odom, speed, act
             start, near_side = obstacle_bearing(merged, angles, side, p.follow_lookahead)
             to_hit = math.hypot(x - st.hit[i, 0], y - st.hit[i, 1])
             leave = False
-            if st.goal_fix[i] > 0 and side * tg > 0.0:
-                d_now = math.hypot(st.goal_xy[i, 0] - x, st.goal_xy[i, 1] - y)
-                d_hit = math.hypot(st.goal_xy[i, 0] - st.hit[i, 0], st.goal_xy[i, 1] - st.hit[i, 1])
-                leave = (d_now < d_hit - p.leave_margin
-                         and speed_along(merged, angles, close, n_close, tg, p) >= p.v_safe_min)
+            if (st.goal_fix[i] > 0 or st.free_leave[i]) and side * tg > 0.0:
+                closer = st.free_leave[i]
+                if st.goal_fix[i] > 0:
+                    d_now = math.hypot(st.goal_xy[i, 0] - x, st.goal_xy[i, 1] - y)
+                    d_hit = math.hypot(st.goal_xy[i, 0] - st.hit[i, 0],
+                                       st.goal_xy[i, 1] - st.hit[i, 1])
+                    closer = closer or d_now < d_hit - p.leave_margin
+                leave = closer and speed_along(merged, angles, close, n_close, tg,
+                                               p) >= p.v_safe_min
+            looped = closes_loop(i, x, y, st, p)
             if (to_hit < p.loop_radius and abs(st.winding[i]) >= p.loop_winding
                     and st.follow_len[i] >= p.loop_min_length):
-                m = UNREACHABLE
+                m = UNREACHABLE  # all the way round the obstacle met at the hit point
+            elif looped and st.free_leave[i]:
+                m = UNREACHABLE  # round another boundary twice without a way out
+            elif looped:
+                st.free_leave[i] = True
+                st.n_anchors[i] = 0
+            if m == UNREACHABLE:
+                pass
             elif leave or near_side > p.follow_lost_dist:
                 m = MODE_A
                 out_w[i] = clip(p.k * tg, -p.w_max, p.w_max)
@@ -508,7 +561,8 @@ def planner_params(cfg) -> PlannerParams:
         follow_lookahead=float(pl.follow_lookahead), w_turn=float(pl.w_turn),
         leave_margin=float(pl.leave_margin), loop_radius=float(pl.loop_radius),
         loop_winding=math.radians(pl.loop_winding),
-        loop_min_length=float(pl.loop_min_length), follow_lost_dist=float(pl.follow_lost_dist),
+        loop_min_length=float(pl.loop_min_length),
+        loop_anchor_step=float(pl.loop_anchor_step), follow_lost_dist=float(pl.follow_lost_dist),
         safety_dist=float(pl.safety_dist), disc_horizon=float(pl.follow_lost_dist),
         goal_fix_tol=float(pl.goal_fix_tol))
 
@@ -521,7 +575,8 @@ def check_planner_cfg(cfg) -> None:
               ("v_safe_min", 0 < pl.v_safe_min <= cfg.robot.v_max),
               ("follow_dist", pl.follow_dist > 0), ("follow_lookahead", pl.follow_lookahead > 0),
               ("w_turn", pl.w_turn > 0), ("leave_margin", pl.leave_margin > 0),
-              ("loop_radius", pl.loop_radius > 0), ("loop_min_length", pl.loop_min_length >= 0), ("loop_winding", 180 < pl.loop_winding <= 360),
+              ("loop_radius", pl.loop_radius > 0), ("loop_min_length", pl.loop_min_length >= 0),
+              ("loop_anchor_step", pl.loop_anchor_step > 0), ("loop_winding", 180 < pl.loop_winding <= 360),
               ("follow_lost_dist", pl.follow_lost_dist > 0), ("safety_dist", pl.safety_dist > 0),
               ("goal_fix_tol", pl.goal_fix_tol > 0)]
     for name, ok in checks:
