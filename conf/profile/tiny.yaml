@@ -4,6 +4,7 @@ profile: tiny
 data:
   scenes: 10
   snapshots_per_scene: 2
+  shards: 1
 trainer:
   max_epochs: 2
   patience: 1

@@ -1,17 +1,25 @@
-"""Data stage (SPEC 4): star-graph samples, expert shards, 3:1:1 splits by map, the PyG dataset."""
+"""Data stage (SPEC 4): star-graph samples, expert shards, 3:1:1 splits by map, the PyG dataset.
 
-from giwt.data.dataset import DatasetMismatchError, ExpertGraphDataset, load_split
-from giwt.data.generate import generate_shard, merge_shards, split_of_scenes
-from giwt.data.graph import build_graph
-from giwt.data.store import GraphStore
+Names are imported lazily, so the light steps (scene sets) do not pay for torch.
+"""
 
-__all__ = [
-    "DatasetMismatchError",
-    "ExpertGraphDataset",
-    "GraphStore",
-    "build_graph",
-    "generate_shard",
-    "load_split",
-    "merge_shards",
-    "split_of_scenes",
-]
+import importlib
+
+_EXPORTS = {
+    "DatasetMismatchError": "giwt.data.dataset",
+    "ExpertGraphDataset": "giwt.data.dataset",
+    "load_split": "giwt.data.dataset",
+    "generate_shard": "giwt.data.generate",
+    "merge_shards": "giwt.data.generate",
+    "split_of_scenes": "giwt.data.generate",
+    "build_graph": "giwt.data.graph",
+    "GraphStore": "giwt.data.store",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'giwt.data' has no attribute {name!r}")

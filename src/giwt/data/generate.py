@@ -17,8 +17,6 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from giwt.config import dataset_spec
-from giwt.data.graph import build_graph
-from giwt.data.store import GraphStore
 from giwt.utils import atomic_dir, write_json
 from giwt.world import Scene, SceneParams, generate_scene, occupancy_grid, scene_seed
 from giwt.world.generate import free_components, redraw_robots
@@ -52,11 +50,12 @@ def generate_scenes(cfg: DictConfig, dataset: str, out_dir: str | Path) -> dict:
     return summary
 
 
-def expert_samples(scene: Scene, scene_index: int, cfg: DictConfig, store: GraphStore) -> int:
+def expert_samples(scene: Scene, scene_index: int, cfg: DictConfig, store) -> int:
     """Label every key point of ``data.snapshots_per_scene`` robot redraws of one map.
 
     Returns the number of graphs appended to ``store``.
     """
+    from giwt.data.graph import build_graph
     from giwt.expert import expert_label, is_key_point
     from giwt.sensing import comm_neighbours, make_lidar
 
@@ -106,6 +105,8 @@ def store_attrs(cfg: DictConfig) -> dict:
 def generate_shard(cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | Path,
                    out_path: str | Path) -> dict:
     """Label the scenes ``shard, shard + shards, ...`` of a dataset into one store file."""
+    from giwt.data.store import GraphStore
+
     if not 0 <= shard < cfg.data.shards:
         raise ValueError(f"shard={shard}: must be in [0, data.shards={cfg.data.shards})")
     files = scene_files(scenes_dir, cfg.data.scenes)
@@ -142,6 +143,8 @@ def split_of_scenes(n_scenes: int, splits, seed: int) -> np.ndarray:
 def merge_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
                  out_dir: str | Path) -> dict:
     """Merge shards into ``train/test/val.npz`` and a ``manifest.json`` (SPEC 4)."""
+    from giwt.data.store import GraphStore
+
     t0 = time.perf_counter()
     _, _, number = dataset_spec(cfg, dataset)
     store = GraphStore.concat([GraphStore.load(p) for p in shard_paths])
