@@ -90,7 +90,8 @@ class TestCompile:
 
     @needs_latexmk
     def test_compiles_to_pdf(self, tmp_path, inputs):
-        """Two tables (booktabs, multicolumn, bold, intervals) and one figure compile."""
+        """Two tables (booktabs, multicolumn, bold, intervals) and one figure compile, and a
+        rebuild gives the same bytes."""
         tex = write_paper(tmp_path / "results" / "paper" / "main.tex", inputs["tables"],
                           inputs["figures"], "GIWT reproduction", "tiny", SIZES)
         pdf = compile_paper(tex, require=True)
@@ -101,6 +102,10 @@ class TestCompile:
         assert "<../figures/fov_sweep.pdf" in log  # the figure was embedded
         assert "LaTeX Warning: Reference" not in log and "Missing character" not in log
         assert (tex.parent / "main.latexmk.log").exists()
+        first = pdf.read_bytes()
+        for suffix in (".pdf", ".aux", ".fdb_latexmk"):
+            tex.with_suffix(suffix).unlink(missing_ok=True)
+        assert compile_paper(tex, require=True).read_bytes() == first  # no build date in it
 
     @needs_latexmk
     def test_latex_error_raises_with_log(self, tmp_path):
