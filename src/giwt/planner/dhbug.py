@@ -413,13 +413,15 @@ def command_along(ranges, angles, close, n_close, phi, in_b, i, spin, p):  # pra
 
 
 @njit(cache=True)
-def closes_loop(i, x, y, st, p):  # pragma: no cover - compiled
+def closes_loop(i, x, y, side, st, p):  # pragma: no cover - compiled
     """Mark the follow path every loop_anchor_step and tell whether it has closed a loop.
 
     A loop is closed when the robot is back within loop_radius of an earlier mark, at
-    least loop_min_length of path and loop_winding of heading change after it: it has
-    gone all the way round some boundary (not necessarily the one it met at the hit
-    point, as a follower can slip from one obstacle to the next).
+    least loop_min_length of path and loop_winding of heading change *round the
+    obstacle* after it (clockwise for side +1, obstacle on the right): it has gone all
+    the way round some boundary (not necessarily the one met at the hit point, as a
+    follower can slip from one obstacle to the next). Turning the other way (round the
+    inside of a pocket or an enclosure) is not a loop round an obstacle.
     """
     k_max = st.anchors.shape[1]
     if st.follow_len[i] >= st.n_anchors[i] * p.loop_anchor_step:
@@ -430,7 +432,7 @@ def closes_loop(i, x, y, st, p):  # pragma: no cover - compiled
     for j in range(min(st.n_anchors[i], k_max)):
         if (st.follow_len[i] - st.anchors[i, j, 3] >= p.loop_min_length
                 and math.hypot(x - st.anchors[i, j, 0], y - st.anchors[i, j, 1]) < p.loop_radius
-                and abs(st.winding[i] - st.anchors[i, j, 2]) >= p.loop_winding):
+                and -side * (st.winding[i] - st.anchors[i, j, 2]) >= p.loop_winding):
             return True
     return False
 
@@ -524,8 +526,8 @@ def plan_step(ranges, a0, inc, angles, goal_bearing, goal_dist, odom, speed, act
                     closer = closer or d_now < d_hit - p.leave_margin
                 leave = closer and speed_along(merged, angles, close, n_close, tg,
                                                p) >= p.v_safe_min
-            looped = closes_loop(i, x, y, st, p)
-            if (to_hit < p.loop_radius and abs(st.winding[i]) >= p.loop_winding
+            looped = closes_loop(i, x, y, side, st, p)
+            if (to_hit < p.loop_radius and -side * st.winding[i] >= p.loop_winding
                     and st.follow_len[i] >= p.loop_min_length):
                 m = UNREACHABLE  # all the way round the obstacle met at the hit point
             elif looped and st.free_leave[i]:
