@@ -152,3 +152,20 @@ class TestHydraCLI:
         exp = client.get_experiment_by_name("giwt-train")
         runs = client.search_runs([exp.experiment_id], "tags.group LIKE 'multirun:%'")
         assert len(runs) == 4 and len({r.data.tags["group"] for r in runs}) == 1
+
+
+def test_cli_empty_split_is_clear(tiny_root, repo_env, tmp_path):
+    """An empty split stops the CLI with the file named and no traceback."""
+    from giwt.data.store import GraphStore
+
+    root = tmp_path / "r"
+    split_dir = root / "data" / "datasets" / "ds5" / "r2.5"
+    for name in ("train", "val", "test"):
+        GraphStore(attrs={"r_fov": 2.5, "map_size": 101, "resolution": 0.05,
+                          "beams": 360}).finalize().save(split_dir / f"{name}.npz")
+    env = dict(repo_env, GIWT_ROOT=str(root))
+    out = subprocess.run([sys.executable, "-m", "giwt.train", "profile=tiny", "data=ds5",
+                          "logger.enabled=false"], cwd=root, env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 2
+    assert "empty" in out.stderr + out.stdout and "Traceback" not in out.stderr

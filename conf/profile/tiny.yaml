@@ -3,7 +3,7 @@
 profile: tiny
 data:
   scenes: 10
-  snapshots_per_scene: 2
+  snapshots_per_scene: 3
   shards: 1
 trainer:
   max_epochs: 2

@@ -40,12 +40,13 @@ class ExpertGraphDataset(Dataset):
                 if have is None or abs(float(have) - float(want)) > 1e-9:
                     raise DatasetMismatchError(
                         f"{f}: built with {key}={have}, but the model config expects {key}={want}")
-            if len(store) == 0:
-                raise DatasetMismatchError(f"{f}: the split is empty (0 graphs)")
             stores.append(store)
         if not stores:
             raise DatasetMismatchError("no dataset files given")
         self.store = GraphStore.concat(stores)
+        if len(self.store) == 0:  # a pooled member may be empty, the pool may not
+            names = ", ".join(str(f) for f in files)
+            raise DatasetMismatchError(f"{names}: the split is empty (0 graphs)")
         self.files = [Path(f) for f in files]
 
     def len(self) -> int:

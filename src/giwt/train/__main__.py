@@ -1,13 +1,16 @@
 """``python -m giwt.train``: the Hydra training app (single runs and ``-m`` multiruns)."""
 
 import logging
+import sys
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from giwt.config import CONF_DIR, validate_cfg
+from giwt.config import CONF_DIR, ConfigError, validate_cfg
+from giwt.data.dataset import DatasetMismatchError
+from giwt.train.checkpoint import CheckpointError
 
 log = logging.getLogger("giwt.train")
 
@@ -18,12 +21,20 @@ def main(cfg: DictConfig) -> float:
     from giwt.train.loop import train
 
     OmegaConf.resolve(cfg)
-    validate_cfg(cfg)
+    try:
+        validate_cfg(cfg)
+    except ConfigError as err:
+        log.error("%s", err)
+        sys.exit(2)
     hc = HydraConfig.get()
     group = cfg.trainer.group
     if group is None and hc.mode == RunMode.MULTIRUN:
         group = f"multirun:{hc.sweep.dir}"  # runs of one sweep share this tag
-    metrics, _ = train(cfg, hc.runtime.output_dir, group=group)
+    try:
+        metrics, _ = train(cfg, hc.runtime.output_dir, group=group)
+    except (ConfigError, DatasetMismatchError, CheckpointError) as err:
+        log.error("%s", err)  # bad input: a clear message, not a deep traceback
+        sys.exit(2)
     log.info("test_acc=%.4f", metrics["test_acc"])
     return metrics["test_acc"]
 
