@@ -3,3 +3,5 @@ formats: [pdf, png]
 tsne_samples: 400
 tsne_perplexity: 30
 models: [cnn, sage, gat, giwt]   # rows of Table I, in order
+trajectory_policies: [right, giwt]   # the two policies drawn in the trajectories figure
+tsne_checkpoint_data: ds1            # Table I run whose GIWT checkpoint and test split feed t-SNE

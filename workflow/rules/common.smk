@@ -2,7 +2,10 @@
 # time; rules get their parameters as Hydra override strings, never as a second copy.
 import os
 import shlex
+import shutil
+import sys
 
+from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
 from giwt.config import compose_cfg, fov_tag
@@ -170,11 +173,97 @@ def get_fov_metrics():
     )
 
 
+FIGURES = ("fov_sweep", "tsne", "ft_hist", "trajectories", "mode_trace", "scene_gallery")
+
+
+def get_trajectory_files():
+    """Trajectory files of the policies drawn in the trajectories figure."""
+    return expand(
+        f"{RUNS}/eval/{{task}}/{{policy}}/shard0_trajectories.json",
+        task=list(TASK_POOLS),
+        policy=list(CFG.report.trajectory_policies),
+    )
+
+
+def get_mode_trace_file():
+    """The Task I trajectories of the last drawn policy (GIWT by default)."""
+    return f"{RUNS}/eval/I/{CFG.report.trajectory_policies[-1]}/shard0_trajectories.json"
+
+
+def get_gallery_datasets():
+    """One Task I dataset per map type A, B, C for the scene gallery."""
+    by_type = {}
+    for name, entry in CFG.data.catalog.items():
+        if entry.task == "I":
+            by_type.setdefault(entry.map_type, name)
+    return [by_type[t] for t in sorted(by_type)]
+
+
+def get_tsne_checkpoint():
+    """The Table I GIWT checkpoint whose test split feeds the t-SNE figure."""
+    return (
+        f"{RUNS}/train/{CFG.report.tsne_checkpoint_data}/giwt/"
+        f"seed{CFG.trainer.seeds[0]}/checkpoint.pt"
+    )
+
+
+def get_tsne_split():
+    """The test split of the t-SNE dataset."""
+    return f"{DATA}/datasets/{CFG.report.tsne_checkpoint_data}/{get_fov_tag()}/test.npz"
+
+
+def get_paper_tables():
+    """Every LaTeX table of the paper, in order."""
+    return [rules.table1.output.tex, rules.rollout_tables.output.table2, rules.rollout_tables.output.table3]
+
+
+def get_paper_figures():
+    """The PDF of every figure, in the order of FIGURES."""
+    return [f"{RESULTS}/figures/{name}.pdf" for name in FIGURES]
+
+
+def get_manifests():
+    """The manifests of the six datasets (their sizes go into the captions)."""
+    return expand(
+        f"{DATA}/datasets/{{dataset}}/{{fov}}/manifest.json",
+        dataset=DATASETS,
+        fov=get_fov_tag(),
+    )
+
+
+def has_latexmk():
+    """Whether the paper PDF can be compiled here."""
+    return shutil.which("latexmk") is not None
+
+
+def get_latexmk(wildcards):
+    """Refuse the PDF before any job runs when latexmk is missing (the rule's only
+    extra input is the latexmk binary itself)."""
+    path = shutil.which("latexmk")
+    if path is None:
+        raise WorkflowError(
+            "results/paper/main.pdf needs latexmk, which is not installed: "
+            "apt-get install latexmk texlive-latex-recommended (or build main.tex only)"
+        )
+    return path
+
+
 def get_final_output():
     """Everything `snakemake all` builds."""
-    return (
+    targets = (
         get_dataset_files()
         + rules.table1.output
         + rules.rollout_tables.output
         + rules.fov_sweep.output
+        + get_paper_figures()
+        + rules.paper_tex.output
     )
+    if has_latexmk():
+        targets += rules.paper.output
+    else:
+        print(
+            "latexmk not found: `all` builds results/paper/main.tex but skips compiling "
+            "main.pdf (apt-get install latexmk texlive-latex-recommended)",
+            file=sys.stderr,
+        )
+    return targets
