@@ -59,8 +59,9 @@ from giwt.planner.messages import (
 from giwt.planner.safe_zone import (
     HALF_PI,
     SafeZone,
-    collect_close,
-    direction_speed,
+    close_points,
+    safe_toward,
+    speed_toward,
     wrap_angle,
 )
 
@@ -88,8 +89,10 @@ class PlannerParams(NamedTuple):
     radius: float  # [m] robot body radius (teammate discs)
     r_safe: float  # [m] safe zone
     half_sec: float  # [rad] theta_sec / 2
+    cos_half: float  # cos(theta_sec / 2)
     oa: float  # [m]
     reach: float  # [m] beams beyond never limit the speed
+    reach_all: float  # [m] beams any test of the kernel looks at
     v_safe_min: float  # [m/s] a direction is safe at this safe speed
     follow_dist: float  # [m] E/F corridor half-width: the range kept to the obstacle
     follow_lookahead: float  # [m] E/F corridor length
@@ -282,33 +285,36 @@ def update_goal_fix(i, x, y, psi, dist, g_a, g_b, goal_fix, goal_xy, tol):  # pr
 
 
 @njit(cache=True)
-def speed_along(ranges, angles, close, n_close, phi, p):  # pragma: no cover - compiled
-    """Safe speed [m/s] along ``phi`` [rad] (eq. 2)."""
-    return direction_speed(ranges, angles, close, n_close, phi, p.r_safe, p.half_sec, p.oa,
-                           p.a_max, p.v_max)
+def speed_along(phi, pts, n, p):  # pragma: no cover - compiled
+    """Safe speed [m/s] along ``phi`` [rad] (eq. 2) over the close points ``pts``."""
+    return speed_toward(math.cos(phi), math.sin(phi), pts[0], pts[1], pts[2], n, p.r_safe,
+                        p.cos_half, p.oa, p.a_max, p.v_max)
 
 
 @njit(cache=True)
-def find_goal_direction(ranges, angles, close, n_close, theta_goal, inc, p):  # pragma: no cover
+def is_safe(phi, pts, n, p):  # pragma: no cover - compiled
+    """Is ``phi`` [rad] a safe direction: safe speed (eq. 2) >= planner.v_safe_min?"""
+    return safe_toward(math.cos(phi), math.sin(phi), pts[0], pts[1], pts[2], n, p.r_safe,
+                       p.cos_half, p.oa, p.a_max, p.v_safe_min)
+
+
+@njit(cache=True)
+def find_goal_direction(theta_goal, pts, n, inc, p):  # pragma: no cover - compiled
     """Mode B: the safe direction closest to the goal within pi/2 - theta_1 of it, or NaN.
 
     Candidates are theta_goal, then theta_goal +- s inc for s = 1, 2, ...; of a pair the
-    faster one wins, a tie goes to the goal's side.
+    one on the goal's side of the heading is tried first.
     """
-    if speed_along(ranges, angles, close, n_close, theta_goal, p) >= p.v_safe_min:
+    if is_safe(theta_goal, pts, n, p):
         return theta_goal
     window = HALF_PI - p.theta_1
     first = 1.0 if theta_goal >= 0.0 else -1.0
     s = 1
     while s * inc < window:
-        pa = theta_goal + first * s * inc
-        pb = theta_goal - first * s * inc
-        va = speed_along(ranges, angles, close, n_close, pa, p)
-        vb = speed_along(ranges, angles, close, n_close, pb, p)
-        if va >= p.v_safe_min and va >= vb:
-            return pa
-        if vb >= p.v_safe_min:
-            return pb
+        for sign in (first, -first):
+            phi = theta_goal + sign * s * inc
+            if is_safe(phi, pts, n, p):
+                return phi
         s += 1
     return np.nan
 
@@ -317,10 +323,11 @@ def find_goal_direction(ranges, angles, close, n_close, theta_goal, inc, p):  # 
 def obstacle_bearing(ranges, angles, side, lookahead):  # pragma: no cover - compiled
     """Where the following search starts, and the range [m] of the followed obstacle.
 
-    The followed side is the right for side +1 (beams in [-pi, 0]) and the left for -1.
-    The search starts at the nearest return in the rear quadrant of that side when it
-    lies within ``lookahead``, so that a robot passing a gap sweeps from the gap's near
-    edge into it; otherwise at the nearest return of the whole side.
+    The followed side is the right for side +1 (beams in [-pi, 0]) and the left for -1
+    (``angles`` wrapped to [-pi, pi)). The search starts at the nearest return in the
+    rear quadrant of that side when it lies within ``lookahead``, so that a robot passing
+    a gap sweeps from the gap's near edge into it; otherwise at the nearest return of the
+    whole side.
 
     Returns:
         (start bearing [rad], nearest range on the followed side [m]).
@@ -328,9 +335,8 @@ def obstacle_bearing(ranges, angles, side, lookahead):  # pragma: no cover - com
     best_rear, beta_rear = np.inf, -side * HALF_PI
     best_side, beta_side = np.inf, -side * HALF_PI
     for k in range(ranges.shape[0]):
-        a = wrap_angle(angles[k])
-        behind = abs(a) >= math.pi - 1e-9
-        if side * a <= 0.0 or behind:
+        a = angles[k]
+        if side * a <= 0.0 or a <= -math.pi + 1e-9:
             if ranges[k] < best_side:
                 best_side, beta_side = ranges[k], a
             if abs(a) >= HALF_PI and ranges[k] < best_rear:
@@ -341,53 +347,47 @@ def obstacle_bearing(ranges, angles, side, lookahead):  # pragma: no cover - com
 
 
 @njit(cache=True)
-def corridor_free(ranges, angles, close, n_close, phi, half_width,
-                  length):  # pragma: no cover - compiled
-    """True when no return lies in the corridor of ``half_width`` [m] along ``phi`` [rad],
-    from the robot up to ``length`` [m] ahead (beams listed in ``close``)."""
-    c, s = math.cos(phi), math.sin(phi)
-    for j in range(n_close):
-        k = close[j]
-        x = ranges[k] * math.cos(angles[k])
-        y = ranges[k] * math.sin(angles[k])
-        along = c * x + s * y
-        if 0.0 < along < length and abs(c * y - s * x) < half_width:
+def corridor_free(c_phi, s_phi, pts, n, half_width, length):  # pragma: no cover - compiled
+    """True when no return lies in the corridor of ``half_width`` [m] along the direction
+    (c_phi, s_phi), from the robot up to ``length`` [m] ahead."""
+    pc, ps, pd = pts[0], pts[1], pts[2]
+    for j in range(n):
+        along = pd[j] * (pc[j] * c_phi + ps[j] * s_phi)
+        if 0.0 < along < length and pd[j] * abs(ps[j] * c_phi - pc[j] * s_phi) < half_width:
             return False
     return True
 
 
 @njit(cache=True)
-def find_follow_direction(ranges, angles, close, n_close, start, side, inc,
-                          p):  # pragma: no cover - compiled
+def find_follow_direction(start, side, pts, n, inc, p):  # pragma: no cover - compiled
     """Modes C-F: the edge of the free space next to the followed obstacle, or NaN.
 
     From ``start`` (a bearing into the obstacle) the search turns away from it
     (counter-clockwise for side +1, obstacle on the right; clockwise for -1) to the first
     direction whose corridor of half-width ``planner.follow_dist`` is free for
-    ``planner.follow_lookahead`` and which is safe (eq. 2). Beside a straight wall at range h this steers by about
-    (h - follow_dist) / follow_lookahead toward it, a proportional distance keeper;
-    round a corner it circles at follow_dist; passing an opening wider than
-    2 follow_dist it turns into it, as a Bug boundary follower must. In a passage
-    narrower than the corridor the first safe direction (eq. 2) is taken instead.
+    ``planner.follow_lookahead`` and which is safe (eq. 2). Beside a straight wall at
+    range h this steers by about (h - follow_dist) / follow_lookahead toward it, a
+    proportional distance keeper; round a corner it circles at follow_dist; passing an
+    opening wider than 2 follow_dist it turns into it, as a Bug boundary follower must.
+    In a passage narrower than the corridor the first safe direction is taken instead.
     """
-    reach = math.hypot(p.follow_dist, p.follow_lookahead)
-    near = np.empty(ranges.shape[0], dtype=np.int64)
-    n_near = collect_close(ranges, reach, near)
     steps = int(2.0 * math.pi / inc)
     for s in range(steps):
         phi = wrap_angle(start + side * s * inc)
-        if (corridor_free(ranges, angles, near, n_near, phi, p.follow_dist, p.follow_lookahead)
-                and speed_along(ranges, angles, close, n_close, phi, p) >= p.v_safe_min):
+        c, sn = math.cos(phi), math.sin(phi)
+        if corridor_free(c, sn, pts, n, p.follow_dist, p.follow_lookahead) and safe_toward(
+                c, sn, pts[0], pts[1], pts[2], n, p.r_safe, p.cos_half, p.oa, p.a_max,
+                p.v_safe_min):
             return phi
-    for s in range(steps):  # a passage narrower than the corridor: safe (eq. 2) is enough
+    for s in range(steps):  # a passage narrower than the corridor: safe is enough
         phi = wrap_angle(start + side * s * inc)
-        if speed_along(ranges, angles, close, n_close, phi, p) >= p.v_safe_min:
+        if is_safe(phi, pts, n, p):
             return phi
     return np.nan
 
 
 @njit(cache=True)
-def command_along(ranges, angles, close, n_close, phi, in_b, i, spin, p):  # pragma: no cover
+def command_along(phi, in_b, i, spin, pts, n, p):  # pragma: no cover - compiled
     """(v, w) that steer toward direction ``phi`` [rad] with w = k phi.
 
     The speed is the safe speed ahead (eq. 2 along the heading), in B also that of ``phi``
@@ -397,7 +397,8 @@ def command_along(ranges, angles, close, n_close, phi, in_b, i, spin, p):  # pra
     keeping the sense of turn (``spin[i]``) until the heading is safe again, so that two
     free sides of equal angle cannot make it dither.
     """
-    v_ahead = speed_along(ranges, angles, close, n_close, 0.0, p)
+    v_ahead = speed_toward(1.0, 0.0, pts[0], pts[1], pts[2], n, p.r_safe, p.cos_half, p.oa,
+                           p.a_max, p.v_max)
     if v_ahead < p.v_safe_min:
         if spin[i] == 0:
             spin[i] = 1 if phi >= 0.0 else -1
@@ -408,7 +409,7 @@ def command_along(ranges, angles, close, n_close, phi, in_b, i, spin, p):  # pra
     spin[i] = 0
     v = min(v_ahead, p.v_max * max(math.cos(phi), 0.0))
     if in_b:
-        v = min(v, speed_along(ranges, angles, close, n_close, phi, p))
+        v = min(v, speed_along(phi, pts, n, p))
     return v, clip(p.k * phi, -p.w_max, p.w_max)
 
 
@@ -448,7 +449,9 @@ def plan_step(ranges, a0, inc, angles, goal_bearing, goal_dist, odom, speed, act
     """
     n, beams = ranges.shape
     merged = np.empty(beams)
-    close = np.empty(beams, dtype=np.int64)
+    pts = np.empty((3, beams))  # close points of the merged scan: cos, sin, range
+    cos_a = np.cos(angles)
+    sin_a = np.sin(angles)
     for i in range(n):
         out_v[i] = 0.0
         out_w[i] = 0.0
@@ -477,7 +480,7 @@ def plan_step(ranges, a0, inc, angles, goal_bearing, goal_dist, odom, speed, act
                                   p.safety_dist)
         if st.waiting[i]:
             continue  # v = w = 0; the mode is kept
-        n_close = collect_close(merged, p.reach, close)
+        n_pts = close_points(merged, cos_a, sin_a, p.reach_all, pts[0], pts[1], pts[2])
         if m == STANDBY:
             m = MODE_A
         if m == MODE_A:
@@ -491,17 +494,16 @@ def plan_step(ranges, a0, inc, angles, goal_bearing, goal_dist, odom, speed, act
                 m = MODE_A
                 out_w[i] = clip(p.k * tg, -p.w_max, p.w_max)
             else:
-                phi = find_goal_direction(merged, angles, close, n_close, tg, inc, p)
+                phi = find_goal_direction(tg, pts, n_pts, inc, p)
                 if math.isnan(phi):  # key point
                     out_key[i] = True
                     st.hit[i, 0], st.hit[i, 1] = x, y
                 else:
-                    out_v[i], out_w[i] = command_along(merged, angles, close, n_close, phi,
-                                                       True, i, st.spin, p)
+                    out_v[i], out_w[i] = command_along(phi, True, i, st.spin, pts, n_pts, p)
         if m == MODE_C or m == MODE_D:
             side = st.side[i]
             start, _ = obstacle_bearing(merged, angles, side, p.follow_lookahead)
-            phi = find_follow_direction(merged, angles, close, n_close, start, side, inc, p)
+            phi = find_follow_direction(start, side, pts, n_pts, inc, p)
             if (not math.isnan(phi)) and abs(phi) < HALF_PI - p.theta_1:
                 m = MODE_E if side > 0 else MODE_F
                 st.spin[i] = 0
@@ -524,8 +526,7 @@ def plan_step(ranges, a0, inc, angles, goal_bearing, goal_dist, odom, speed, act
                     d_hit = math.hypot(st.goal_xy[i, 0] - st.hit[i, 0],
                                        st.goal_xy[i, 1] - st.hit[i, 1])
                     closer = closer or d_now < d_hit - p.leave_margin
-                leave = closer and speed_along(merged, angles, close, n_close, tg,
-                                               p) >= p.v_safe_min
+                leave = closer and is_safe(tg, pts, n_pts, p)
             looped = closes_loop(i, x, y, side, st, p)
             if (to_hit < p.loop_radius and -side * st.winding[i] >= p.loop_winding
                     and st.follow_len[i] >= p.loop_min_length):
@@ -541,10 +542,9 @@ def plan_step(ranges, a0, inc, angles, goal_bearing, goal_dist, odom, speed, act
                 m = MODE_A
                 out_w[i] = clip(p.k * tg, -p.w_max, p.w_max)
             else:
-                phi = find_follow_direction(merged, angles, close, n_close, start, side, inc, p)
+                phi = find_follow_direction(start, side, pts, n_pts, inc, p)
                 if not math.isnan(phi):  # else hold: boxed in (by teammates, mostly)
-                    out_v[i], out_w[i] = command_along(merged, angles, close, n_close, phi,
-                                                       False, i, st.spin, p)
+                    out_v[i], out_w[i] = command_along(phi, False, i, st.spin, pts, n_pts, p)
         st.mode[i] = m
         out_v[i] = clip(out_v[i], 0.0, p.v_max)
 
@@ -558,7 +558,9 @@ def planner_params(cfg) -> PlannerParams:
         dt=zone.dt, k=float(pl.k), theta_0=math.radians(pl.theta_0),
         theta_1=math.radians(pl.theta_1), r_goal=float(pl.r_goal), v_max=float(r.v_max),
         w_max=float(r.w_max), a_max=float(r.a_max), radius=float(r.radius),
-        r_safe=zone.r_safe, half_sec=0.5 * zone.theta_sec, oa=zone.oa, reach=zone.reach,
+        r_safe=zone.r_safe, half_sec=0.5 * zone.theta_sec, cos_half=math.cos(0.5 * zone.theta_sec),
+        oa=zone.oa, reach=zone.reach,
+        reach_all=max(zone.reach, math.hypot(float(pl.follow_dist), float(pl.follow_lookahead))),
         v_safe_min=float(pl.v_safe_min), follow_dist=float(pl.follow_dist),
         follow_lookahead=float(pl.follow_lookahead), w_turn=float(pl.w_turn),
         leave_margin=float(pl.leave_margin), loop_radius=float(pl.loop_radius),
@@ -611,6 +613,8 @@ class DHBugPlanner:
         self._v = np.zeros(self.n)
         self._w = np.zeros(self.n)
         self._key = np.zeros(self.n, dtype=np.bool_)
+        self._angles_key: tuple | None = None
+        self._angles = np.zeros(0)
 
     # ------------------------------------------------------------------ tick
     def step(self, ranges: np.ndarray, angle_min: float, angle_increment: float,
@@ -640,7 +644,12 @@ class DHBugPlanner:
             raise ValueError(f"ranges has {n} rows, the planner {self.n}")
         team = TeamArrays.empty(n) if team is None else team
         active = np.ones(n, np.bool_) if active is None else np.asarray(active, np.bool_)
-        angles = angle_min + angle_increment * np.arange(beams)
+        key = (float(angle_min), float(angle_increment), beams)
+        if self._angles_key != key:
+            self._angles_key = key
+            self._angles = (angle_min + angle_increment * np.arange(beams) + np.pi) % (
+                2 * np.pi) - np.pi
+        angles = self._angles
         plan_step(ranges, float(angle_min), float(angle_increment), angles,
                   np.ascontiguousarray(goal_bearing, dtype=np.float64),
                   np.ascontiguousarray(goal_distance, dtype=np.float64),
@@ -688,7 +697,8 @@ class DHBugPlanner:
     @property
     def finished(self) -> np.ndarray:
         """(N,) bool: goal reached or reported unreachable."""
-        return np.isin(self.state.mode, (REACHED, UNREACHABLE))
+        mode = self.state.mode
+        return (mode == REACHED) | (mode == UNREACHABLE)
 
     def broadcast_states(self, active: np.ndarray | None = None,
                          speeds: np.ndarray | None = None) -> np.ndarray:
@@ -698,19 +708,22 @@ class DHBugPlanner:
         waiting: it is an obstacle to everyone, so a lower-priority teammate does not wait
         for a robot that is itself boxed in (which would deadlock them).
         """
-        code = np.where(self.state.waiting, 1, 0)
+        code = self.state.waiting.astype(np.int64)
         if speeds is not None:
-            code = np.where((self._v <= 0.0) & (np.abs(np.asarray(speeds)) < 1e-6), 1, code)
-        code = np.where(self.finished, 2, code)
+            code[(self._v <= 0.0) & (np.abs(speeds) < 1e-6)] = 1
+        code[self.finished] = 2
         if active is not None:
-            code = np.where(np.asarray(active, np.bool_), code, 2)
+            code[~np.asarray(active, np.bool_)] = 2
         return code
 
 
 def _clean(ranges) -> np.ndarray:
     """REP 117 ranges as the kernel reads them: NaN -> +inf, -inf -> 0."""
-    r = np.array(ranges, dtype=np.float64, ndmin=2)
-    if np.isnan(r).any() or np.isneginf(r).any():
+    r = np.asarray(ranges, dtype=np.float64)
+    r = r.reshape(1, -1) if r.ndim == 1 else r
+    low = r.min() if r.size else 0.0
+    if np.isnan(low) or low == -np.inf:  # rare: NaN (invalid) or -inf (too close) present
+        r = r.copy()
         r[np.isnan(r)] = np.inf
         r[np.isneginf(r)] = 0.0
     return np.ascontiguousarray(r)

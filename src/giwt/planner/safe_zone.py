@@ -78,6 +78,64 @@ def direction_speed(ranges, angles, close, n_close, phi, r_safe, half_sec, oa, a
     return v
 
 
+#: cos(pi/2 - EDGE_EPS): a beam with cos(theta) at or below this is outside the half-plane.
+COS_EDGE = math.sin(EDGE_EPS)
+
+
+@njit(cache=True)
+def close_points(ranges, cos_a, sin_a, reach, pc, ps, pd):  # pragma: no cover - compiled
+    """Beams with range < ``reach`` as unit directions (pc, ps) and ranges pd; returns
+    their count. cos_a / sin_a are the cosines and sines of the beam angles."""
+    n = 0
+    for k in range(ranges.shape[0]):
+        if ranges[k] < reach:
+            pc[n] = cos_a[k]
+            ps[n] = sin_a[k]
+            pd[n] = ranges[k]
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def speed_toward(c_phi, s_phi, pc, ps, pd, n, r_safe, cos_half, oa, a_max,
+                 v_max):  # pragma: no cover - compiled
+    """:func:`direction_speed` over precomputed close points, for the direction with
+    cosine ``c_phi`` and sine ``s_phi``, without trigonometry per beam.
+
+    cos(theta) = u_k . u_phi decides the half-plane and the sector (|theta| < theta_sec / 2
+    iff cos(theta) > cos(theta_sec / 2)); sin|theta| = |u_k x u_phi|.
+    """
+    v = v_max
+    for j in range(n):
+        c = pc[j] * c_phi + ps[j] * s_phi
+        if c <= COS_EDGE:
+            continue
+        l_theta = r_safe if c > cos_half else oa / abs(ps[j] * c_phi - pc[j] * s_phi)
+        d = pd[j]
+        if d <= l_theta:
+            return 0.0
+        t = math.sqrt(2.0 * a_max * (d - l_theta)) / c
+        if t < v:
+            v = t
+    return v
+
+
+@njit(cache=True)
+def safe_toward(c_phi, s_phi, pc, ps, pd, n, r_safe, cos_half, oa, a_max,
+                v_min):  # pragma: no cover - compiled
+    """True when the safe speed (eq. 2) toward (c_phi, s_phi) is at least ``v_min``
+    (<= v_max): every beam of the half-plane has 2 a_max (d - l) >= (v_min cos theta)^2."""
+    for j in range(n):
+        c = pc[j] * c_phi + ps[j] * s_phi
+        if c <= COS_EDGE:
+            continue
+        l_theta = r_safe if c > cos_half else oa / abs(ps[j] * c_phi - pc[j] * s_phi)
+        d = pd[j]
+        if d <= l_theta or 2.0 * a_max * (d - l_theta) < (v_min * c) ** 2:
+            return False
+    return True
+
+
 @dataclass(frozen=True)
 class SafeZone:
     """The safe zone of one robot (paper eqs. 1-2).

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from giwt.planner.dhbug import (
     MODE_LETTERS,
@@ -164,6 +165,23 @@ def ticks_per_plan(cfg) -> int:
 
 
 # --------------------------------------------------------------------------- team view
+@njit(cache=True)
+def team_kernel(poses, speeds, detect, states, x, y, vx, vy, prio, static):  # pragma: no cover
+    """Fill the (N, N) teammate arrays of :func:`team_view` (row i = receiver i)."""
+    n = poses.shape[0]
+    for i in range(n):
+        ci, si = math.cos(poses[i, 2]), math.sin(poses[i, 2])
+        for j in range(n):
+            rx, ry = poses[j, 0] - poses[i, 0], poses[j, 1] - poses[i, 1]
+            wx, wy = speeds[j] * math.cos(poses[j, 2]), speeds[j] * math.sin(poses[j, 2])
+            x[i, j] = ci * rx + si * ry
+            y[i, j] = -si * rx + ci * ry
+            vx[i, j] = ci * wx + si * wy
+            vy[i, j] = -si * wx + ci * wy
+            prio[i, j] = j
+            static[i, j] = states[j] != 0
+
+
 def team_view(poses: np.ndarray, speeds: np.ndarray, detect: np.ndarray,
               states: np.ndarray) -> TeamArrays:
     """Every robot's detected teammates in its own body frame (dense N x N).
@@ -174,16 +192,13 @@ def team_view(poses: np.ndarray, speeds: np.ndarray, detect: np.ndarray,
         states: (N,) broadcast states (0 moving, 1 waiting, 2 static).
     """
     n = poses.shape[0]
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    rx = poses[None, :, 0] - poses[:, None, 0]
-    ry = poses[None, :, 1] - poses[:, None, 1]
-    vx, vy = speeds * c, speeds * s
-    ci, si = c[:, None], s[:, None]
-    static = np.ascontiguousarray(np.broadcast_to(states[None, :] != 0, (n, n)))
-    prio = np.ascontiguousarray(np.broadcast_to(np.arange(n, dtype=np.int64)[None, :], (n, n)))
-    return TeamArrays(np.ascontiguousarray(detect, dtype=np.bool_), ci * rx + si * ry,
-                      -si * rx + ci * ry, ci * vx[None, :] + si * vy[None, :],
-                      -si * vx[None, :] + ci * vy[None, :], prio, static)
+    x, y, vx, vy = (np.empty((n, n)) for _ in range(4))
+    prio = np.empty((n, n), dtype=np.int64)
+    static = np.empty((n, n), dtype=np.bool_)
+    team_kernel(np.ascontiguousarray(poses, dtype=np.float64),
+                np.ascontiguousarray(speeds, dtype=np.float64), detect,
+                np.ascontiguousarray(states, dtype=np.int64), x, y, vx, vy, prio, static)
+    return TeamArrays(np.ascontiguousarray(detect, dtype=np.bool_), x, y, vx, vy, prio, static)
 
 
 def observe_goals(poses: np.ndarray, goals: np.ndarray, geometry, r_fov: float
@@ -323,7 +338,7 @@ def _trace_codes(planner: DHBugPlanner, active: np.ndarray) -> np.ndarray:
     """(N,) trace codes: the mode, 9 (W) while waiting, 10 (I) for a robot standing still."""
     st = planner.state
     code = st.mode.copy()
-    code[st.waiting & ~np.isin(st.mode, (REACHED, UNREACHABLE))] = 9
+    code[st.waiting & ~planner.finished] = 9
     code[~active] = 10
     return code
 

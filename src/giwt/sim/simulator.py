@@ -59,6 +59,34 @@ def integrate_unicycle(poses, v, w, dt):  # pragma: no cover - compiled
         poses[i, 2] = (th + w[i] * dt + math.pi) % (2.0 * math.pi) - math.pi
 
 
+@njit(cache=True)
+def contact_events(poses, radius, boxes, circles, pair_contact, wall_contact,
+                   events):  # pragma: no cover - compiled
+    """Update the contact state and list the contacts that start now.
+
+    A pair (i < j) is in contact when its centre distance < 2 radius, a robot when its
+    clearance to the obstacles < radius. Rows of ``events`` get (i, j) of each new contact
+    (j = -1 for an obstacle); returns their count.
+    """
+    n = poses.shape[0]
+    count = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            touch = math.hypot(poses[i, 0] - poses[j, 0], poses[i, 1] - poses[j, 1]) < 2.0 * radius
+            if touch and not pair_contact[i, j]:
+                events[count, 0], events[count, 1] = i, j
+                count += 1
+            pair_contact[i, j] = touch
+    clear = clearances(poses[:, :2], boxes, circles)
+    for i in range(n):
+        touch = clear[i] < radius
+        if touch and not wall_contact[i]:
+            events[count, 0], events[count, 1] = i, -1
+            count += 1
+        wall_contact[i] = touch
+    return count
+
+
 class MultiRobotSim:
     """N disc robots with unicycle kinematics in a static scene.
 
@@ -83,7 +111,8 @@ class MultiRobotSim:
         self.radius = float(r.radius)  # [m]
         self.v_max, self.w_max, self.a_max = float(r.v_max), float(r.w_max), float(r.a_max)
         self.dt = float(cfg.sim.dt)  # [s]
-        self.geometry = scene.geometry()
+        boxes, circles = scene.geometry()
+        self.geometry = (np.ascontiguousarray(boxes), np.ascontiguousarray(circles))
         self.lidar = lidar if lidar is not None else make_lidar(
             scene, backend=s.backend, beams=int(s.beams), r_fov=float(s.r_fov),
             height=float(s.height))
@@ -96,8 +125,9 @@ class MultiRobotSim:
         self.time = 0.0
         self.collisions = 0
         self.events: list[tuple[float, str, int, int]] = []
-        self._pair_contact = np.zeros((self.n, self.n), dtype=bool)
-        self._wall_contact = np.zeros(self.n, dtype=bool)
+        self._pair_contact = np.zeros((self.n, self.n), dtype=np.bool_)
+        self._wall_contact = np.zeros(self.n, dtype=np.bool_)
+        self._events_buf = np.zeros((self.n * (self.n + 1) // 2, 2), dtype=np.int64)
         self._scans: np.ndarray | None = None
         self._scan_poses = np.full((self.n, 3), np.nan)
         self.check_collisions()
@@ -140,18 +170,11 @@ class MultiRobotSim:
     def check_collisions(self) -> int:
         """Count new overlaps (centre distance < 2 radius) and obstacle contacts
         (clearance < radius); returns how many started at this step."""
-        xy = self.poses[:, :2]
-        d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
-        pair = d < 2.0 * self.radius
-        np.fill_diagonal(pair, False)
-        wall = self.clearances() < self.radius
-        new = 0
-        for i, j in zip(*np.nonzero(np.triu(pair & ~self._pair_contact, 1))):
-            self.events.append((self.time, "robot", int(i), int(j)))
-            new += 1
-        for i in np.flatnonzero(wall & ~self._wall_contact):
-            self.events.append((self.time, "obstacle", int(i), -1))
-            new += 1
-        self._pair_contact, self._wall_contact = pair, wall
-        self.collisions += new
-        return new
+        boxes, circles = self.geometry
+        new = contact_events(self.poses, self.radius, boxes, circles, self._pair_contact,
+                             self._wall_contact, self._events_buf)
+        for i, j in self._events_buf[:new]:
+            self.events.append((round(self.time, 6), "robot" if j >= 0 else "obstacle",
+                                int(i), int(j)))
+        self.collisions += int(new)
+        return int(new)
