@@ -46,6 +46,20 @@ def get_fov_tag(r_fov=None):
     return fov_tag(CFG.sensor.r_fov if r_fov is None else r_fov)
 
 
+def get_config_digest(*sections):
+    """A digest of resolved config sections: as a rule param it makes Snakemake rerun the
+    rule when those values change in conf/ (params are a rerun trigger)."""
+    import hashlib
+    import json
+
+    from omegaconf import OmegaConf
+
+    blob = json.dumps(
+        {k: OmegaConf.to_container(CFG[k], resolve=True) for k in sections}, sort_keys=True
+    )
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
 def get_overrides(*extra):
     """Override strings for one job: the base ones plus rule-specific ones."""
     return get_base_overrides() + list(extra)

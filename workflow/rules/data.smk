@@ -25,6 +25,7 @@ rule scenes:
         f"{LOGS}/benchmarks/scenes/{{dataset}}.tsv"
     params:
         overrides=get_overrides(),
+        digest=get_config_digest("world", "robot", "task", "data"),
     script:
         "../scripts/scenes.py"
 
@@ -42,6 +43,7 @@ rule expert_shard:
         f"{LOGS}/benchmarks/expert/{{dataset}}_{{fov}}_{{shard}}.tsv"
     params:
         overrides=get_fov_overrides,
+        digest=get_config_digest("world", "robot", "task", "sensor", "comm", "expert", "data"),
     script:
         "../scripts/expert_shard.py"
 
@@ -61,6 +63,7 @@ rule dataset:
         f"{LOGS}/benchmarks/datasets/{{dataset}}_{{fov}}.tsv"
     params:
         overrides=get_fov_overrides,
+        digest=get_config_digest("data"),
     script:
         "../scripts/dataset.py"
 

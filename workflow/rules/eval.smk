@@ -12,6 +12,7 @@ rule eval_scenes:
         f"{LOGS}/benchmarks/eval/scenes_{{task}}.tsv"
     params:
         overrides=get_overrides(),
+        digest=get_config_digest("world", "robot", "task", "eval"),
     script:
         "../scripts/eval_scenes.py"
 
@@ -30,6 +31,7 @@ rule rollout:
         f"{LOGS}/benchmarks/eval/{{task}}_{{policy}}_{{shard}}.tsv"
     params:
         overrides=get_overrides(),
+        digest=get_config_digest("planner", "sim", "sensor", "comm", "robot", "eval"),
     script:
         "../scripts/rollout.py"
 

@@ -14,6 +14,7 @@ rule fov_train:
         f"{LOGS}/benchmarks/fov/{{dataset}}_{{fov}}_{{model}}_seed{{seed}}.tsv"
     params:
         overrides=get_fov_train_overrides,
+        digest=get_config_digest("model", "trainer", "fov"),
     shell:
         "python -m giwt.train {params.overrides} > {log} 2>&1"
 

@@ -14,6 +14,7 @@ rule train:
         f"{LOGS}/benchmarks/train/{{data}}_{{model}}_seed{{seed}}.tsv"
     params:
         overrides=get_train_overrides,
+        digest=get_config_digest("model", "trainer", "data"),
     shell:
         "python -m giwt.train {params.overrides} > {log} 2>&1"
 
