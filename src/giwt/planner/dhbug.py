@@ -802,3 +802,44 @@ def team_from_messages(teammates: Sequence[TeammateMessage]) -> TeamArrays:
     return TeamArrays(np.ones((1, k), np.bool_), f("x"), f("y"), f("vx"), f("vy"),
                       np.array([[int(t.index) for t in teammates]], np.int64).reshape(1, k),
                       np.array([[t.state != MOVING for t in teammates]], np.bool_).reshape(1, k))
+
+
+def main(show: bool = False, max_steps: int = 600) -> list[str]:
+    """Demo: one :class:`DHBugNode` drives round a wall to its goal with the fast lidar.
+
+    The loop is what a thin ROS wrapper does: publish the scan, odometry and goal
+    observation, read the Twist, move the robot (here an Euler unicycle step). Returns
+    the mode trace; ``show`` plots the path.
+    """
+    from giwt.config import default_cfg
+    from giwt.sensing import goal_observation, make_lidar
+    from giwt.world import Box, Robot, Scene
+
+    cfg = default_cfg()
+    scene = Scene(size=(8.0, 8.0), obstacles=[Box((4.0, 4.0), (0.4, 4.0), 0.0)],
+                  robots=[Robot(np.array([1.5, 4.0]), 0.0, np.array([6.5, 4.2]))])
+    lidar = make_lidar(scene, "fast", int(cfg.sensor.beams), float(cfg.sensor.r_fov))
+    node = DHBugNode(0, cfg, turn_policy=lambda ctx: LEFT)
+    x, y, yaw, v = 1.5, 4.0, 0.0, 0.0
+    goal = scene.robots[0].goal
+    dt, a_max = node.planner.params.dt, node.planner.params.a_max
+    modes, path = [], [(x, y)]
+    for _ in range(max_steps):
+        scan = LaserScan.from_ranges(lidar.scan(x, y, yaw), lidar.range_max)
+        bearing, dist = goal_observation((x, y), goal, scene.geometry(), lidar.r_fov)
+        twist = node.step(scan, GoalObservation(wrap_angle(bearing - yaw), dist),
+                          Odometry(x, y, yaw, v))
+        modes.append(node.mode)
+        if node.reached or node.unreachable:
+            break
+        v = min(max(twist.v, v - a_max * dt), v + a_max * dt)  # the robot's a_max
+        x, y, yaw = x + v * dt * math.cos(yaw), y + v * dt * math.sin(yaw), yaw + twist.w * dt
+        path.append((x, y))
+    if show:  # pragma: no cover
+        import matplotlib.pyplot as plt
+
+        xy = np.array(path)
+        plt.plot(xy[:, 0], xy[:, 1])
+        plt.gca().set_aspect("equal")
+        plt.show()
+    return modes

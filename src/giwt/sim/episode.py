@@ -56,7 +56,8 @@ class RobotResult:
         decisions: key-point decisions, dicts with time [s], pose [x, y, yaw], choice
             (+1 left / -1 right), expert (+1 / -1, 0 = no label) and neighbours.
         trajectory: (T, 3) poses [x, y, yaw] at every tick, start included.
-        modes: mode letter at every tick (see :data:`TRACE_LETTERS`), length T.
+        modes: the mode letter at each pose of the trajectory (see
+            :data:`TRACE_LETTERS`), length T.
         start: (2,) [m]. goal: (2,) [m].
     """
 
@@ -315,6 +316,8 @@ def run_episode(scene, policy: str = "right", moving: str = "observed", observed
         traj.append(sim.poses.copy())
         tick += 1
 
+    if len(trace) < len(traj):  # the time limit: the final pose's mode, not planned from
+        trace.append(_trace_codes(planner, active))
     wall = _time.perf_counter() - t_wall
     traj_arr = np.stack(traj, axis=1)  # (N, T, 3)
     codes = np.stack(trace, axis=1) if trace else np.zeros((n, 0), dtype=np.int64)
