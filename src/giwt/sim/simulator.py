@@ -56,7 +56,10 @@ def integrate_unicycle(poses, v, w, dt):  # pragma: no cover - compiled
         else:
             poses[i, 0] += v[i] * dt * math.cos(th)
             poses[i, 1] += v[i] * dt * math.sin(th)
-        poses[i, 2] = (th + w[i] * dt + math.pi) % (2.0 * math.pi) - math.pi
+        th = th + w[i] * dt
+        if th < -math.pi or th >= math.pi:  # wrap only when needed: a still robot stays bit-exact
+            th = (th + math.pi) % (2.0 * math.pi) - math.pi
+        poses[i, 2] = th
 
 
 @njit(cache=True)
