@@ -63,7 +63,7 @@ class TestCollisionChecks:
     """Every overlap and obstacle contact is counted; nothing is corrected."""
 
     def test_overlap_counted_once_and_not_corrected(self):
-        """Two robots driven into each other: one event, and they end where integration puts them."""
+        """Two robots driven into each other: one event, and nothing pushes them apart."""
         scene = open_scene(robot((5.0, 5.0), (9, 5)), robot((6.0, 5.0), (1, 5)))
         sim = MultiRobotSim(scene, default_cfg())
         assert sim.collisions == 0
@@ -169,14 +169,19 @@ class TestCollisionAvoidance:
         assert res.collisions == 0, res.collision_events
 
     @pytest.mark.slow
-    @pytest.mark.parametrize("seed", range(9))
-    def test_random_task2_full(self, seed):
-        """Whole Task II episodes on random maps A/B/C: no collisions, nearly every robot
-        arrives (a fixed turn policy may time out on a long detour)."""
-        scene = generate_scene("ABC"[seed % 3], "II", 600 + seed)
-        res = run_episode(scene, ("right", "left", "random")[seed % 3], moving="all", seed=seed)
-        assert res.collisions == 0, res.collision_events
-        assert sum(r.reached for r in res.robots) >= 13
+    def test_random_task2_full(self):
+        """24 whole Task II episodes on random maps A/B/C with right, left and random turns:
+        no collision in any; at least 95 % of the robots arrive (a fixed turn policy may
+        time out on a long detour)."""
+        reached = total = 0
+        for seed in range(24):
+            scene = generate_scene("ABC"[seed % 3], "II", 600 + seed)
+            res = run_episode(scene, ("right", "left", "random")[seed % 3], moving="all",
+                              seed=seed)
+            assert res.collisions == 0, (seed, res.collision_events)
+            reached += sum(r.reached for r in res.robots)
+            total += len(res.robots)
+        assert reached >= 0.95 * total
 
 
 class TestBadInput:

@@ -244,7 +244,8 @@ def must_wait(i, waiting, own_v, team_valid, team_x, team_y, team_vx, team_vy, t
         c = math.hypot(team_x[i, j], team_y[i, j])
         if c < safety_dist:
             near = True
-            rate = (team_x[i, j] * (team_vx[i, j] - own_v) + team_y[i, j] * team_vy[i, j]) / max(c, 1e-9)
+            rate = (team_x[i, j] * (team_vx[i, j] - own_v)
+                    + team_y[i, j] * team_vy[i, j]) / max(c, 1e-9)  # [m/s] range rate
             if rate < 0.0:
                 approaching = True
     if waiting:
@@ -580,7 +581,8 @@ def check_planner_cfg(cfg) -> None:
               ("follow_dist", pl.follow_dist > 0), ("follow_lookahead", pl.follow_lookahead > 0),
               ("w_turn", pl.w_turn > 0), ("leave_margin", pl.leave_margin > 0),
               ("loop_radius", pl.loop_radius > 0), ("loop_min_length", pl.loop_min_length >= 0),
-              ("loop_anchor_step", pl.loop_anchor_step > 0), ("loop_winding", 180 < pl.loop_winding <= 360),
+              ("loop_anchor_step", pl.loop_anchor_step > 0),
+              ("loop_winding", 180 < pl.loop_winding <= 360),
               ("follow_lost_dist", pl.follow_lost_dist > 0), ("safety_dist", pl.safety_dist > 0),
               ("goal_fix_tol", pl.goal_fix_tol > 0)]
     for name, ok in checks:
@@ -798,8 +800,12 @@ class DHBugNode:
 def team_from_messages(teammates: Sequence[TeammateMessage]) -> TeamArrays:
     """Dense (1, K) :class:`TeamArrays` of one robot's teammate messages."""
     k = len(teammates)
-    f = lambda attr: np.array([[float(getattr(t, attr)) for t in teammates]]).reshape(1, k)  # noqa: E731
-    return TeamArrays(np.ones((1, k), np.bool_), f("x"), f("y"), f("vx"), f("vy"),
+
+    def column(attr: str) -> np.ndarray:
+        return np.array([[float(getattr(t, attr)) for t in teammates]]).reshape(1, k)
+
+    return TeamArrays(np.ones((1, k), np.bool_), column("x"), column("y"), column("vx"),
+                      column("vy"),
                       np.array([[int(t.index) for t in teammates]], np.int64).reshape(1, k),
                       np.array([[t.state != MOVING for t in teammates]], np.bool_).reshape(1, k))
 

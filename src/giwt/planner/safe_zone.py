@@ -156,7 +156,8 @@ class SafeZone:
     def from_cfg(cls, cfg) -> SafeZone:
         """Read robot.r_protect, robot.v_max, robot.a_max and 1 / planner.rate."""
         r = cfg.robot
-        return cls(float(r.r_protect), float(r.v_max), float(r.a_max), 1.0 / float(cfg.planner.rate))
+        return cls(float(r.r_protect), float(r.v_max), float(r.a_max),
+                   1.0 / float(cfg.planner.rate))
 
     @property
     def d(self) -> float:
