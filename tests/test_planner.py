@@ -241,6 +241,13 @@ class TestModes:
         assert node.mode == "C" and tw.v == 0.0 and tw.w > 0
         assert len(calls) == 1 and calls[0].neighbours == (5,)
 
+    def test_bad_planner_config(self):
+        """An out-of-range planner setting is refused by name."""
+        from giwt.config import compose_cfg
+
+        with pytest.raises(ValueError, match="planner.safety_dist"):
+            DHBugPlanner(1, compose_cfg(["planner.safety_dist=-1"]))
+
     def test_bad_turn_is_refused(self):
         """A policy answering anything but +1 / -1 is an error."""
         pl = DHBugPlanner(1)

@@ -11,17 +11,30 @@ Twist (v, w). Modes follow the paper's Fig. 2:
   right (D).
 - C / D: turn in place (left / right) until a safe sector opens ahead.
 - E / F: follow the obstacle, keeping it on the right (E, after a left turn) or on the
-  left (F), along the most obstacle-side safe direction, until the robot has passed it;
-  then back to A.
+  left (F), until the robot has passed it; then back to A. The speed is the safe speed
+  ahead ("determined by the safe zone in front of the robot").
 
-Leaving an obstacle (SPEC 6): the goal must be on the free side (goal and obstacle on
-opposite sides, the paper's rule), the direction to the goal must be safe, and the robot
-must be closer to the goal than the point where it met this obstacle by
-``planner.leave_margin`` (DistBug / Bug2). Following also detects a full loop: back
-within ``planner.loop_radius`` of the hit point after turning through
-``planner.loop_winding`` reports the goal *unreachable*. Each leave point is closer to the
-goal than the last hit point and motion in B never moves away from the goal, so hit
-distances strictly decrease and a reachable goal is reached given time.
+A direction is *safe* when its safe speed (eq. 2, :mod:`giwt.planner.safe_zone`) is at
+least ``planner.v_safe_min``. Choices the paper leaves open, each a config value:
+
+- Following (``planner.follow_dist``, ``planner.follow_lookahead``): the robot steers to
+  the edge of the free space next to the obstacle, the first direction, turning away
+  from the obstacle, whose corridor of half-width follow_dist is free for the lookahead.
+  This keeps about follow_dist off a wall, circles corners and turns into openings wider
+  than 2 follow_dist (a Bug boundary follower); narrower passages take any safe
+  direction.
+- Leaving an obstacle (SPEC 6): the goal must be on the free side (goal and obstacle on
+  opposite sides, the paper's rule), the direction to the goal must be safe, and the
+  robot must be closer to the goal than the point where it met this obstacle by
+  ``planner.leave_margin`` (DistBug / Bug2). Each leave point is closer to the goal than
+  the last hit point and motion in B never moves away from the goal, so hit distances
+  strictly decrease and a reachable goal is reached given time.
+- Loops: back within ``planner.loop_radius`` of the hit point after turning
+  ``planner.loop_winding`` round the obstacle (and driving ``planner.loop_min_length``)
+  reports the goal *unreachable*. A loop closed round another boundary (the follower
+  slipped onto a neighbouring obstacle) lifts the distance condition once; a second
+  such loop reports unreachable.
+- A robot with no safe direction at all (boxed in, mostly by teammates) holds still.
 
 The robot has no global position (SPEC 2): the goal distance needed by the leave rule is
 the odometry-frame goal fix, triangulated from the bearings seen along the path (exact
@@ -30,8 +43,10 @@ once the robot has moved off the line to the goal) or read directly while in vie
 Collision avoidance (SPEC 6): priority by robot index (lower = higher priority). A robot
 that sees a moving higher-priority teammate approach within ``planner.safety_dist`` waits
 until every such teammate is beyond that distance; every other detected teammate
-(lower-priority, waiting or static) is drawn into the planner's own copy of the scan as a
-disc, inflated by its stopping distance while it still moves.
+(lower-priority, waiting, standing or done) is drawn into the planner's own copy of the
+scan as a disc, inflated by its stopping distance while it still moves. A robot that
+stands (told v = 0 and stopped) broadcasts "waiting", so nobody waits for a robot that is
+itself blocked.
 
 Sources: Xu et al., "Distance histogram bug" (DH-bug); Lumelsky and Stepanov, Bug2;
 Kamon and Rivlin, DistBug; the GIWT paper, Section III-B.
@@ -480,7 +495,7 @@ def plan_step(ranges, a0, inc, angles, goal_bearing, goal_dist, odom, speed, act
                                   team_vx, team_vy, team_prio, team_static, prio[i],
                                   p.safety_dist)
         if st.waiting[i]:
-            continue  # v = w = 0; the mode is kept
+            continue  # SPEC 6 collision avoidance: v = w = 0, the mode is kept
         n_pts = close_points(merged, cos_a, sin_a, p.reach_all, pts[0], pts[1], pts[2])
         if m == STANDBY:
             m = MODE_A
@@ -496,7 +511,7 @@ def plan_step(ranges, a0, inc, angles, goal_bearing, goal_dist, odom, speed, act
                 out_w[i] = clip(p.k * tg, -p.w_max, p.w_max)
             else:
                 phi = find_goal_direction(tg, pts, n_pts, inc, p)
-                if math.isnan(phi):  # key point
+                if math.isnan(phi):  # key point (SPEC 6): no safe |theta| < pi/2 - theta_1
                     out_key[i] = True
                     st.hit[i, 0], st.hit[i, 1] = x, y
                 else:
@@ -527,7 +542,7 @@ def plan_step(ranges, a0, inc, angles, goal_bearing, goal_dist, odom, speed, act
                     d_hit = math.hypot(st.goal_xy[i, 0] - st.hit[i, 0],
                                        st.goal_xy[i, 1] - st.hit[i, 1])
                     closer = closer or d_now < d_hit - p.leave_margin
-                leave = closer and is_safe(tg, pts, n_pts, p)
+                leave = closer and is_safe(tg, pts, n_pts, p)  # SPEC 6 leave rule
             looped = closes_loop(i, x, y, side, st, p)
             if (to_hit < p.loop_radius and -side * st.winding[i] >= p.loop_winding
                     and st.follow_len[i] >= p.loop_min_length):

@@ -276,7 +276,8 @@ def run_episode(scene, policy: str = "right", moving: str = "observed", observed
     tick = 0
     while tick < n_ticks:
         poses, t_now = sim.poses, sim.time
-        scans = sim.scan()
+        scans = sim.scan()  # SPEC D4: teammates are not in the scans
+        # SPEC 2: teammates are detected within r_fov and in line of sight
         detect = comm_neighbours(poses[:, :2], sim.geometry, r_fov, require_los=True)
         states = planner.broadcast_states(active, sim.speeds)
         team = team_view(poses, sim.speeds, detect, states)
@@ -286,7 +287,7 @@ def run_episode(scene, policy: str = "right", moving: str = "observed", observed
             if r_com == r_fov and need_los:
                 adjacency = detect
             else:
-                adjacency = comm_neighbours(poses[:, :2], sim.geometry, r_com, need_los)
+                adjacency = comm_neighbours(poses[:, :2], sim.geometry, r_com, need_los)  # D5
             world = WorldSnapshot(poses[:, :2].copy(), poses[:, 2].copy(), scans.copy(),
                                   adjacency, sim.goals)
             contexts = [DecisionContext(
