@@ -1,0 +1,120 @@
+"""The whole paper from one command (issue 5): the tiny DAG end to end, killed midway and
+resumed, then every output and every stage's MLflow runs checked. Plus scale-out configs."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+FINAL = [
+    "results/tables/table1_accuracy.tex", "results/tables/table1_accuracy.csv",
+    "results/tables/table2_rollouts.tex", "results/tables/table2_rollouts.csv",
+    "results/tables/table3_maps.tex", "results/tables/table3_maps.csv",
+    "results/figures/fov_sweep.pdf", "results/figures/fov_sweep.png",
+    "results/figures/fov_sweep.csv", "results/figures/tsne.pdf", "results/figures/tsne.png",
+    "results/figures/ft_hist.pdf", "results/figures/ft_hist.png",
+    "results/figures/trajectories.pdf", "results/figures/trajectories.png",
+    "results/figures/mode_trace.pdf", "results/figures/scene_gallery.pdf",
+    "results/paper/main.tex",
+]
+
+
+def _cmd(tmp_path, *args):
+    return [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(tmp_path),
+            "-j2", "--config", "profile=tiny", *args]
+
+
+@pytest.mark.slow
+class TestTinyPipeline:
+    """`snakemake -j2 all --config profile=tiny` on a clean directory."""
+
+    def test_kill_resume_and_outputs(self, tmp_path, repo_env):
+        """Killed midway, the rerun resumes and finishes; no output is corrupted; every
+        table, figure, the paper and every stage's MLflow runs are there."""
+        first = subprocess.Popen(_cmd(tmp_path, "all"), cwd=tmp_path, env=repo_env,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                 start_new_session=True)
+        expert = tmp_path / "data" / "expert"
+        deadline = time.time() + 300
+        while time.time() < deadline and not list(expert.rglob("shard*.npz")):
+            time.sleep(1)
+        time.sleep(3)  # let other jobs get under way, then kill everything mid-run
+        os.killpg(first.pid, signal.SIGKILL)
+        first.wait(60)
+        assert not (tmp_path / "results" / "tables" / "table1_accuracy.tex").exists()
+        for f in (tmp_path / "data").rglob("*.npz"):  # whatever was written is complete
+            if f.name.startswith("."):  # an interrupted writer's temporary name
+                continue
+            with np.load(f) as z:
+                assert "maps" in z.files, f
+        # the rerun: same command, no cleanup by hand
+        out = subprocess.run(_cmd(tmp_path, "all"), cwd=tmp_path, env=repo_env,
+                             capture_output=True, text=True, timeout=3000)
+        assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-4000:]
+        for rel in FINAL:
+            assert (tmp_path / rel).stat().st_size > 0, rel
+        if shutil.which("latexmk"):
+            assert (tmp_path / "results" / "paper" / "main.pdf").stat().st_size > 0
+        tex = (tmp_path / "results" / "paper" / "main.tex").read_text()
+        for name in ("table1_accuracy", "table2_rollouts", "table3_maps", "fov_sweep", "tsne",
+                     "ft_hist", "trajectories"):
+            assert name in tex, name
+        table1 = (tmp_path / "results" / "tables" / "table1_accuracy.tex").read_text()
+        assert all(m in table1 for m in ("CNN", "GraphSAGE", "GAT", "GIWT"))
+
+        from mlflow import MlflowClient
+
+        client = MlflowClient(f"sqlite:///{tmp_path}/results/mlflow/mlflow.db")
+        for name in ("giwt-data", "giwt-train", "giwt-eval", "giwt-fov"):
+            exp = client.get_experiment_by_name(name)
+            runs = client.search_runs([exp.experiment_id], "tags.profile = 'tiny'")
+            assert runs, name
+            if name in ("giwt-train", "giwt-fov"):
+                assert all("test_acc" in r.data.metrics for r in runs)
+                assert {r.data.tags["model"] for r in runs} == {"cnn", "sage", "gat", "giwt"}
+        train = client.get_experiment_by_name("giwt-train")
+        assert len(client.search_runs([train.experiment_id], "tags.profile = 'tiny'")) >= 32
+
+        # nothing left to do: the DAG is complete and consistent
+        dry = subprocess.run(_cmd(tmp_path, "all", "-n"), cwd=tmp_path, env=repo_env,
+                             capture_output=True, text=True, timeout=300)
+        assert "Nothing to be done" in dry.stdout + dry.stderr
+
+
+class TestScaleOut:
+    """The SLURM workflow profile and the Hydra submitit launcher resolve."""
+
+    def test_slurm_profile_dry_run(self, tmp_path, repo_env):
+        cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d",
+               str(tmp_path), "--workflow-profile", str(ROOT / "profiles" / "slurm"), "-n",
+               "--config", "profile=paper"]
+        out = subprocess.run(cmd, cwd=tmp_path, env=repo_env, capture_output=True, text=True,
+                             timeout=300)
+        assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+        assert "train" in out.stdout
+
+    def test_submitit_launcher_config(self, tmp_path, repo_env):
+        cmd = [sys.executable, "-m", "giwt.train", "hydra/launcher=slurm", "--cfg", "hydra",
+               "-p", "hydra.launcher"]
+        out = subprocess.run(cmd, cwd=tmp_path, env=repo_env, capture_output=True, text=True,
+                             timeout=120)
+        assert out.returncode == 0, out.stderr[-3000:]
+        assert "submitit" in out.stdout and "gpus_per_node: 1" in out.stdout
+
+    def test_local_parallel_launcher_config(self, tmp_path, repo_env):
+        cmd = [sys.executable, "-m", "giwt.train", "hydra/launcher=local_parallel", "--cfg",
+               "hydra", "-p", "hydra.launcher"]
+        out = subprocess.run(cmd, cwd=tmp_path, env=repo_env, capture_output=True, text=True,
+                             timeout=120)
+        assert out.returncode == 0, out.stderr[-3000:]
+        assert "joblib" in out.stdout.lower() and "n_jobs: 2" in out.stdout
