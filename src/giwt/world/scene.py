@@ -168,10 +168,7 @@ class Scene:
         if not isinstance(seed, int) or isinstance(seed, bool):
             raise SceneFormatError(f"{source}: field 'seed' must be an integer, got {seed!r}")
         obstacles = []
-        for i, o in enumerate(_list(d, "obstacles", source)):
-            where = f"obstacles[{i}]"
-            if not isinstance(o, dict):
-                raise SceneFormatError(f"{source}: field '{where}' must be an object")
+        for where, o in _objects(d, "obstacles", source):
             kind = o.get("type")
             center = tuple(_vec(o, "center", source, where))
             if kind == "box":
@@ -187,10 +184,7 @@ class Scene:
             else:
                 raise SceneFormatError(f"{source}: field '{where}.type' must be 'box' or 'cylinder', got {kind!r}")
         robots = []
-        for i, r in enumerate(_list(d, "robots", source)):
-            where = f"robots[{i}]"
-            if not isinstance(r, dict):
-                raise SceneFormatError(f"{source}: field '{where}' must be an object")
+        for where, r in _objects(d, "robots", source):
             start = np.array(_vec(r, "start", source, where))
             goal = np.array(_vec(r, "goal", source, where))
             robots.append(Robot(start, _num(r, "yaw", source, where), goal))
@@ -237,6 +231,15 @@ def _vec(d: dict, key: str, source: str, where: str = "") -> list[float]:
     ):
         raise SceneFormatError(f"{source}: field '{name}' must be a list of two numbers, got {v!r}")
     return [float(t) for t in v]
+
+
+def _objects(d: dict, key: str, source: str):
+    """Yield ('key[i]', item) for a list of objects, refusing items that are not objects."""
+    for i, item in enumerate(_list(d, key, source)):
+        where = f"{key}[{i}]"
+        if not isinstance(item, dict):
+            raise SceneFormatError(f"{source}: field '{where}' must be an object")
+        yield where, item
 
 
 def _list(d: dict, key: str, source: str) -> list:
