@@ -41,9 +41,9 @@ rule rollout_tables:
         episodes=get_rollout_files("jsonl"),
     output:
         table2=f"{RESULTS}/tables/table2_rollouts.tex",
-        table2_csv=f"{RESULTS}/tables/table2_rollouts.csv",
+        table2_csv=report(f"{RESULTS}/tables/table2_rollouts.csv", caption="../report/table2.rst", category="Tables"),
         table3=f"{RESULTS}/tables/table3_maps.tex",
-        table3_csv=f"{RESULTS}/tables/table3_maps.csv",
+        table3_csv=report(f"{RESULTS}/tables/table3_maps.csv", caption="../report/table3.rst", category="Tables"),
         episodes=f"{RESULTS}/tables/rollout_episodes.csv",
     log:
         f"{LOGS}/report/rollout_tables.log",

@@ -24,7 +24,7 @@ rule table1:
         metrics=get_table1_metrics(),
     output:
         tex=f"{RESULTS}/tables/table1_accuracy.tex",
-        csv=f"{RESULTS}/tables/table1_accuracy.csv",
+        csv=report(f"{RESULTS}/tables/table1_accuracy.csv", caption="../report/table1.rst", category="Tables"),
     log:
         f"{LOGS}/report/table1.log",
     benchmark:
