@@ -52,3 +52,11 @@ class TestWorkflowStatic:
         """A Snakemake config key outside the JSON schema is refused."""
         out = snakemake(["-n", "--config", "epochs=3"], tmp_path, repo_env)
         assert out.returncode != 0 and "epochs" in out.stdout + out.stderr
+
+    def test_report_annotations(self):
+        """Every figure and table CSV is annotated for `snakemake --report` with a caption."""
+        rules = "".join(p.read_text() for p in (ROOT / "workflow" / "rules").glob("*.smk"))
+        for name in ("fov_sweep", "tsne", "ft_hist", "trajectories", "mode_trace",
+                     "scene_gallery", "table1", "table2", "table3"):
+            assert f'caption="../report/{name}.rst"' in rules, name
+            assert (ROOT / "workflow" / "report" / f"{name}.rst").read_text().strip()
