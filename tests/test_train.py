@@ -142,6 +142,17 @@ class TestHydraCLI:
         metrics = list((tiny_root / "results" / "runs" / "multirun").rglob("metrics.json"))
         assert len(metrics) == 4
 
+    def test_multirun_encoder_width(self, tiny_root, repo_env):
+        """The documented encoder-width multirun trains one run per width."""
+        out = self._run(["-m", "+experiment=encoder_width", "model=cnn",
+                         "model.encoder_channels=[4,4,4],[4,8,8]", "logger.enabled=false"],
+                        tiny_root, repo_env)
+        assert out.returncode == 0, out.stderr[-3000:]
+        sweep = tiny_root / "results" / "runs" / "multirun"
+        runs = [d for d in sweep.iterdir() if "experiment=encoder_width" in d.name
+                and (d / "metrics.json").exists()]
+        assert len(runs) == 2, runs
+
     def test_multirun_models(self, tiny_root, repo_env):
         """`-m model=cnn,giwt seed=0,1` trains four runs sharing the sweep's group tag."""
         out = self._run(["-m", "model=cnn,giwt", "seed=0,1"], tiny_root, repo_env)

@@ -60,3 +60,15 @@ class TestWorkflowStatic:
                      "scene_gallery", "table1", "table2", "table3"):
             assert f'caption="../report/{name}.rst"' in rules, name
             assert (ROOT / "workflow" / "report" / f"{name}.rst").read_text().strip()
+
+    def test_pdf_without_latexmk(self, tmp_path, repo_env):
+        """Asking for the paper PDF without latexmk fails before any job, naming latexmk;
+        `all` then still resolves (it builds main.tex and says it skips the PDF)."""
+        env = dict(repo_env, GIWT_LATEXMK="latexmk-that-is-not-installed")
+        out = snakemake(["-n", "results/paper/main.pdf", "--config", "profile=tiny"], tmp_path, env)
+        text = out.stdout + out.stderr
+        assert out.returncode != 0 and "latexmk" in text, text[-3000:]
+        assert not (tmp_path / "results").exists()
+        out = snakemake(["-n", "--config", "profile=tiny"], tmp_path, env)
+        assert out.returncode == 0, (out.stdout + out.stderr)[-3000:]
+        assert "skips compiling" in out.stdout + out.stderr

@@ -2,13 +2,13 @@
 # time; rules get their parameters as Hydra override strings, never as a second copy.
 import os
 import shlex
-import shutil
 import sys
 
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
 from giwt.config import compose_cfg, fov_tag
+from giwt.report.paper import latexmk_path
 
 
 validate(config, schema="../schemas/config.schema.yaml")
@@ -247,13 +247,13 @@ def get_manifests():
 
 def has_latexmk():
     """Whether the paper PDF can be compiled here."""
-    return shutil.which("latexmk") is not None
+    return latexmk_path() is not None
 
 
 def get_latexmk(wildcards):
     """Refuse the PDF before any job runs when latexmk is missing (the rule's only
     extra input is the latexmk binary itself)."""
-    path = shutil.which("latexmk")
+    path = latexmk_path()
     if path is None:
         raise WorkflowError(
             "results/paper/main.pdf needs latexmk, which is not installed: "

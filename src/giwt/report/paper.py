@@ -138,9 +138,15 @@ def write_paper(out_tex: str | os.PathLike, tables: Sequence[str | os.PathLike],
     return out_tex
 
 
+def latexmk_path() -> str | None:
+    """The latexmk executable: ``$GIWT_LATEXMK`` (a name or path) or ``latexmk`` on the
+    PATH; None when it cannot be found."""
+    return shutil.which(os.environ.get("GIWT_LATEXMK", "latexmk"))
+
+
 def latexmk_available() -> bool:
-    """Whether ``latexmk`` is on the PATH."""
-    return shutil.which("latexmk") is not None
+    """Whether latexmk can be run (see :func:`latexmk_path`)."""
+    return latexmk_path() is not None
 
 
 def compile_paper(tex: str | os.PathLike, require: bool = False, timeout: float = 300.0,
@@ -165,7 +171,7 @@ def compile_paper(tex: str | os.PathLike, require: bool = False, timeout: float 
             message holds the tail of the log).
     """
     tex = Path(tex).resolve()
-    exe = shutil.which("latexmk")
+    exe = latexmk_path()
     if exe is None:
         msg = (f"latexmk is not installed: cannot build {tex.name} into a PDF; "
                f"install it with `{INSTALL_HINT}` (Debian/Ubuntu)")
