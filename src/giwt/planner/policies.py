@@ -15,6 +15,7 @@ at once, so the learned policies run one batched forward pass per planner tick.
 
 from __future__ import annotations
 
+import abc
 import hashlib
 import json
 import logging
@@ -79,7 +80,7 @@ class DecisionContext:
     world: WorldSnapshot | None = None
 
 
-class TurnPolicy:
+class TurnPolicy(abc.ABC):
     """Base class: +1 (left) or -1 (right) for each deciding robot."""
 
     name = "base"
@@ -87,9 +88,9 @@ class TurnPolicy:
     def __call__(self, ctx: DecisionContext) -> int:
         return int(self.decide_many([ctx])[0])
 
+    @abc.abstractmethod
     def decide_many(self, contexts: Sequence[DecisionContext]) -> np.ndarray:
         """Turns of several robots deciding at the same tick, (len(contexts),) int."""
-        raise NotImplementedError
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"

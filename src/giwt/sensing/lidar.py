@@ -12,6 +12,7 @@ reference for expert data).
 
 from __future__ import annotations
 
+import abc
 import math
 from typing import Any
 
@@ -77,7 +78,7 @@ def as_circles(extra_circles: Any) -> np.ndarray:
     return arr
 
 
-class Lidar:
+class Lidar(abc.ABC):
     """A planar 360-degree lidar over a static scene (``sensor_msgs/LaserScan`` conventions).
 
     Subclasses implement :meth:`_scan`. Shapes that contain a ray's origin are ignored,
@@ -129,8 +130,9 @@ class Lidar:
         """
         return self._scan(as_poses(poses), as_circles(extra_circles))
 
+    @abc.abstractmethod
     def _scan(self, poses: np.ndarray, extra: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        """The backend's cast of validated poses and extra discs."""
 
     def close(self) -> None:
         """Release backend resources (no-op unless the backend holds some)."""
