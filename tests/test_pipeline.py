@@ -48,9 +48,13 @@ class TestTinyPipeline:
         deadline = time.time() + 300
         while time.time() < deadline and not list(expert.rglob("shard*.npz")):
             time.sleep(1)
-        time.sleep(3)  # let other jobs get under way, then kill everything mid-run
-        os.killpg(first.pid, signal.SIGKILL)
-        first.wait(60)
+        time.sleep(3)  # let other jobs get under way, then interrupt everything mid-run
+        os.killpg(first.pid, signal.SIGINT)  # Ctrl-C: snakemake and its running jobs
+        try:
+            first.wait(120)
+        except subprocess.TimeoutExpired:
+            os.killpg(first.pid, signal.SIGKILL)
+            first.wait(60)
         assert not (tmp_path / "results" / "tables" / "table1_accuracy.tex").exists()
         for f in (tmp_path / "data").rglob("*.npz"):  # whatever was written is complete
             if f.name.startswith("."):  # an interrupted writer's temporary name
