@@ -31,7 +31,7 @@ import math
 import numpy as np
 from numba import njit
 
-from giwt.expert.grid_query import check_cell, check_free, is_open, path_length
+from giwt.expert.grid_query import path_length, prepare_query
 
 _SQRT2 = math.sqrt(2.0)
 _OCTILE = _SQRT2 - 1.0
@@ -313,13 +313,9 @@ def shortest_path(free, start, goal) -> tuple[np.ndarray | None, float]:
     Raises:
         ValueError: naming ``free``, ``start`` or ``goal`` on malformed input.
     """
-    free = check_free(free)
-    s = check_cell(start, "start")
-    t = check_cell(goal, "goal")
-    if not (is_open(free, s) and is_open(free, t)):
-        return None, math.inf
-    if s == t:
-        return np.array([s], dtype=np.int64), 0.0
+    free, s, t, answer = prepare_query(free, start, goal)
+    if answer is not None:
+        return answer
     h, w = free.shape
     w2 = w + 2
     pad = np.zeros((h + 2, w2), dtype=bool)

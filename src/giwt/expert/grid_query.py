@@ -76,3 +76,17 @@ def path_length(path: np.ndarray) -> float:
     steps = np.abs(np.diff(np.asarray(path, dtype=np.int64), axis=0))
     n_diag = int(np.count_nonzero((steps[:, 0] == 1) & (steps[:, 1] == 1)))
     return float((len(steps) - n_diag) + n_diag * SQRT2)
+
+
+def prepare_query(free, start, goal):
+    """Validate a query; returns (free, start, goal, answer) where ``answer`` is the
+    result of a trivial query (blocked or out-of-bounds end: ``(None, inf)``; start ==
+    goal: ``([start], 0.0)``) and None when a search is needed."""
+    free = check_free(free)
+    s = check_cell(start, "start")
+    t = check_cell(goal, "goal")
+    if not (is_open(free, s) and is_open(free, t)):
+        return free, s, t, (None, math.inf)
+    if s == t:
+        return free, s, t, (np.array([s], dtype=np.int64), 0.0)
+    return free, s, t, None

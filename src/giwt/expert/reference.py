@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from giwt.expert.grid_query import SQRT2, check_cell, check_free, is_open, path_length
+from giwt.expert.grid_query import SQRT2, path_length, prepare_query
 
 _MOVES = ((-1, 0, 1.0), (1, 0, 1.0), (0, -1, 1.0), (0, 1, 1.0),
           (-1, -1, SQRT2), (-1, 1, SQRT2), (1, -1, SQRT2), (1, 1, SQRT2))
@@ -38,13 +38,9 @@ def shortest_path_reference(free, start, goal) -> tuple[np.ndarray | None, float
     Returns:
         ``(path, length)`` with path (K, 2) int rows/cols, or ``(None, inf)``.
     """
-    free = check_free(free)
-    s = check_cell(start, "start")
-    t = check_cell(goal, "goal")
-    if not (is_open(free, s) and is_open(free, t)):
-        return None, math.inf
-    if s == t:
-        return np.array([s], dtype=np.int64), 0.0
+    free, s, t, answer = prepare_query(free, start, goal)
+    if answer is not None:
+        return answer
     h, w = free.shape
     grid = free.ravel().tolist()
     start_i, goal_i = s[0] * w + s[1], t[0] * w + t[1]
