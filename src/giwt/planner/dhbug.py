@@ -218,8 +218,9 @@ def merge_teammates(i, raw, a0, inc, out, team_valid, team_x, team_y, team_vx, t
     """Copy the raw scan into ``out`` and draw the teammates treated as obstacles.
 
     Every detected teammate is a disc except a moving higher-priority one (that one is
-    handled by waiting). A lower-priority teammate still moving is inflated by its
-    stopping distance v^2 / (2 a_max) + v dt, so it can brake inside its disc.
+    handled by waiting). A teammate still rolling (moving with lower priority, or braking
+    after it reached its goal) is inflated by its stopping distance v^2 / (2 a_max) + v dt,
+    so it can brake inside its disc.
     Returns the nearest merged range [m].
     """
     nearest = np.inf
@@ -230,10 +231,10 @@ def merge_teammates(i, raw, a0, inc, out, team_valid, team_x, team_y, team_vx, t
             continue
         if (not team_static[i, j]) and team_prio[i, j] < prio_i:
             continue
-        r = p.radius
-        if not team_static[i, j]:
-            vj = math.hypot(team_vx[i, j], team_vy[i, j])
-            r += vj * vj / (2.0 * p.a_max) + vj * p.dt
+        # any teammate still rolling (a moving lower-priority one, or one that has just
+        # reached its goal and brakes) is inflated by its stopping distance
+        vj = math.hypot(team_vx[i, j], team_vy[i, j])
+        r = p.radius + vj * vj / (2.0 * p.a_max) + vj * p.dt
         if math.hypot(team_x[i, j], team_y[i, j]) - r > p.disc_horizon:
             continue
         insert_disc(out, a0, inc, team_x[i, j], team_y[i, j], r, p.radius)
