@@ -10,3 +10,6 @@ trainer:
   patience: 4
 model:
   encoder_channels: [4, 8, 16]
+eval:
+  maps_per_task: 60
+  shards: 2
