@@ -30,8 +30,9 @@ FINAL = [
 
 
 def _cmd(tmp_path, *args):
+    """snakemake on the repository with tmp_path as working directory, profile tiny."""
     return [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(tmp_path),
-            "-j2", "--config", "profile=tiny", *args]
+            "-j2", *args, "--config", "profile=tiny"]
 
 
 @pytest.mark.slow
@@ -47,6 +48,7 @@ class TestTinyPipeline:
         expert = tmp_path / "data" / "expert"
         deadline = time.time() + 300
         while time.time() < deadline and not list(expert.rglob("shard*.npz")):
+            assert first.poll() is None, "the first run ended before it could be interrupted"
             time.sleep(1)
         time.sleep(3)  # let other jobs get under way, then interrupt everything mid-run
         os.killpg(first.pid, signal.SIGINT)  # Ctrl-C: snakemake and its running jobs
