@@ -46,17 +46,20 @@ def get_fov_tag(r_fov=None):
     return fov_tag(CFG.sensor.r_fov if r_fov is None else r_fov)
 
 
-def get_config_digest(*sections):
-    """A digest of resolved config sections: as a rule param it makes Snakemake rerun the
-    rule when those values change in conf/ (params are a rerun trigger)."""
+def get_config_digest(*keys):
+    """A digest of resolved config values (sections like ``world`` or dotted keys like
+    ``data.scenes``): as a rule param it makes Snakemake rerun the rule when those values
+    change in conf/ (params are a rerun trigger)."""
     import hashlib
     import json
 
     from omegaconf import OmegaConf
 
-    blob = json.dumps(
-        {k: OmegaConf.to_container(CFG[k], resolve=True) for k in sections}, sort_keys=True
-    )
+    def value(key):
+        v = OmegaConf.select(CFG, key)
+        return OmegaConf.to_container(v, resolve=True) if OmegaConf.is_config(v) else v
+
+    blob = json.dumps({k: value(k) for k in keys}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 

@@ -25,7 +25,7 @@ rule scenes:
         f"{LOGS}/benchmarks/scenes/{{dataset}}.tsv"
     params:
         overrides=get_overrides(),
-        digest=get_config_digest("world", "robot", "task", "data"),
+        digest=get_config_digest("world", "robot", "task", "data.scenes", "data.seed", "data.catalog"),
     script:
         "../scripts/scenes.py"
 
@@ -43,7 +43,10 @@ rule expert_shard:
         f"{LOGS}/benchmarks/expert/{{dataset}}_{{fov}}_{{shard}}.tsv"
     params:
         overrides=get_fov_overrides,
-        digest=get_config_digest("world", "robot", "task", "sensor", "comm", "expert", "data"),
+        digest=get_config_digest(
+            "world", "robot", "task", "sensor", "comm", "expert",
+            "data.snapshots_per_scene", "data.shards", "data.seed",
+        ),
     script:
         "../scripts/expert_shard.py"
 
@@ -63,7 +66,7 @@ rule dataset:
         f"{LOGS}/benchmarks/datasets/{{dataset}}_{{fov}}.tsv"
     params:
         overrides=get_fov_overrides,
-        digest=get_config_digest("data"),
+        digest=get_config_digest("data.splits", "data.seed", "data.scenes", "data.shards"),
     script:
         "../scripts/dataset.py"
 

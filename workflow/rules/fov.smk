@@ -14,7 +14,10 @@ rule fov_train:
         f"{LOGS}/benchmarks/fov/{{dataset}}_{{fov}}_{{model}}_seed{{seed}}.tsv"
     params:
         overrides=get_fov_train_overrides,
-        digest=get_config_digest("model", "trainer", "fov"),
+        digest=get_config_digest(
+            "model", "trainer.patience", "trainer.lr", "trainer.weight_decay",
+            "data.batch_size", "fov.max_epochs",
+        ),
     shell:
         "python -m giwt.train {params.overrides} > {log} 2>&1"
 

@@ -14,7 +14,10 @@ rule train:
         f"{LOGS}/benchmarks/train/{{data}}_{{model}}_seed{{seed}}.tsv"
     params:
         overrides=get_train_overrides,
-        digest=get_config_digest("model", "trainer", "data"),
+        digest=get_config_digest(
+            "model", "trainer.max_epochs", "trainer.patience", "trainer.lr",
+            "trainer.weight_decay", "data.batch_size",
+        ),
     shell:
         "python -m giwt.train {params.overrides} > {log} 2>&1"
 
