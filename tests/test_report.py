@@ -109,3 +109,18 @@ class TestEvalMaps:
         assert eval_scene_seed(cfg_global, "I", 0) > train_max
         assert eval_scene_seed(cfg_global, "I", 5) != eval_scene_seed(cfg_global, "II", 5)
         assert [eval_map_type(k) for k in range(6)] == list("ABCABC")
+
+
+def test_fov_sweep_frame(tmp_path):
+    """Sweep points are read from the runs' metrics, sorted by dataset, model, radius."""
+    from giwt.report.tables import fov_sweep_frame
+
+    files = []
+    for r, acc in ((2.5, 0.8), (1.0, 0.7)):
+        f = tmp_path / f"m{r}.json"
+        f.write_text(json.dumps({"r_fov": r, "model": "giwt", "dataset": "ds4", "seed": 0,
+                                 "test_acc": acc, "val_acc": acc, "train_graphs": 5,
+                                 "test_graphs": 2}))
+        files.append(f)
+    frame = fov_sweep_frame(files)
+    assert frame.r_fov.tolist() == [1.0, 2.5] and frame.test_acc.tolist() == [0.7, 0.8]

@@ -83,14 +83,24 @@ def get_expert_shards(wildcards):
     )
 
 
-def get_dataset_files(fov=None):
-    """The split files of all six datasets at a perception radius."""
+def get_split_files(datasets, fov_dir):
+    """The train/test/val files of the given datasets in one ``r<r_fov>`` directory."""
     return expand(
         f"{DATA}/datasets/{{dataset}}/{{fov}}/{{split}}.npz",
-        dataset=DATASETS,
-        fov=get_fov_tag(fov),
+        dataset=datasets,
+        fov=fov_dir,
         split=["train", "test", "val"],
     )
+
+
+def get_shell_args(args):
+    """Hydra CLI arguments quoted for a rule's shell command."""
+    return " ".join(shlex.quote(a) for a in args)
+
+
+def get_dataset_files(fov=None):
+    """The split files of all six datasets at a perception radius."""
+    return get_split_files(DATASETS, get_fov_tag(fov))
 
 
 def get_pool(name):
@@ -100,12 +110,7 @@ def get_pool(name):
 
 def get_train_inputs(wildcards):
     """The three split files of every dataset pooled by the ``data`` wildcard."""
-    return expand(
-        f"{DATA}/datasets/{{dataset}}/{{fov}}/{{split}}.npz",
-        dataset=get_pool(wildcards.data),
-        fov=get_fov_tag(),
-        split=["train", "test", "val"],
-    )
+    return get_split_files(get_pool(wildcards.data), get_fov_tag())
 
 
 def get_train_overrides(wildcards, output):
@@ -117,7 +122,7 @@ def get_train_overrides(wildcards, output):
         f"trainer.group=workflow-{CFG.profile}",
         f"hydra.run.dir={os.path.dirname(output.metrics)}",
     )
-    return " ".join(shlex.quote(a) for a in args)
+    return get_shell_args(args)
 
 
 def get_table1_metrics():
@@ -156,12 +161,7 @@ def get_rollout_files(kind):
 
 def get_fov_train_inputs(wildcards):
     """The three splits of one dataset built at the sweep radius."""
-    return expand(
-        f"{DATA}/datasets/{{dataset}}/{{fov}}/{{split}}.npz",
-        dataset=wildcards.dataset,
-        fov=wildcards.fov,
-        split=["train", "test", "val"],
-    )
+    return get_split_files([wildcards.dataset], wildcards.fov)
 
 
 def get_fov_train_overrides(wildcards, output):
@@ -176,7 +176,7 @@ def get_fov_train_overrides(wildcards, output):
         f"trainer.group=fov-{CFG.profile}",
         f"hydra.run.dir={os.path.dirname(output.metrics)}",
     )
-    return " ".join(shlex.quote(a) for a in args)
+    return get_shell_args(args)
 
 
 def get_fov_metrics():

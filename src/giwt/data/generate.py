@@ -140,6 +140,14 @@ def split_of_scenes(n_scenes: int, splits, seed: int) -> np.ndarray:
     return out
 
 
+DATA_SECTIONS = ("world", "robot", "task", "sensor", "comm", "expert", "data")
+
+
+def data_config(cfg: DictConfig) -> dict:
+    """The resolved config sections that determine a dataset (manifest and MLflow params)."""
+    return {k: OmegaConf.to_container(cfg[k], resolve=True) for k in DATA_SECTIONS}
+
+
 def merge_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
                  out_dir: str | Path) -> dict:
     """Merge shards into ``train/test/val.npz`` and a ``manifest.json`` (SPEC 4)."""
@@ -166,8 +174,7 @@ def merge_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
     manifest = {
         "dataset": dataset, "seed": int(cfg.data.seed), "split_seed": split_seed,
         "profile": str(cfg.get("profile", "")),
-        "config": {k: OmegaConf.to_container(cfg[k], resolve=True)
-                   for k in ("world", "robot", "task", "sensor", "comm", "expert", "data")},
+        "config": data_config(cfg),
         "counts": counts, "total": store.label_balance(),
         "seconds": {"shards": shard_seconds, "merge": time.perf_counter() - t0},
     }
@@ -177,10 +184,9 @@ def merge_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
 
 # ---------------------------------------------------------------------- tracked entry points
 def _data_params(cfg: DictConfig) -> dict:
-    return {k: OmegaConf.to_container(cfg[k], resolve=True)
-            for k in ("world", "robot", "task", "sensor", "comm", "expert")} | {
-        "data": {k: v for k, v in OmegaConf.to_container(cfg.data, resolve=True).items()
-                 if k not in ("catalog", "pools")}, "seed": int(cfg.seed)}
+    params = data_config(cfg)
+    params["data"] = {k: v for k, v in params["data"].items() if k not in ("catalog", "pools")}
+    return params | {"seed": int(cfg.seed)}
 
 
 def _log_summary(mlflow, summary: dict) -> None:

@@ -180,20 +180,10 @@ def fov_sweep_frame(metrics_files: Iterable[str | os.PathLike]) -> pd.DataFrame:
     rows = []
     for f in metrics_files:
         m = json.loads(Path(f).read_text())
-        cfg_path = Path(f).parent / "config.yaml"
-        r_fov = float(_yaml_value(cfg_path, "sensor", "r_fov"))
-        rows.append({"r_fov": r_fov, "model": m["model"], "dataset": m["dataset"],
+        rows.append({"r_fov": float(m["r_fov"]), "model": m["model"], "dataset": m["dataset"],
                      "seed": m["seed"], "test_acc": m["test_acc"], "val_acc": m["val_acc"],
                      "train_graphs": m["train_graphs"], "test_graphs": m["test_graphs"]})
     if not rows:
         raise ValueError("fov_sweep_frame: no metrics files given")
     return pd.DataFrame(rows).sort_values(["dataset", "model", "r_fov", "seed"]).reset_index(drop=True)
 
-
-def _yaml_value(path: Path, *keys: str):
-    from omegaconf import OmegaConf
-
-    node = OmegaConf.load(path)
-    for key in keys:
-        node = node[key]
-    return node

@@ -78,8 +78,7 @@ def run_shard(cfg: DictConfig, task: str, policy: str, shard: int, scenes_dir: s
                              observed=obs, max_time=float(cfg.sim.max_time), seed=index,
                              checkpoint=checkpoint, cfg=cfg)
         robot = result.robots[obs]
-        decisions = [{"choice": int(d["choice"] if isinstance(d, dict) else d.choice),
-                      "expert": int(d["expert"] if isinstance(d, dict) else d.expert)}
+        decisions = [{"choice": int(d["choice"]), "expert": int(d["expert"])}
                      for d in robot.decisions]
         episodes.append({
             "task": task, "policy": policy, "scene": index, "map_type": scene.map_type,

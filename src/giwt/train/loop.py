@@ -149,6 +149,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
                    "train_graphs": len(splits["train"]), "val_graphs": len(splits["val"]),
                    "test_graphs": len(splits["test"]), "confusion": te["confusion"],
                    "dataset": cfg.data.name, "model": cfg.model.name, "seed": int(cfg.seed),
+                   "r_fov": float(cfg.sensor.r_fov),
                    "seconds": time.perf_counter() - t0, "device": device.type,
                    "history": history}
         meta = {k: metrics[k] for k in ("dataset", "seed", "test_acc", "val_acc", "best_epoch")}
