@@ -13,7 +13,6 @@ from giwt.config import compose_cfg, default_cfg
 from giwt.expert import (
     ExpertLabel,
     UnreachableGoalError,
-    benchmark_shortest_path,
     expert_free_grid,
     expert_label,
     is_key_point,
@@ -294,18 +293,6 @@ class TestShortestPathOracle:
         assert first == again
 
 
-class TestBenchmark:
-    """The benchmark runs both planners on the same queries (no timing asserted)."""
-
-    def test_small_run(self):
-        """A tiny run reports both rates, their ratio, and agreeing lengths."""
-        out = benchmark_shortest_path(n_queries=2, size=100, seed=1)
-        assert out["n_queries"] == 2 and out["size"] == 100
-        assert out["numba_qps"] > 0 and out["reference_qps"] > 0
-        assert out["ratio"] == pytest.approx(out["reference_s"] / out["numba_s"])
-        assert out["lengths_equal"] is True
-
-
 # ----------------------------------------------------------------------------- key points
 class TestKeyPointSynthetic:
     """is_key_point on hand-made scans (hand-computed geometry)."""
@@ -408,11 +395,11 @@ class TestKeyPointScenes:
                   pos[1] + 1.2 * math.sin(a) + 1.4 * math.cos(a))
         assert not self.key([Box(centre, (0.4, 2.0), a)], pos, goal)
 
-    def test_matches_fast_lidar(self):
+    def test_matches_fast_lidar(self, cfg):
         """With the sensing stage's fast lidar the answers equal the exact caster's."""
         sensing = pytest.importorskip("giwt.sensing")
         scene = generate_scene("C", "I", 11)
-        with sensing.make_lidar(scene, backend="fast") as lidar:
+        with sensing.lidar_from_cfg(scene, cfg, backend="fast") as lidar:
             for r in scene.robots:
                 yaw = facing(r.start, r.goal)
                 exact = is_key_point(cast(scene, *r.start, yaw), yaw, r.start, r.goal)

@@ -58,9 +58,10 @@ class TestKnownGeometry:
         np.testing.assert_array_equal(a, local_map(none, 0.0, 0.0, 2.5, 101, 0.05))
         assert not a[0].any() and a[1].sum() > 0.7 * math.pi * 50**2
 
-    def test_defaults_from_config(self):
-        """Unset r_fov, size and resolution come from conf/sensor."""
-        img = local_map(wall_scan(), 0.0, 0.0)
+    def test_config_map_is_the_spec_map(self, cfg):
+        """conf/sensor's map (r_fov, map_size, map_resolution) is the 101 x 101, 5 cm map."""
+        s = cfg.sensor
+        img = local_map(wall_scan(), 0.0, 0.0, s.r_fov, s.map_size, s.map_resolution)
         np.testing.assert_array_equal(img, local_map(wall_scan(), 0.0, 0.0, 2.5, 101, 0.05))
 
 
@@ -72,7 +73,7 @@ class TestFrames:
     def test_heading_does_not_matter(self, m, frame_yaw):
         """The same world scan taken at another heading gives the same image."""
         scene = generate_scene("C", "I", 4)
-        (x, y, _), = random_free_poses(scene, 1, seed=3)
+        (x, y, _), = random_free_poses(scene, 1, 3, 0.2)
         inc = 2 * math.pi / 360
         with make_lidar(scene, "fast", 360, 2.5, 0.2) as lidar:
             r0, r1 = lidar.scan(x, y, 0.0), lidar.scan(x, y, m * inc)
@@ -106,7 +107,7 @@ class TestBatched:
     def test_batch(self):
         """Several robots, one shared goal frame, and per-map frames."""
         scene = generate_scene("A", "II", 2)
-        poses = random_free_poses(scene, 4, seed=0)
+        poses = random_free_poses(scene, 4, 0, 0.2)
         with make_lidar(scene, "fast", 360, 2.5, 0.2) as lidar:
             scans = lidar.scan_many(poses)
         batch = local_maps(scans, poses[:, 2], 0.3, 2.5, 101, 0.05)

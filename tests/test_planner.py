@@ -382,14 +382,14 @@ class TestModelPolicy:
         from torch_geometric.data import Batch
 
         from giwt.data.graph import build_graph
-        from giwt.sensing import comm_neighbours, make_lidar
+        from giwt.sensing import comm_neighbours, lidar_from_cfg
         from giwt.world import generate_scene
 
         scene = generate_scene("C", "I", 5)
         cfg = default_cfg()
         pol = make_policy("giwt", scene, checkpoints["giwt"], cfg=cfg)
         poses = np.array([[*r.start, r.yaw] for r in scene.robots])
-        scans = make_lidar(scene, "fast").scan_many(poses)
+        scans = lidar_from_cfg(scene, cfg, backend="fast").scan_many(poses)
         adj = comm_neighbours(poses[:, :2], scene.geometry(), cfg.comm.r_com)
         goals = np.array([r.goal for r in scene.robots])
         world = WorldSnapshot(poses[:, :2], poses[:, 2], scans, adj, goals)

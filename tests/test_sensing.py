@@ -12,12 +12,13 @@ import pybullet as p
 import pytest
 
 from giwt.sensing import (
+    BACKENDS,
     beam_offsets,
-    benchmark_lidar,
     cast_rays,
     cell_index,
     comm_neighbours,
     goal_observation,
+    lidar_from_cfg,
     line_of_sight,
     los_matrix,
     main,
@@ -26,10 +27,9 @@ from giwt.sensing import (
     scan_team,
     to_frame,
 )
-from giwt.sensing.bullet import RAY_BATCH_CAP
+from giwt.sensing.lidar.bullet import RAY_BATCH_CAP
 from giwt.world import Box, Cylinder, Scene, generate_scene
 
-BACKENDS = ["fast", "pybullet"]
 #: Tolerance [m] on exact geometry. The fast caster is exact. Bullet is exact on box faces
 #: but 0.4 mm off on a ray that meets a box vertex head-on, and its convex cast on
 #: cylinders is off by up to a few millimetres near grazing incidence, so cylinders get
@@ -78,7 +78,7 @@ SHAPES = {
 }
 
 
-@pytest.fixture(params=BACKENDS)
+@pytest.fixture(params=list(BACKENDS))
 def backend(request):
     """Each lidar backend in turn."""
     return request.param
@@ -168,7 +168,8 @@ class TestBatching:
         assert n * 360 > RAY_BATCH_CAP
         poses = np.tile([*ROBOT, 0.0], (n, 1))
         want = expected_axis_box(world_angles(0.0, 360))
-        with make_lidar(Scene(obstacles=[SHAPES["axis_box"][0]]), "pybullet", 360) as lidar:
+        scene = Scene(obstacles=[SHAPES["axis_box"][0]])
+        with make_lidar(scene, "pybullet", 360, 2.5, 0.2) as lidar:
             got = lidar.scan_many(poses)
         assert got.shape == (n, 360)
         for row in got:
@@ -177,7 +178,7 @@ class TestBatching:
     def test_scan_many_matches_scan(self, backend):
         """Row i of scan_many is scan(pose i)."""
         scene = generate_scene("C", "I", 3)
-        poses = random_free_poses(scene, 5, seed=1)
+        poses = random_free_poses(scene, 5, 1, 0.2)
         with make_lidar(scene, backend, 64, 2.5, 0.2) as lidar:
             many = lidar.scan_many(poses)
             for pose, row in zip(poses, many):
@@ -192,13 +193,13 @@ class TestBatching:
             assert np.isinf(ranges[:165]).all()  # the teammate spans +-11.5 deg
             assert np.isinf(lidar.scan(*ROBOT, 0.0)).all()  # gone after the call
 
-    def test_scan_team_d4(self, backend):
+    def test_scan_team_d4(self, cfg, backend):
         """SPEC D4: teammates appear in the scans only with robots_in_scan."""
         poses = np.array([[*ROBOT, 0.0], [11.0, 10.0, math.pi]])
         with make_lidar(Scene(), backend, 360, 2.5, 0.2) as lidar:
             hidden = scan_team(lidar, poses, 0.2, robots_in_scan=False)
             shown = scan_team(lidar, poses, 0.2, robots_in_scan=True)
-            default = scan_team(lidar, poses)  # conf/sensor: robots_in_scan false
+            default = scan_team(lidar, poses, cfg.robot.radius, cfg.sensor.robots_in_scan)
         assert np.isinf(hidden).all() and np.isinf(default).all()
         # each robot sees the other 0.8 m straight ahead (beam 180), never itself
         np.testing.assert_allclose(shown[:, 180], [0.8, 0.8], atol=TOL_CIRCLE[backend])
@@ -218,8 +219,9 @@ class TestBackendsAgree:
     def test_random_scenes(self, map_type):
         """Random free poses on generated scenes of each map type."""
         scene = generate_scene(map_type, "I", 11)
-        poses = random_free_poses(scene, 60, seed=2)
-        with make_lidar(scene, "fast", 360) as f, make_lidar(scene, "pybullet", 360) as b:
+        poses = random_free_poses(scene, 60, 2, 0.2)
+        with make_lidar(scene, "fast", 360, 2.5, 0.2) as f, \
+                make_lidar(scene, "pybullet", 360, 2.5, 0.2) as b:
             rf, rb = f.scan_many(poses), b.scan_many(poses)
         both_inf = np.isinf(rf) & np.isinf(rb)
         both_hit = np.isfinite(rf) & np.isfinite(rb)
@@ -227,14 +229,6 @@ class TestBackendsAgree:
         agree = both_inf | (both_hit & (diff <= 0.01))
         assert both_hit.mean() > 0.1  # the scenes are not empty
         assert agree.mean() >= 0.999
-
-    def test_benchmark_report(self):
-        """benchmark_lidar reports both rates on the same rays (no timing assertion)."""
-        res = benchmark_lidar(generate_scene("A", "I", 0), n_poses=20, beams=90, min_time=0.0)
-        assert res["rays"] == 20 * 90 and res["beams"] == 90
-        assert res["fast_rays_per_s"] > 0 and res["pybullet_rays_per_s"] > 0
-        assert res["ratio"] == pytest.approx(res["fast_rays_per_s"] / res["pybullet_rays_per_s"])
-        assert 0.99 <= res["agree_1cm"] <= 1.0
 
 
 class TestFactory:
@@ -249,18 +243,27 @@ class TestFactory:
     ])
     def test_bad_arguments(self, kwargs, field):
         """Bad values raise ValueError naming the field and value."""
+        good = {"backend": "fast", "beams": 360, "r_fov": 2.5, "height": 0.2}
         with pytest.raises(ValueError, match=field):
-            make_lidar(Scene(), **kwargs)
+            make_lidar(Scene(), **{**good, **kwargs})
 
-    def test_defaults_from_config(self):
-        """Unset arguments come from conf/sensor (360 beams, 2.5 m, fast)."""
-        with make_lidar(Scene()) as lidar:
-            assert (lidar.backend, lidar.beams, lidar.r_fov) == ("fast", 360, 2.5)
+    def test_from_config(self, cfg):
+        """lidar_from_cfg builds the conf/sensor lidar; backend= picks another registered one."""
+        with lidar_from_cfg(Scene(), cfg) as lidar:
+            assert (lidar.backend, lidar.beams, lidar.r_fov, lidar.height) == (
+                cfg.sensor.backend, cfg.sensor.beams, cfg.sensor.r_fov, cfg.sensor.height)
+        with lidar_from_cfg(Scene(), cfg, backend="pybullet") as lidar:
+            assert type(lidar) is BACKENDS["pybullet"] and lidar.beams == cfg.sensor.beams
+
+    def test_registry_names_the_backends(self):
+        """Every registered class reports its own registry name."""
+        assert {name: cls.backend for name, cls in BACKENDS.items()} == {
+            "fast": "fast", "pybullet": "pybullet"}
 
     def test_two_clients_and_close(self):
         """Two pybullet lidars keep their own scenes; close() and GC disconnect them."""
-        a = make_lidar(Scene(obstacles=[SHAPES["axis_box"][0]]), "pybullet", 360)
-        b = make_lidar(Scene(), "pybullet", 360)
+        a = make_lidar(Scene(obstacles=[SHAPES["axis_box"][0]]), "pybullet", 360, 2.5, 0.2)
+        b = make_lidar(Scene(), "pybullet", 360, 2.5, 0.2)
         assert a.client != b.client
         assert a.scan(*ROBOT, 0.0)[180] == pytest.approx(1.5, abs=1e-6)
         assert np.isinf(b.scan(*ROBOT, 0.0)).all()

@@ -1,5 +1,5 @@
 """Multi-robot simulator and episodes (SPEC 6): kinematics, collision checks, tasks,
-collision avoidance, determinism, bad input, the CLI and the benchmark."""
+collision avoidance, determinism, bad input and the CLI."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 
 from giwt.config import compose_cfg, default_cfg
 from giwt.planner import PolicyError
-from giwt.sim import MultiRobotSim, benchmark_rtf, main, plot_episode, run_episode
+from giwt.sim import MultiRobotSim, main, plot_episode, run_episode
 from giwt.sim import __main__ as cli
 from giwt.sim.simulator import integrate_unicycle
 from giwt.world import Box, Robot, Scene, generate_scene
@@ -243,9 +243,3 @@ class TestCli:
         with pytest.raises(ValueError, match="not key=value"):
             cli.parse_args(["scene"])
 
-
-def test_benchmark_rtf_reports():
-    """benchmark_rtf returns the real-time factor of a Task II episode (no timing asserted)."""
-    out = benchmark_rtf(seed=0, sim_seconds=5.0)
-    assert out["robots"] == 15 and out["sim_time_s"] == pytest.approx(5.0, abs=0.11)
-    assert out["rtf"] > 0 and out["rtf_no_expert"] > 0

@@ -1,5 +1,5 @@
 # SPEC 2: planar lidar.
-backend: fast               # fast|pybullet for rollouts; expert data uses expert.lidar_backend
+backend: fast               # a key of giwt.sensing.BACKENDS (fast|pybullet) for rollouts; expert data uses expert.lidar_backend
 beams: 360
 r_fov: 2.5                  # [m]
 height: 0.2                 # [m] scan plane

@@ -2,7 +2,7 @@
 
 - :func:`shortest_path` is the exact 8-connected MovingAI-rules path (numba A* over jump
   points); :func:`shortest_path_reference` is the plain-Python heapq A* it is checked and
-  benchmarked against (:func:`benchmark_shortest_path`, SPEC 9).
+  benchmarked against (``python -m giwt.bench astar``, SPEC 9).
 - :func:`is_key_point` tells from a lidar scan whether the way to the goal is blocked
   (SPEC D6).
 - :func:`expert_label` / :func:`turn_label` read the side on which the optimal path on
@@ -10,7 +10,6 @@
 """
 
 from giwt.expert.astar import shortest_path
-from giwt.expert.benchmark import benchmark_shortest_path
 from giwt.expert.demo import main
 from giwt.expert.keypoints import corridor_hits, is_key_point
 from giwt.expert.label import (
@@ -27,7 +26,6 @@ from giwt.expert.reference import shortest_path_reference
 __all__ = [
     "ExpertLabel",
     "UnreachableGoalError",
-    "benchmark_shortest_path",
     "corridor_hits",
     "expert_free_grid",
     "expert_label",

@@ -1,10 +1,8 @@
-"""``python -m giwt.expert``: the expert demo and the shortest-path benchmark."""
+"""``python -m giwt.expert``: the expert demo (the benchmark is ``python -m giwt.bench astar``)."""
 
-from giwt.expert.benchmark import benchmark_shortest_path
 from giwt.expert.demo import main
 
 if __name__ == "__main__":
     out = main()
     print(f"demo: key point {out['key_point']}, label {out['label']:+d}, "
           f"path {out['length_m']:.3f} m")
-    print(benchmark_shortest_path())

@@ -840,7 +840,8 @@ def main(show: bool = False, max_steps: int = 600) -> list[str]:
     cfg = default_cfg()
     scene = Scene(size=(8.0, 8.0), obstacles=[Box((4.0, 4.0), (0.4, 4.0), 0.0)],
                   robots=[Robot(np.array([1.5, 4.0]), 0.0, np.array([6.5, 4.2]))])
-    lidar = make_lidar(scene, "fast", int(cfg.sensor.beams), float(cfg.sensor.r_fov))
+    lidar = make_lidar(scene, "fast", int(cfg.sensor.beams), float(cfg.sensor.r_fov),
+                       float(cfg.sensor.height))
     node = DHBugNode(0, cfg, turn_policy=lambda ctx: LEFT)
     x, y, yaw, v = 1.5, 4.0, 0.0, 0.0
     goal = scene.robots[0].goal

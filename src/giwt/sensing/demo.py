@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 
+from giwt.sensing.goals import goal_observation
 from giwt.sensing.lidar import make_lidar
 from giwt.sensing.localmap import local_map
-from giwt.sensing.neighbours import comm_neighbours, goal_observation
+from giwt.sensing.neighbours import comm_neighbours
 
 
 def main(show: bool = False) -> dict:

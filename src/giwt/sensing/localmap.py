@@ -71,13 +71,6 @@ def _raster_many(ranges, rots, r_fov, res, out):  # pragma: no cover - compiled
 
 
 def _map_params(r_fov, size, resolution):
-    if r_fov is None or size is None or resolution is None:
-        from giwt.config import default_cfg
-
-        s = default_cfg().sensor
-        r_fov = s.r_fov if r_fov is None else r_fov
-        size = s.map_size if size is None else size
-        resolution = s.map_resolution if resolution is None else resolution
     if int(size) != size or size < 1:
         raise ValueError(f"local map size={size!r}: must be a positive integer")
     if not resolution > 0:
@@ -87,11 +80,9 @@ def _map_params(r_fov, size, resolution):
     return float(r_fov), int(size), float(resolution)
 
 
-def local_map(ranges: np.ndarray, yaw: float, frame_yaw: float, r_fov: float | None = None,
-              size: int | None = None, resolution: float | None = None) -> np.ndarray:
+def local_map(ranges: np.ndarray, yaw: float, frame_yaw: float, r_fov: float, size: int,
+              resolution: float) -> np.ndarray:
     """Rasterise one scan into the (occupied, free) local map (see the module docstring).
-
-    Arguments left as None come from ``sensor`` in the default config (2.5 m, 101, 0.05 m).
 
     Args:
         ranges: (beams,) scan [m], +inf for no return.
@@ -111,8 +102,8 @@ def local_map(ranges: np.ndarray, yaw: float, frame_yaw: float, r_fov: float | N
     return out
 
 
-def local_maps(ranges: np.ndarray, yaws: np.ndarray, frame_yaw, r_fov: float | None = None,
-               size: int | None = None, resolution: float | None = None) -> np.ndarray:
+def local_maps(ranges: np.ndarray, yaws: np.ndarray, frame_yaw, r_fov: float, size: int,
+               resolution: float) -> np.ndarray:
     """Batched :func:`local_map`: every scan in the same frame orientation (SPEC 2).
 
     Args:

@@ -1,6 +1,6 @@
-"""Teammates, communication links, the goal observation and the 7 x 7 cell grid (SPEC 2, 4).
+"""Teammates, communication links and the 7 x 7 cell grid (SPEC 2, 4).
 
-Line of sight is the exact segment test of :mod:`giwt.sensing.fast` against the obstacles
+Line of sight is the exact segment test of :mod:`giwt.sensing.raycast` against the obstacles
 and walls (robots do not block it). Communication follows SPEC D5: j is a neighbour of i
 when r_ij < ``comm.r_com`` and, when ``comm.require_los``, j is in line of sight of i.
 """
@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from giwt.sensing.fast import line_of_sight, los_matrix
+from giwt.sensing.raycast import los_matrix
 
 #: Cells per side of the neighbour position grid over [-r_fov, r_fov]^2 (SPEC 4).
 GRID_CELLS = 7
@@ -37,27 +37,6 @@ def comm_neighbours(positions: np.ndarray, geometry, r_com: float,
         adj &= los_matrix(geometry, positions, max_range=r_com)
     np.fill_diagonal(adj, False)
     return adj
-
-
-def goal_observation(pos, goal, geometry, r_fov: float) -> tuple[float, float | None]:
-    """What a robot knows of its goal (SPEC 2).
-
-    Args:
-        pos: (2,) robot position [m].
-        goal: (2,) goal position [m].
-        geometry: the scene geometry tuple (boxes, circles).
-        r_fov: sensing range [m].
-
-    Returns:
-        (bearing [rad] in the world frame, always known; distance [m] when the goal is
-        within r_fov and in line of sight, else None).
-    """
-    dx, dy = float(goal[0]) - float(pos[0]), float(goal[1]) - float(pos[1])
-    bearing = math.atan2(dy, dx)
-    dist = math.hypot(dx, dy)
-    if dist <= r_fov and line_of_sight(geometry, pos, goal):
-        return bearing, dist
-    return bearing, None
 
 
 def to_frame(points: np.ndarray, origin, frame_yaw: float) -> np.ndarray:

@@ -4,16 +4,14 @@
   :class:`EpisodeResult` (per-robot trajectories, mode traces, key-point decisions with the
   expert label, collisions).
 - :class:`MultiRobotSim` is the vectorised unicycle simulator with exact collision checks.
-- :func:`benchmark_rtf` measures the real-time factor of a Task II episode (SPEC 9).
 - ``python -m giwt.sim scene=PATH policy=NAME [checkpoint=PATH] [moving=all] ...`` prints
-  the result as JSON.
+  the result as JSON. Its real-time factor is ``python -m giwt.bench sim``.
 """
 
 from giwt.sim.episode import (
     TRACE_LETTERS,
     EpisodeResult,
     RobotResult,
-    benchmark_rtf,
     check_episode_inputs,
     main,
     plot_episode,
@@ -26,7 +24,6 @@ __all__ = [
     "EpisodeResult",
     "MultiRobotSim",
     "RobotResult",
-    "benchmark_rtf",
     "check_episode_inputs",
     "main",
     "plot_episode",

@@ -36,6 +36,7 @@ from giwt.planner.policies import (
     WorldSnapshot,
     make_policy,
 )
+from giwt.sensing import comm_neighbours, observe_goals
 from giwt.sim.simulator import MultiRobotSim
 
 log = logging.getLogger(__name__)
@@ -202,24 +203,6 @@ def team_view(poses: np.ndarray, speeds: np.ndarray, detect: np.ndarray,
     return TeamArrays(np.ascontiguousarray(detect, dtype=np.bool_), x, y, vx, vy, prio, static)
 
 
-def observe_goals(poses: np.ndarray, goals: np.ndarray, geometry, r_fov: float
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Goal bearings in the body frame [rad] and distances [m] (NaN when not in view)."""
-    from giwt.sensing import cast_rays
-
-    dx, dy = goals[:, 0] - poses[:, 0], goals[:, 1] - poses[:, 1]
-    world = np.arctan2(dy, dx)
-    bearing = (world - poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
-    dist = np.hypot(dx, dy)
-    seen = np.full(len(dist), np.nan)
-    near = np.flatnonzero(dist <= r_fov)
-    if near.size:
-        hit = cast_rays(geometry, poses[near, :2], world[near], r_fov)
-        ok = hit >= dist[near]
-        seen[near[ok]] = dist[near[ok]]
-    return bearing, seen
-
-
 # --------------------------------------------------------------------------- episode
 def run_episode(scene, policy: str = "right", moving: str = "observed", observed: int = 0,
                 max_time: float | None = None, seed: int = 0, checkpoint=None,
@@ -266,8 +249,6 @@ def run_episode(scene, policy: str = "right", moving: str = "observed", observed
     tick_dt = per_tick * sim.dt
     expert_labels = bool(cfg.sim.expert_labels)
     n_ticks = int(math.ceil(max_time / tick_dt - 1e-9))
-
-    from giwt.sensing import comm_neighbours
 
     decisions: list[list[dict]] = [[] for _ in range(n)]
     traj = [sim.poses.copy()]
@@ -345,30 +326,6 @@ def _trace_codes(planner: DHBugPlanner, active: np.ndarray) -> np.ndarray:
     code[st.waiting & ~planner.finished] = 9
     code[~active] = 10
     return code
-
-
-# --------------------------------------------------------------------------- benchmark
-def benchmark_rtf(seed: int = 0, sim_seconds: float = 60.0) -> dict:
-    """Real-time factor (simulated s per wall s) of a Task II episode, policy ``right``.
-
-    The scene is ``generate_scene("C", "II", seed)`` with its 15 robots all moving. The
-    kernels are compiled (and the expert grid of the scene built) by a short warm-up
-    episode first, so the number is the steady rollout speed; ``rtf_no_expert`` is the
-    same episode without labelling the decisions.
-    """
-    from giwt.config import compose_cfg
-    from giwt.world import generate_scene
-
-    scene = generate_scene("C", "II", seed)
-    run_episode(scene, "right", moving="all", max_time=2.0)  # compile, build the grid
-    res = run_episode(scene, "right", moving="all", max_time=sim_seconds)
-    bare = run_episode(scene, "right", moving="all", max_time=sim_seconds,
-                       cfg=compose_cfg(["sim.expert_labels=false"]))
-    return {"rtf": res.sim_time / res.wall_time, "rtf_no_expert": bare.sim_time / bare.wall_time,
-            "sim_time_s": res.sim_time, "wall_s": res.wall_time, "robots": len(res.robots),
-            "reached": sum(r.reached for r in res.robots), "collisions": res.collisions,
-            "decisions": sum(len(r.decisions) for r in res.robots), "seed": seed,
-            "target_rtf": 200.0}
 
 
 # --------------------------------------------------------------------------- plot

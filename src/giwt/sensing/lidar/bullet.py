@@ -17,7 +17,7 @@ import weakref
 
 import numpy as np
 
-from giwt.sensing.lidar import OBSTACLE_HEIGHT, Lidar
+from giwt.sensing.lidar.base import OBSTACLE_HEIGHT, Lidar
 
 #: Largest batch ``rayTestBatch`` answers in full (SPEC 10).
 RAY_BATCH_CAP = 16383

@@ -1,13 +1,11 @@
-"""Planar lidar: the common interface, the beam convention and the backend factory (SPEC 2).
+"""Planar lidar: the common interface and the beam convention (SPEC 2).
 
 A scan follows ``sensor_msgs/LaserScan``: ``angle_min`` = -pi relative to the robot's
 heading, ``angle_increment`` = 2 pi / beams, ``range_max`` = r_fov, and a beam with no
 return within range reads +inf (ROS REP 117). Beam k of a scan taken at heading ``yaw``
-points at the world angle ``yaw - pi + 2 pi k / beams``.
-
-Two backends give the same ranges: ``fast`` (:mod:`giwt.sensing.fast`, a numba 2D caster,
-for the rollouts) and ``pybullet`` (:mod:`giwt.sensing.bullet`, ``rayTestBatch``, the
-reference for expert data).
+points at the world angle ``yaw - pi + 2 pi k / beams``. The backends
+(:mod:`giwt.sensing.lidar.fast`, :mod:`giwt.sensing.lidar.bullet`) implement
+:meth:`Lidar._scan`.
 """
 
 from __future__ import annotations
@@ -17,9 +15,6 @@ import math
 from typing import Any
 
 import numpy as np
-
-#: The backends :func:`make_lidar` knows.
-BACKENDS = ("fast", "pybullet")
 
 #: Height [m] to which the obstacles are extruded for the 3D backend (SPEC 2).
 OBSTACLE_HEIGHT = 1.0
@@ -146,91 +141,3 @@ class Lidar(abc.ABC):
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(backend={self.backend!r}, beams={self.beams}, "
                 f"r_fov={self.r_fov}, height={self.height})")
-
-
-def _sensor_cfg(cfg: Any = None) -> Any:
-    if cfg is None:
-        from giwt.config import default_cfg
-
-        cfg = default_cfg()
-    return cfg.sensor
-
-
-def make_lidar(scene: Any, backend: str | None = None, beams: int | None = None,
-               r_fov: float | None = None, height: float | None = None,
-               *, cfg: Any = None) -> Lidar:
-    """Build a lidar over a scene.
-
-    Arguments left as None are read from ``cfg.sensor`` (the repository's default config
-    when ``cfg`` is None): backend "fast", 360 beams, r_fov 2.5 m, height 0.2 m.
-
-    Args:
-        scene: a :class:`giwt.world.Scene` or a geometry tuple (boxes, circles).
-        backend: "fast" (numba caster) or "pybullet" (``rayTestBatch`` reference).
-        beams: number of beams, >= 8.
-        r_fov: maximum range [m], > 0.
-        height: scan plane height [m], in (0, 1).
-        cfg: a composed config to read the defaults from.
-
-    Returns:
-        A :class:`Lidar`; call ``close()`` when done (pybullet holds a client).
-
-    Raises:
-        ValueError: unknown backend, or a bad beams / r_fov / height (the message names it).
-    """
-    if backend is None or beams is None or r_fov is None or height is None:
-        s = _sensor_cfg(cfg)
-        backend = s.backend if backend is None else backend
-        beams = s.beams if beams is None else beams
-        r_fov = s.r_fov if r_fov is None else r_fov
-        height = s.height if height is None else height
-    if backend not in BACKENDS:
-        raise ValueError(f"unknown lidar backend={backend!r}: choose one of {BACKENDS}")
-    if isinstance(beams, bool) or int(beams) != beams or beams < 8:
-        raise ValueError(f"lidar beams={beams!r}: must be an integer >= 8")
-    if not (math.isfinite(r_fov) and r_fov > 0):
-        raise ValueError(f"lidar r_fov={r_fov!r}: must be a finite range > 0 [m]")
-    if not (0 < height < OBSTACLE_HEIGHT):
-        raise ValueError(f"lidar height={height!r}: must be in (0, {OBSTACLE_HEIGHT}) [m]")
-    geometry = scene_geometry(scene)
-    if backend == "fast":
-        from giwt.sensing.fast import FastLidar
-
-        return FastLidar(geometry, int(beams), float(r_fov), float(height))
-    from giwt.sensing.bullet import BulletLidar
-
-    return BulletLidar(geometry, int(beams), float(r_fov), float(height))
-
-
-def scan_team(lidar: Lidar, poses: Any, radius: float | None = None,
-              robots_in_scan: bool | None = None, *, cfg: Any = None) -> np.ndarray:
-    """Scans of a whole team, drawing the robots into each other's scans only if asked.
-
-    SPEC D4: teammates are not drawn into the obstacle scan by default
-    (``sensor.robots_in_scan: false``); they are detected separately (within r_fov and in
-    line of sight, :func:`giwt.sensing.comm_neighbours`). With ``robots_in_scan`` true,
-    every robot is a disc of ``robot.radius`` in the others' scans (its own disc holds its
-    pose and is ignored).
-
-    Args:
-        lidar: the lidar of the scene.
-        poses: (N, 3) robot poses [x [m], y [m], yaw [rad]].
-        radius: robot radius [m] (``robot.radius`` when None).
-        robots_in_scan: draw the robots (``sensor.robots_in_scan`` when None).
-        cfg: a composed config to read the defaults from (the default one when None).
-
-    Returns:
-        (N, beams) ranges [m].
-    """
-    poses = as_poses(poses)
-    if robots_in_scan is None or radius is None:
-        if cfg is None:
-            from giwt.config import default_cfg
-
-            cfg = default_cfg()
-        robots_in_scan = cfg.sensor.robots_in_scan if robots_in_scan is None else robots_in_scan
-        radius = cfg.robot.radius if radius is None else radius
-    if not robots_in_scan:  # SPEC D4
-        return lidar.scan_many(poses)
-    discs = np.column_stack([poses[:, :2], np.full(poses.shape[0], float(radius))])
-    return lidar.scan_many(poses, extra_circles=discs)

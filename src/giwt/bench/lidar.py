@@ -1,7 +1,8 @@
-"""Lidar speed: rays per second of the fast and pybullet backends on the same rays (SPEC 9).
+"""``python -m giwt.bench lidar``: rays per second of the fast and pybullet lidars (SPEC 9).
 
-``python -m giwt.bench`` calls :func:`benchmark_lidar`; the target is a ratio of at least
-20 (pybullet ``rayTestBatch`` on one thread: about 0.23 M rays/s upstream).
+Both backends scan the same random free poses of one scene; the target is a ratio of at
+least 20 (pybullet ``rayTestBatch`` on one thread: about 0.23 M rays/s upstream). The
+report also says how far the two agree on those rays.
 """
 
 from __future__ import annotations
@@ -11,40 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from giwt.sensing.lidar import make_lidar
-
-
-def random_free_poses(scene: Any, n: int, seed: int = 0, clearance: float | None = None
-                      ) -> np.ndarray:
-    """Uniform random poses whose position clears every obstacle and wall.
-
-    Args:
-        scene: a :class:`giwt.world.Scene`.
-        n: number of poses.
-        seed: seed of ``numpy.random.default_rng``.
-        clearance: minimum distance [m] to obstacles (``robot.radius`` of the default
-            config when None).
-
-    Returns:
-        (n, 3) poses [x [m], y [m], yaw [rad]].
-    """
-    if clearance is None:
-        from giwt.config import default_cfg
-
-        clearance = float(default_cfg().robot.radius)
-    rng = np.random.default_rng(seed)
-    out = np.empty((0, 3))
-    w, h = scene.size
-    for _ in range(1000):
-        if out.shape[0] >= n:
-            break
-        xy = rng.uniform((0.0, 0.0), (w, h), size=(2 * n, 2))
-        xy = xy[scene.clearance(xy[:, 0], xy[:, 1]) > clearance]
-        yaw = rng.uniform(-np.pi, np.pi, size=(xy.shape[0], 1))
-        out = np.concatenate([out, np.hstack([xy, yaw])])
-    if out.shape[0] < n:
-        raise RuntimeError(f"could not draw {n} free poses (clearance {clearance} m)")
-    return out[:n]
+from giwt.sensing import make_lidar, random_free_poses
 
 
 def _rate(fn, rays: int, min_time: float) -> float:
@@ -61,8 +29,8 @@ def _rate(fn, rays: int, min_time: float) -> float:
     return rays / best
 
 
-def benchmark_lidar(scene: Any, n_poses: int = 2000, beams: int = 360, seed: int = 0,
-                    r_fov: float | None = None, min_time: float = 0.5) -> dict[str, float]:
+def benchmark_lidar(scene: Any, cfg: Any, n_poses: int = 2000, beams: int = 360, seed: int = 0,
+                    min_time: float = 0.5) -> dict[str, float]:
     """Rays per second of both backends on the same random free poses of one scene.
 
     Numba is warmed up (compiled) before timing; each backend runs its whole batch of
@@ -71,10 +39,11 @@ def benchmark_lidar(scene: Any, n_poses: int = 2000, beams: int = 360, seed: int
 
     Args:
         scene: the scene to scan (walls included).
+        cfg: config of the lidar (``sensor.r_fov``, ``sensor.height``) and of the poses'
+            clearance (``robot.radius``).
         n_poses: number of random free poses.
         beams: beams per scan.
         seed: seed of the poses.
-        r_fov: maximum range [m] (``sensor.r_fov`` when None).
         min_time: minimum measuring time per backend [s].
 
     Returns:
@@ -83,10 +52,11 @@ def benchmark_lidar(scene: Any, n_poses: int = 2000, beams: int = 360, seed: int
         backends agree to 1 cm, both +inf counting as agreement) and ``max_abs_diff`` [m]
         over the beams both see as hits.
     """
-    poses = random_free_poses(scene, n_poses, seed)
+    poses = random_free_poses(scene, n_poses, seed, float(cfg.robot.radius))
     rays = n_poses * beams
-    fast = make_lidar(scene, "fast", beams, r_fov)
-    bullet = make_lidar(scene, "pybullet", beams, r_fov)
+    r_fov, height = float(cfg.sensor.r_fov), float(cfg.sensor.height)
+    fast = make_lidar(scene, "fast", beams, r_fov, height)
+    bullet = make_lidar(scene, "pybullet", beams, r_fov, height)
     try:
         fast.scan_many(poses[:4])  # warm-up: numba compile / cache load
         r_fast = fast.scan_many(poses)
@@ -110,3 +80,11 @@ def benchmark_lidar(scene: Any, n_poses: int = 2000, beams: int = 360, seed: int
         "agree_1cm": float(agree.mean()),
         "max_abs_diff": float(diff.max()) if both_hit.any() else 0.0,
     }
+
+
+def run(cfg: Any, seed: int = 0) -> dict:
+    """Fast caster against pybullet ``rayTestBatch``: rays/s on the same scene and rays."""
+    from giwt.world import generate_scene
+
+    return benchmark_lidar(generate_scene("C", "I", seed, cfg), cfg, n_poses=2000,
+                           beams=int(cfg.sensor.beams), seed=seed)

@@ -1,4 +1,4 @@
-"""Speed of the numba A* against the plain-Python heapq A* (SPEC 9).
+"""``python -m giwt.bench astar``: the numba A* against the plain-Python heapq A* (SPEC 9).
 
 Both planners answer the same queries on the same grids: occupancy grids of generated
 scenes (map types A, B, C in turn) inflated by r_protect, with random free start/goal
@@ -17,19 +17,17 @@ from giwt.expert.astar import shortest_path
 from giwt.expert.reference import shortest_path_reference
 
 
-def make_queries(n_queries: int, size: int, seed: int, cfg=None) -> list[tuple]:
+def make_queries(n_queries: int, size: int, seed: int, cfg) -> list[tuple]:
     """Draw ``(free, start, goal)`` queries on inflated ``size`` x ``size`` scene grids.
 
     Args:
         n_queries: number of queries; one scene per query, map types A, B, C in turn.
         size: cells per grid side; the resolution is the map side divided by it.
         seed: base seed of the scenes and of the start/goal draws.
-        cfg: config to read the world and robot parameters from (default when None).
+        cfg: config to read the world and robot parameters from.
     """
-    from giwt.config import default_cfg
     from giwt.world import generate_scene, occupancy_grid
 
-    cfg = default_cfg() if cfg is None else cfg
     rng = np.random.default_rng(seed)
     queries = []
     for k in range(n_queries):
@@ -46,7 +44,7 @@ def make_queries(n_queries: int, size: int, seed: int, cfg=None) -> list[tuple]:
     return queries
 
 
-def benchmark_shortest_path(n_queries: int = 20, size: int = 400, seed: int = 0,
+def benchmark_shortest_path(cfg, n_queries: int = 20, size: int = 400, seed: int = 0,
                             repeats: int = 5) -> dict:
     """Queries per second of :func:`shortest_path` and of the heapq reference.
 
@@ -55,6 +53,7 @@ def benchmark_shortest_path(n_queries: int = 20, size: int = 400, seed: int = 0,
     median pass is reported (the reference's single pass takes about a second).
 
     Args:
+        cfg: config of the scenes (world, robot).
         n_queries: number of start/goal queries (one generated scene each).
         size: grid side [cells] (400 = the 20 m map at 0.05 m).
         seed: base seed.
@@ -65,7 +64,7 @@ def benchmark_shortest_path(n_queries: int = 20, size: int = 400, seed: int = 0,
         (numba over reference), ``numba_s`` and ``reference_s`` (seconds per pass over
         all queries), and ``lengths_equal`` (True when both agree on every length to 1e-9).
     """
-    queries = make_queries(n_queries, size, seed)
+    queries = make_queries(n_queries, size, seed, cfg)
     shortest_path(*queries[0])  # compile / load the cache outside the timing
     passes = []
     for _ in range(max(int(repeats), 1)):
@@ -86,3 +85,8 @@ def benchmark_shortest_path(n_queries: int = 20, size: int = 400, seed: int = 0,
         "reference_s": t_ref,
         "lengths_equal": bool(np.allclose(fast, ref, rtol=0.0, atol=1e-9)),
     }
+
+
+def run(cfg, seed: int = 0) -> dict:
+    """Numba A* against the plain-Python heapq A*: queries/s on the same 400 x 400 grids."""
+    return benchmark_shortest_path(cfg, n_queries=20, size=400, seed=seed)

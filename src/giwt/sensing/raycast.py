@@ -1,13 +1,17 @@
-"""The ``fast`` lidar backend: an exact 2D ray caster compiled with numba (SPEC 2).
+"""Exact 2D ray casting and line of sight, compiled with numba (SPEC 2).
 
 Every ray is intersected analytically with rotated rectangles (slab test in the box's own
 frame) and with circles (the quadratic's near root). Spatial culling keeps, for each ray
-origin, only the shapes whose exact distance to it is within the maximum range, so a scan
+origin, only the shapes whose exact distance to it is within the maximum range, so a ray
 tests a handful of shapes instead of the whole map. Single-threaded, ``cache=True``.
 
 Convention shared with Bullet's ``rayTest``: a shape that contains the ray origin is
 ignored (the ray leaves it unreported). The rollouts rely on it to pass every robot's disc
 as ``extra_circles`` without the scanning robot seeing itself.
+
+The ``fast`` lidar (:mod:`giwt.sensing.lidar.fast`), the goal observation
+(:mod:`giwt.sensing.goals`) and the teammate links (:mod:`giwt.sensing.neighbours`) all
+cast through these kernels.
 """
 
 from __future__ import annotations
@@ -16,8 +20,6 @@ import math
 
 import numpy as np
 from numba import njit
-
-from giwt.sensing.lidar import Lidar
 
 # Columns of a prepared box row: centre, rotation and half extents.
 _CX, _CY, _COS, _SIN, _HX, _HY = range(6)
@@ -35,7 +37,7 @@ def prepare_boxes(boxes: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _cull(x, y, boxes, circles, max_range, bl, cl):  # pragma: no cover - compiled
+def cull_shapes(x, y, boxes, circles, max_range, bl, cl):  # pragma: no cover - compiled
     """Shapes within ``max_range`` of (x, y) and not containing it, in ray-ready form.
 
     Fills bl[:m] with [lx, ly, cos, sin, hx, hy] (origin in the box frame) and cl[:k] with
@@ -84,7 +86,7 @@ def _cull(x, y, boxes, circles, max_range, bl, cl):  # pragma: no cover - compil
 
 
 @njit(cache=True)
-def _nearest(dx, dy, bl, m, cl, k, max_range):  # pragma: no cover - compiled
+def first_hit(dx, dy, bl, m, cl, k, max_range):  # pragma: no cover - compiled
     """Distance along the unit direction (dx, dy) to the first culled shape, inf if none
     within ``max_range``."""
     best = max_range
@@ -148,31 +150,13 @@ def _nearest(dx, dy, bl, m, cl, k, max_range):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _scan_kernel(poses, cos_off, sin_off, boxes, circles, max_range, out):  # pragma: no cover
-    """Fill out (N, beams) with the scans of ``poses``; beam b at yaw + offset[b]."""
-    bl = np.empty((boxes.shape[0], 6))
-    cl = np.empty((circles.shape[0], 3))
-    nb = cos_off.shape[0]
-    for i in range(poses.shape[0]):
-        x = poses[i, 0]
-        y = poses[i, 1]
-        cy = math.cos(poses[i, 2])
-        sy = math.sin(poses[i, 2])
-        m, k = _cull(x, y, boxes, circles, max_range, bl, cl)
-        for b in range(nb):
-            dx = cy * cos_off[b] - sy * sin_off[b]
-            dy = sy * cos_off[b] + cy * sin_off[b]
-            out[i, b] = _nearest(dx, dy, bl, m, cl, k, max_range)
-
-
-@njit(cache=True)
 def _cast_kernel(origins, angles, boxes, circles, max_range, out):  # pragma: no cover
     """Fill out (N,) with one ray per origin along its angle."""
     bl = np.empty((boxes.shape[0], 6))
     cl = np.empty((circles.shape[0], 3))
     for i in range(origins.shape[0]):
-        m, k = _cull(origins[i, 0], origins[i, 1], boxes, circles, max_range, bl, cl)
-        out[i] = _nearest(math.cos(angles[i]), math.sin(angles[i]), bl, m, cl, k, max_range)
+        m, k = cull_shapes(origins[i, 0], origins[i, 1], boxes, circles, max_range, bl, cl)
+        out[i] = first_hit(math.cos(angles[i]), math.sin(angles[i]), bl, m, cl, k, max_range)
 
 
 @njit(cache=True)
@@ -186,11 +170,11 @@ def _blocked(px, py, qx, qy, boxes, circles, bl, cl):  # pragma: no cover - comp
         return False
     ux = dx / length
     uy = dy / length
-    m, k = _cull(px, py, boxes, circles, length, bl, cl)
-    if _nearest(ux, uy, bl, m, cl, k, length) < length:
+    m, k = cull_shapes(px, py, boxes, circles, length, bl, cl)
+    if first_hit(ux, uy, bl, m, cl, k, length) < length:
         return True
-    m, k = _cull(qx, qy, boxes, circles, length, bl, cl)
-    return _nearest(-ux, -uy, bl, m, cl, k, length) < length
+    m, k = cull_shapes(qx, qy, boxes, circles, length, bl, cl)
+    return first_hit(-ux, -uy, bl, m, cl, k, length) < length
 
 
 @njit(cache=True)
@@ -213,7 +197,8 @@ def _los_kernel(positions, boxes, circles, max_range, out):  # pragma: no cover 
             out[j, i] = ok
 
 
-def _prepared(geometry) -> tuple[np.ndarray, np.ndarray]:
+def prepared_geometry(geometry) -> tuple[np.ndarray, np.ndarray]:
+    """(boxes, circles) -> (prepared boxes (B, 6), contiguous circles (C, 3)) for the kernels."""
     boxes, circles = geometry
     circles = np.ascontiguousarray(np.asarray(circles, dtype=np.float64).reshape(-1, 3))
     return prepare_boxes(boxes), circles
@@ -233,7 +218,7 @@ def cast_rays(geometry, origins: np.ndarray, angles: np.ndarray,
     Returns:
         (N,) float64 distances [m] to the first hit, +inf for no hit.
     """
-    boxes, circles = _prepared(geometry)
+    boxes, circles = prepared_geometry(geometry)
     origins = np.ascontiguousarray(np.asarray(origins, dtype=np.float64).reshape(-1, 2))
     angles = np.ascontiguousarray(np.asarray(angles, dtype=np.float64).reshape(-1))
     if angles.shape[0] != origins.shape[0]:
@@ -248,7 +233,7 @@ def line_of_sight(geometry, p, q) -> bool:
 
     Symmetric: an end point inside an obstacle is not in sight of anything else.
     """
-    boxes, circles = _prepared(geometry)
+    boxes, circles = prepared_geometry(geometry)
     bl = np.empty((boxes.shape[0], 6))
     cl = np.empty((circles.shape[0], 3))
     return not _blocked(float(p[0]), float(p[1]), float(q[0]), float(q[1]), boxes, circles,
@@ -267,35 +252,10 @@ def los_matrix(geometry, positions: np.ndarray, max_range: float | None = None) 
     Returns:
         (N, N) bool, symmetric, diagonal True.
     """
-    boxes, circles = _prepared(geometry)
+    boxes, circles = prepared_geometry(geometry)
     positions = np.ascontiguousarray(np.asarray(positions, dtype=np.float64).reshape(-1, 2))
     out = np.zeros((positions.shape[0], positions.shape[0]), dtype=np.bool_)
     _los_kernel(positions, boxes, circles, np.inf if max_range is None else float(max_range),
                 out)
     return out
 
-
-class FastLidar(Lidar):
-    """The numba lidar backend (see the module docstring).
-
-    Args:
-        geometry (tuple): (boxes (B, 5), circles (C, 3)) of the static scene, walls included.
-        beams (int): number of beams.
-        r_fov (float): maximum range [m].
-        height (float): scan plane height [m] (kept for the interface; the caster is 2D).
-    """
-
-    backend = "fast"
-
-    def __init__(self, geometry, beams: int, r_fov: float, height: float) -> None:
-        super().__init__(beams, r_fov, height)
-        self._boxes, self._circles = _prepared(geometry)
-        self._cos_off = np.cos(self.offsets)
-        self._sin_off = np.sin(self.offsets)
-
-    def _scan(self, poses: np.ndarray, extra: np.ndarray) -> np.ndarray:
-        circles = self._circles if extra.shape[0] == 0 else np.concatenate(
-            [self._circles, extra])
-        out = np.empty((poses.shape[0], self.beams), dtype=np.float64)
-        _scan_kernel(poses, self._cos_off, self._sin_off, self._boxes, circles, self.r_fov, out)
-        return out
