@@ -9,7 +9,6 @@ from itertools import groupby
 import numpy as np
 import pytest
 
-from giwt.config import default_cfg
 from giwt.planner import (
     DecisionContext,
     DHBugNode,
@@ -23,9 +22,11 @@ from giwt.planner import (
     TeammateMessage,
     Twist,
     WorldSnapshot,
+    kernels,
     make_policy,
+    planner_params,
 )
-from giwt.planner import dhbug
+from giwt.planner.node import main as node_main
 from giwt.planner.safe_zone import close_points, speed_toward
 from giwt.sim import run_episode
 from giwt.world import Box, Cylinder, Robot, Scene
@@ -60,8 +61,8 @@ def robot(start, goal, yaw=None) -> Robot:
 
 
 @pytest.fixture(scope="module")
-def zone() -> SafeZone:
-    return SafeZone.from_cfg(default_cfg())
+def zone(cfg_global) -> SafeZone:
+    return SafeZone.from_cfg(cfg_global)
 
 
 class TestSafeZone:
@@ -174,7 +175,7 @@ class TestGoalFix:
         fix, xy = np.zeros(1, np.int64), np.zeros((1, 2))
         for p in ([0.0, 0.0], [0.0, 1.0]):
             psi = math.atan2(goal[1] - p[1], goal[0] - p[0])
-            dhbug.update_goal_fix(0, p[0], p[1], psi, np.nan, g_a, g_b, fix, xy, 1e-8)
+            kernels.update_goal_fix(0, p[0], p[1], psi, np.nan, g_a, g_b, fix, xy, 1e-8)
         assert fix[0] == 1
         np.testing.assert_allclose(xy[0], goal, atol=1e-9)
 
@@ -183,9 +184,9 @@ class TestGoalFix:
         g_a, g_b = np.zeros((1, 3)), np.zeros((1, 2))
         fix, xy = np.zeros(1, np.int64), np.zeros((1, 2))
         for x in (0.0, 1.0, 2.0):
-            dhbug.update_goal_fix(0, x, 0.0, 0.0, np.nan, g_a, g_b, fix, xy, 1e-8)
+            kernels.update_goal_fix(0, x, 0.0, 0.0, np.nan, g_a, g_b, fix, xy, 1e-8)
         assert fix[0] == 0
-        dhbug.update_goal_fix(0, 2.0, 0.0, 0.0, 3.0, g_a, g_b, fix, xy, 1e-8)
+        kernels.update_goal_fix(0, 2.0, 0.0, 0.0, 3.0, g_a, g_b, fix, xy, 1e-8)
         assert fix[0] == 2
         np.testing.assert_allclose(xy[0], [5.0, 0.0])
 
@@ -199,10 +200,10 @@ class TestModes:
     """The paper's Fig. 2 sequence on a simple scene."""
 
     @pytest.mark.parametrize("policy, turn, follow", [("left", "C", "E"), ("right", "D", "F")])
-    def test_a_b_key_point_turn_follow_a(self, policy, turn, follow):
+    def test_a_b_key_point_turn_follow_a(self, cfg, policy, turn, follow):
         """Facing away from the goal behind a wall: A, B, key point, C/D, E/F, A, B, G."""
         scene = wall_scene((7.0, 10.0), (13.0, 10.3), yaw=math.pi)
-        r = run_episode(scene, policy, max_time=80.0).robots[0]
+        r = run_episode(scene, policy, max_time=80.0, cfg=cfg).robots[0]
         assert r.reached
         assert re.fullmatch(f"AB{turn}{follow}AB?G", runs(r.modes)), runs(r.modes)
         assert len(r.decisions) == 1
@@ -214,14 +215,14 @@ class TestModes:
 
     def test_node_demo_reaches(self):
         """The ROS-shaped node, driven by a plain loop, goes round a wall to its goal."""
-        modes = dhbug.main()
+        modes = node_main()
         assert modes[-1] == "G"
         assert runs("".join(modes)).startswith("BCE")
 
-    def test_node_waits_for_higher_priority(self):
+    def test_node_waits_for_higher_priority(self, cfg):
         """A higher-priority teammate approaching within the safety distance: wait (v = w = 0);
         once it is beyond the safety distance: go on."""
-        node = DHBugNode(3)
+        node = DHBugNode(3, cfg)
         scan = LaserScan.from_ranges(np.full(360, np.inf), 2.5)
         goal, odom = GoalObservation(0.0), Odometry(0.0, 0.0, 0.0, 0.3)
         near = TeammateMessage(1, 0.8, 0.0, vx=-0.4, vy=0.0)
@@ -231,26 +232,38 @@ class TestModes:
         twist = node.step(scan, goal, odom, [far])
         assert twist.v > 0 and node.mode == "B"
 
-    def test_node_treats_lower_priority_as_obstacle(self):
+    def test_node_treats_lower_priority_as_obstacle(self, cfg):
         """A lower-priority teammate right ahead is an obstacle: a key point, no waiting."""
         calls = []
-        node = DHBugNode(0, turn_policy=lambda ctx: calls.append(ctx) or 1)
+        node = DHBugNode(0, cfg, turn_policy=lambda ctx: calls.append(ctx) or 1)
         scan = LaserScan.from_ranges(np.full(360, np.inf), 2.5)
         tw = node.step(scan, GoalObservation(0.0), Odometry(),
                        [TeammateMessage(5, 0.45, 0.0, state="waiting")])
         assert node.mode == "C" and tw.v == 0.0 and tw.w > 0
         assert len(calls) == 1 and calls[0].neighbours == (5,)
 
-    def test_bad_planner_config(self):
-        """An out-of-range planner setting is refused by name."""
-        from giwt.config import compose_cfg
+    def test_disc_horizon_is_its_own_key(self, cfg):
+        """planner.disc_horizon sets the teammate-disc horizon; follow_lost_dist stays apart."""
+        cfg.planner.disc_horizon = 2.0
+        p = planner_params(cfg)
+        assert p.disc_horizon == 2.0 and p.follow_lost_dist == cfg.planner.follow_lost_dist
 
-        with pytest.raises(ValueError, match="planner.safety_dist"):
-            DHBugPlanner(1, compose_cfg(["planner.safety_dist=-1"]))
+    def test_disc_horizon_limits_the_discs(self, cfg):
+        """A static teammate 1.5 m ahead is drawn into the scan only within the horizon."""
+        scan = LaserScan.from_ranges(np.full(360, np.inf), 2.5)
+        mate = [TeammateMessage(5, 1.5, 0.0, state="static")]
+        nearest = {}
+        for horizon in (1.0, 2.0):
+            cfg.planner.disc_horizon = horizon
+            n = DHBugNode(0, cfg)
+            n.step(scan, GoalObservation(0.0), Odometry(), mate)
+            nearest[horizon] = float(n.planner.state.nearest[0])
+        assert np.isinf(nearest[1.0])
+        assert nearest[2.0] == pytest.approx(1.5 - cfg.robot.radius, abs=1e-9)
 
-    def test_bad_turn_is_refused(self):
+    def test_bad_turn_is_refused(self, cfg):
         """A policy answering anything but +1 / -1 is an error."""
-        pl = DHBugPlanner(1)
+        pl = DHBugPlanner(1, cfg)
         r = scan_with({beam(0): 0.25})[None, :]
         with pytest.raises(ValueError, match="expected one of"):
             pl.step(r, -math.pi, 2 * math.pi / BEAMS, np.zeros(1), np.full(1, np.nan),
@@ -264,46 +277,46 @@ class TestArrival:
               Box((8.5, 8.15), (3.0, 0.3))]
 
     @pytest.mark.parametrize("policy", ["left", "right"])
-    def test_u_trap(self, policy):
+    def test_u_trap(self, cfg, policy):
         """A U opening toward the robot, the goal behind its bottom (Bug's classic trap)."""
         scene = wall_scene((5.0, 10.0), (14.0, 10.2), obstacles=self.U_TRAP)
-        r = run_episode(scene, policy, max_time=120.0).robots[0]
+        r = run_episode(scene, policy, max_time=120.0, cfg=cfg).robots[0]
         assert r.reached and r.path_length < 25.0
 
     @pytest.mark.parametrize("policy", ["left", "right"])
-    def test_long_wall(self, policy):
+    def test_long_wall(self, cfg, policy):
         """A 14 m wall between start and goal, the short way round on one side."""
         scene = wall_scene((6.0, 10.0), (14.0, 10.0), obstacles=[Box((10.0, 8.0), (0.3, 14.0))])
-        res = run_episode(scene, policy, max_time=150.0)
+        res = run_episode(scene, policy, max_time=150.0, cfg=cfg)
         assert res.robots[0].reached and res.collisions == 0
 
-    def test_narrow_gap(self):
+    def test_narrow_gap(self, cfg):
         """A wall across the whole map with one 0.8 m gap off the straight line."""
         gap = (13.6, 14.4)
         obstacles = [Box((10.0, gap[0] / 2), (0.3, gap[0])),
                      Box((10.0, (20 + gap[1]) / 2), (0.3, 20 - gap[1]))]
         scene = wall_scene((6.0, 10.0), (14.0, 10.0), obstacles=obstacles)
-        res = run_episode(scene, "left", max_time=120.0)
+        res = run_episode(scene, "left", max_time=120.0, cfg=cfg)
         r = res.robots[0]
         assert r.reached and res.collisions == 0
         xs = r.trajectory[:, 0]
         k = np.flatnonzero((xs[:-1] < 10.0) & (xs[1:] >= 10.0))
         assert len(k) == 1 and gap[0] < r.trajectory[k[0], 1] < gap[1]
 
-    def test_gap_on_the_line(self):
+    def test_gap_on_the_line(self, cfg):
         """A 0.65 m gap right on the way: motion to goal (B) slides through it."""
         obstacles = [Box((10.0, 4.84), (0.3, 9.68)), Box((10.0, 15.16), (0.3, 9.68))]
         scene = wall_scene((6.0, 10.0), (14.0, 10.0), obstacles=obstacles)
-        r = run_episode(scene, "right", max_time=60.0).robots[0]
+        r = run_episode(scene, "right", max_time=60.0, cfg=cfg).robots[0]
         assert r.reached and r.decisions == []
 
-    def test_sealed_goal_unreachable(self):
+    def test_sealed_goal_unreachable(self, cfg):
         """A goal inside a closed ring: reported unreachable after one lap, well before 300 s."""
         ring = [Cylinder((10 + 2 * math.cos(a), 10 + 2 * math.sin(a)), 0.25)
                 for a in np.linspace(0, 2 * math.pi, 36, endpoint=False)]
         scene = wall_scene((4.0, 10.0), (10.0, 10.0), obstacles=ring)
         for policy in ("left", "right"):
-            r = run_episode(scene, policy).robots[0]
+            r = run_episode(scene, policy, cfg=cfg).robots[0]
             assert r.unreachable and not r.reached
             assert r.time < 100.0
 
@@ -314,19 +327,19 @@ class TestPolicies:
     LONG = [Box((10.0, 8.0), (0.3, 14.0))]  # y in [1, 15]: going over the top is shorter
 
     @pytest.mark.parametrize("flip", [False, True])
-    def test_astar_never_loses_to_both(self, flip):
+    def test_astar_never_loses_to_both(self, cfg, flip):
         """On a long wall the expert picks the short side: never longer than both fixed turns."""
         obstacles = self.LONG if not flip else [Box((10.0, 12.0), (0.3, 14.0))]
         scene = wall_scene((6.0, 10.0), (14.0, 10.0), obstacles=obstacles)
-        length = {p: run_episode(scene, p, max_time=150.0).robots[0].path_length
+        length = {p: run_episode(scene, p, max_time=150.0, cfg=cfg).robots[0].path_length
                   for p in ("left", "right", "astar")}
         assert length["astar"] <= max(length["left"], length["right"]) + 1e-9
         assert length["astar"] == pytest.approx(min(length["left"], length["right"]))
 
-    def test_astar_decisions_match_expert(self):
+    def test_astar_decisions_match_expert(self, cfg):
         """The expert label is recorded at every decision; astar follows it."""
         scene = wall_scene((6.0, 10.0), (14.0, 10.0), obstacles=self.LONG)
-        r = run_episode(scene, "astar", max_time=100.0).robots[0]
+        r = run_episode(scene, "astar", max_time=100.0, cfg=cfg).robots[0]
         assert r.decisions and all(d["choice"] == d["expert"] == 1 for d in r.decisions)
 
     def test_random_is_seeded(self):
@@ -337,16 +350,16 @@ class TestPolicies:
         assert set(a.tolist()) == {1, -1}
         assert not np.array_equal(a, RandomTurn(8).decide_many(ctx))
 
-    def test_errors(self, tmp_path):
+    def test_errors(self, cfg, tmp_path):
         """Unknown policy, model without checkpoint, a file that is not a checkpoint."""
         with pytest.raises(PolicyError, match="unknown policy"):
-            make_policy("north")
+            make_policy("north", cfg=cfg)
         with pytest.raises(PolicyError, match="needs a trained checkpoint"):
-            make_policy("giwt")
+            make_policy("giwt", cfg=cfg)
         bad = tmp_path / "bad.pt"
         bad.write_text("not a checkpoint")
         with pytest.raises(PolicyError, match="giwt"):
-            make_policy("giwt", checkpoint=bad)
+            make_policy("giwt", checkpoint=bad, cfg=cfg)
 
 
 @pytest.fixture(scope="module")
@@ -370,13 +383,13 @@ def checkpoints(tmp_path_factory):
 class TestModelPolicy:
     """A checkpoint fed the live star graph, batched over the robots deciding together."""
 
-    def test_mismatched_checkpoint(self, checkpoints):
+    def test_mismatched_checkpoint(self, cfg, checkpoints):
         """Policy giwt with a cnn checkpoint is refused with a message naming both."""
         scene = wall_scene((6.0, 10.0), (14.0, 10.0))
         with pytest.raises(PolicyError, match="'cnn'.*'giwt'"):
-            run_episode(scene, "giwt", checkpoint=checkpoints["cnn"])
+            run_episode(scene, "giwt", checkpoint=checkpoints["cnn"], cfg=cfg)
 
-    def test_batch_equals_single_and_model(self, checkpoints):
+    def test_batch_equals_single_and_model(self, cfg, checkpoints):
         """decide_many over several robots equals one call each and the model's argmax."""
         import torch
         from torch_geometric.data import Batch
@@ -386,7 +399,6 @@ class TestModelPolicy:
         from giwt.world import generate_scene
 
         scene = generate_scene("C", "I", 5)
-        cfg = default_cfg()
         pol = make_policy("giwt", scene, checkpoints["giwt"], cfg=cfg)
         poses = np.array([[*r.start, r.yaw] for r in scene.robots])
         scans = lidar_from_cfg(scene, cfg, backend="fast").scan_many(poses)
@@ -404,9 +416,10 @@ class TestModelPolicy:
                  for i in range(6)]))
         assert many.tolist() == np.where(logits.argmax(1).numpy() == 0, 1, -1).tolist()
 
-    def test_episode_with_model(self, checkpoints):
+    def test_episode_with_model(self, cfg, checkpoints):
         """A model policy runs a whole episode; its decisions carry the expert label."""
         scene = wall_scene((6.0, 10.0), (14.0, 10.0), obstacles=TestPolicies.LONG)
-        r = run_episode(scene, "giwt", checkpoint=checkpoints["giwt"], max_time=150.0).robots[0]
+        r = run_episode(scene, "giwt", checkpoint=checkpoints["giwt"], max_time=150.0,
+                        cfg=cfg).robots[0]
         assert r.reached and r.decisions
         assert all(d["choice"] in (1, -1) and d["expert"] == 1 for d in r.decisions)

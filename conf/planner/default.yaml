@@ -15,6 +15,7 @@ loop_winding: 300.0        # [deg] ... after turning this far while following ..
 loop_min_length: 2.0       # [m] ... and driving at least this far: unreachable
 loop_anchor_step: 0.5      # [m] follow-path marks for loops round another boundary (then leave freely)
 follow_lost_dist: 1.0      # [m] nothing this close while following: back to A
+disc_horizon: 1.0          # [m] teammates whose disc lies farther than this are not drawn into the scan
 safety_dist: 1.2           # [m] collision avoidance: wait for a higher-priority robot this close
 goal_fix_tol: 1.0e-8       # bearing triangulation of the goal: det > tol trace^2
 astar_fallback: -1         # turn of the astar policy where the expert has no label (unreachable)

@@ -1,8 +1,9 @@
 """Planner stage (SPEC 3, 6): the DHbug node, its messages, the safe zone and turn policies.
 
-- :class:`DHBugNode` is one robot's node with ROS's shape (LaserScan, odometry, goal
-  observation and teammate messages in; a Twist out); :class:`DHBugPlanner` runs the same
-  kernel for a whole team at once (the simulator's path).
+- :class:`DHBugNode` (:mod:`giwt.planner.node`) is one robot's node with ROS's shape
+  (LaserScan, odometry, goal observation and teammate messages in; a Twist out);
+  :class:`DHBugPlanner` (:mod:`giwt.planner.dhbug`) runs the same numba kernel
+  (:mod:`giwt.planner.kernels`) for a whole team at once (the simulator's path).
 - :class:`SafeZone` holds l(theta) and the safe speed of the paper's eqs. 1-2.
 - :func:`make_policy` builds a turn policy: left, right, random, astar, cnn, sage, gat, giwt.
 """
@@ -11,12 +12,16 @@ from giwt.planner.dhbug import (
     LEFT,
     MODE_LETTERS,
     RIGHT,
-    DHBugNode,
     DHBugPlanner,
+    PlanInputs,
+    PlannerParams,
+    PlannerState,
+    PlanOutputs,
     TeamArrays,
     planner_params,
 )
 from giwt.planner.messages import GoalObservation, LaserScan, Odometry, TeammateMessage, Twist
+from giwt.planner.node import DHBugNode, team_from_messages
 from giwt.planner.policies import (
     MODEL_POLICIES,
     POLICIES,
@@ -49,6 +54,10 @@ __all__ = [
     "LaserScan",
     "ModelTurn",
     "Odometry",
+    "PlanInputs",
+    "PlanOutputs",
+    "PlannerParams",
+    "PlannerState",
     "PolicyError",
     "RandomTurn",
     "SafeZone",
@@ -59,4 +68,5 @@ __all__ = [
     "WorldSnapshot",
     "make_policy",
     "planner_params",
+    "team_from_messages",
 ]

@@ -244,7 +244,7 @@ class ModelTurn(TurnPolicy):
         return np.where(col == 0, 1, -1).astype(np.int64)  # column 0 = left, 1 = right
 
 
-def make_policy(name: str, scene=None, checkpoint=None, seed: int = 0, cfg=None,
+def make_policy(name: str, scene=None, checkpoint=None, seed: int = 0, *, cfg,
                 oracle: ExpertOracle | None = None) -> TurnPolicy:
     """Build a turn policy by name.
 
@@ -253,17 +253,13 @@ def make_policy(name: str, scene=None, checkpoint=None, seed: int = 0, cfg=None,
         scene: the scene (``astar`` builds its expert on it).
         checkpoint: checkpoint path, required by the model policies.
         seed: seed of ``random``.
-        cfg: composed config; the default one when None.
+        cfg: composed config (planner, expert; the model policies' model and data).
         oracle: an :class:`ExpertOracle` to share (``astar``).
 
     Raises:
         PolicyError: unknown name, a model policy without a checkpoint, or a checkpoint of
             another model.
     """
-    if cfg is None:
-        from giwt.config import default_cfg
-
-        cfg = default_cfg()
     if name not in POLICIES:
         raise PolicyError(f"unknown policy {name!r}: choose one of {', '.join(POLICIES)}")
     if name in MODEL_POLICIES:

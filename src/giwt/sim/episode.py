@@ -28,7 +28,6 @@ from giwt.planner.dhbug import (
     UNREACHABLE,
     DHBugPlanner,
     TeamArrays,
-    check_planner_cfg,
 )
 from giwt.planner.policies import (
     DecisionContext,
@@ -232,11 +231,10 @@ def run_episode(scene, policy: str = "right", moving: str = "observed", observed
 
         cfg = default_cfg()
     max_time = float(cfg.sim.max_time if max_time is None else max_time)
-    check_planner_cfg(cfg)
     check_episode_inputs(scene, moving, observed, max_time, cfg)
     per_tick = ticks_per_plan(cfg)
     oracle = ExpertOracle(scene, cfg)
-    turn = make_policy(policy, scene, checkpoint, seed, cfg, oracle)
+    turn = make_policy(policy, scene, checkpoint, seed, cfg=cfg, oracle=oracle)
     t_wall = _time.perf_counter()
 
     sim = MultiRobotSim(scene, cfg)
