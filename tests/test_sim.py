@@ -9,9 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from giwt.config import compose_cfg, default_cfg
 from giwt.planner import PolicyError
-from giwt.sim import MultiRobotSim, main, plot_episode, run_episode
+from giwt.sim import MultiRobotSim, main, run_episode
 from giwt.sim import __main__ as cli
 from giwt.sim.simulator import integrate_unicycle
 from giwt.world import Box, Robot, Scene, generate_scene
@@ -31,10 +30,10 @@ def open_scene(*robots: Robot, obstacles=()) -> Scene:
 class TestKinematics:
     """Unicycle limits and exact arc integration."""
 
-    def test_limits(self):
+    def test_limits(self, cfg):
         """v in [0, v_max], |dv| <= a_max dt, |w| <= w_max."""
         sim = MultiRobotSim(open_scene(robot((5, 5), (9, 5)), robot((5, 8), (9, 8))),
-                            default_cfg())
+                            cfg)
         v, w = sim.apply_limits(np.array([5.0, -1.0]), np.array([3.0, -3.0]))
         np.testing.assert_allclose(v, [0.05, 0.0])  # 0.5 m/s^2 x 0.1 s from rest
         np.testing.assert_allclose(w, [1.0, -1.0])
@@ -62,10 +61,10 @@ class TestKinematics:
 class TestCollisionChecks:
     """Every overlap and obstacle contact is counted; nothing is corrected."""
 
-    def test_overlap_counted_once_and_not_corrected(self):
+    def test_overlap_counted_once_and_not_corrected(self, cfg):
         """Two robots driven into each other: one event, and nothing pushes them apart."""
         scene = open_scene(robot((5.0, 5.0), (9, 5)), robot((6.0, 5.0), (1, 5)))
-        sim = MultiRobotSim(scene, default_cfg())
+        sim = MultiRobotSim(scene, cfg)
         assert sim.collisions == 0
         for _ in range(30):
             sim.step(np.array([0.5, 0.5]), np.zeros(2))
@@ -73,10 +72,10 @@ class TestCollisionChecks:
         assert gap < 0  # they passed through each other: nothing pushed them apart
         assert sim.collisions == 1 and sim.events[0][1:] == ("robot", 0, 1)
 
-    def test_obstacle_contact(self):
+    def test_obstacle_contact(self, cfg):
         """Driving into a wall counts an obstacle contact when the clearance drops below radius."""
         scene = open_scene(robot((5.0, 5.0), (9, 5)), obstacles=[Box((6.0, 5.0), (0.2, 2.0))])
-        sim = MultiRobotSim(scene, default_cfg())
+        sim = MultiRobotSim(scene, cfg)
         t_hit = None
         for _ in range(40):
             sim.step(np.array([0.5]), np.zeros(1))
@@ -89,11 +88,11 @@ class TestCollisionChecks:
 class TestEpisode:
     """run_episode: result structure, tasks, determinism."""
 
-    def test_result_structure(self):
+    def test_result_structure(self, cfg):
         """Per-robot traces of equal length, JSON-safe dict, decisions with the expert label."""
         scene = open_scene(robot((6.0, 10.0), (14.0, 10.0)),
                            obstacles=[Box((10.0, 8.0), (0.3, 14.0))])
-        res = run_episode(scene, "left", max_time=100.0)
+        res = run_episode(scene, "left", max_time=100.0, cfg=cfg)
         r = res.robots[0]
         assert r.reached and r.trajectory.shape == (len(r.modes), 3)
         assert r.trajectory[0] == pytest.approx([6.0, 10.0, 0.0])
@@ -104,10 +103,10 @@ class TestEpisode:
         assert d["robots"][0]["decisions"][0].keys() >= {"time", "pose", "choice", "expert"}
         assert d["robots"][0]["modes"] == r.modes
 
-    def test_task_one_moves_only_the_observed(self):
+    def test_task_one_moves_only_the_observed(self, cfg):
         """moving=observed: the other robots stand still (mode I) and serve as teammates."""
         scene = generate_scene("B", "I", 3)
-        res = run_episode(scene, "right", moving="observed", observed=4, max_time=40.0)
+        res = run_episode(scene, "right", moving="observed", observed=4, max_time=40.0, cfg=cfg)
         for r in res.robots:
             if r.index == 4:
                 assert r.moving and r.path_length > 0
@@ -115,61 +114,64 @@ class TestEpisode:
                 assert not r.moving and r.path_length == 0.0 and set(r.modes) == {"I"}
                 assert np.ptp(r.trajectory, axis=0).max() == 0.0
 
-    def test_deterministic(self):
+    def test_deterministic(self, cfg):
         """Same scene, seed and policy: identical results."""
         scene = generate_scene("C", "II", 11)
-        a = run_episode(scene, "random", moving="all", max_time=40.0, seed=3).to_dict()
-        b = run_episode(scene, "random", moving="all", max_time=40.0, seed=3).to_dict()
+        a = run_episode(scene, "random", moving="all", max_time=40.0, seed=3, cfg=cfg).to_dict()
+        b = run_episode(scene, "random", moving="all", max_time=40.0, seed=3, cfg=cfg).to_dict()
         a.pop("wall_time"), b.pop("wall_time")
         assert a == b
 
-    def test_pybullet_backend(self):
+    def test_pybullet_backend(self, cfg):
         """sensor.backend=pybullet runs the same episode to the goal."""
         scene = open_scene(robot((6.0, 10.0), (14.0, 10.0)),
                            obstacles=[Box((10.0, 10.0), (0.3, 4.0))])
-        cfg = compose_cfg(["sensor.backend=pybullet"])
+        fast = run_episode(scene, "left", max_time=60.0, cfg=cfg)
+        cfg.sensor.backend = "pybullet"
         res = run_episode(scene, "left", max_time=60.0, cfg=cfg)
-        fast = run_episode(scene, "left", max_time=60.0)
         assert res.robots[0].reached and res.collisions == 0
         assert res.robots[0].path_length == pytest.approx(fast.robots[0].path_length, rel=0.05)
 
     def test_plot_and_demo(self):
-        """plot_episode and the demo run headless."""
+        """The demo reaches its goal and giwt.report draws it headless."""
         import matplotlib
 
         matplotlib.use("Agg")
-        res = main(show=False)
+        from giwt.report.episode_plot import plot_episode
+
+        res = main()
         assert res.robots[0].reached
-        assert plot_episode(res, Scene(size=(8.0, 8.0)), show=False) is not None
+        ax = plot_episode(res, Scene(size=(8.0, 8.0)), show=False)
+        assert len(ax.lines) >= 2  # the trajectory and the goal
 
 
 class TestCollisionAvoidance:
     """Priority by index: the lower-priority robot waits; nobody ever overlaps."""
 
-    def test_head_on(self):
+    def test_head_on(self, cfg):
         """Two robots on the same line in opposite directions: robot 1 waits, both arrive."""
         scene = open_scene(robot((4.0, 10.0), (16.0, 10.0)), robot((16.0, 10.0), (4.0, 10.0)))
-        res = run_episode(scene, "right", moving="all", max_time=120.0)
+        res = run_episode(scene, "right", moving="all", max_time=120.0, cfg=cfg)
         assert res.collisions == 0
         assert all(r.reached for r in res.robots)
         assert "W" in res.robots[1].modes and "W" not in res.robots[0].modes
 
-    def test_crossing(self):
+    def test_crossing(self, cfg):
         """Four robots crossing at the centre: no collision, all arrive."""
         scene = open_scene(robot((4.0, 10.0), (16.0, 10.0)), robot((10.0, 4.0), (10.0, 16.0)),
                            robot((16.0, 10.2), (4.0, 10.2)), robot((10.2, 16.0), (10.2, 4.0)))
-        res = run_episode(scene, "right", moving="all", max_time=150.0)
+        res = run_episode(scene, "right", moving="all", max_time=150.0, cfg=cfg)
         assert res.collisions == 0 and all(r.reached for r in res.robots)
 
     @pytest.mark.parametrize("seed", [0, 1])
-    def test_random_task2_fast(self, seed):
+    def test_random_task2_fast(self, cfg, seed):
         """A minute of two random Task II maps: no overlap, no obstacle contact."""
         res = run_episode(generate_scene("ABC"[seed], "II", 500 + seed), "left", moving="all",
-                          max_time=60.0)
+                          max_time=60.0, cfg=cfg)
         assert res.collisions == 0, res.collision_events
 
     @pytest.mark.slow
-    def test_random_task2_full(self):
+    def test_random_task2_full(self, cfg):
         """24 whole Task II episodes on random maps A/B/C with right, left and random turns:
         no collision in any; at least 95 % of the robots arrive (a fixed turn policy may
         time out on a long detour)."""
@@ -177,7 +179,7 @@ class TestCollisionAvoidance:
         for seed in range(24):
             scene = generate_scene("ABC"[seed % 3], "II", 600 + seed)
             res = run_episode(scene, ("right", "left", "random")[seed % 3], moving="all",
-                              seed=seed)
+                              seed=seed, cfg=cfg)
             assert res.collisions == 0, (seed, res.collision_events)
             reached += sum(r.reached for r in res.robots)
             total += len(res.robots)
@@ -187,37 +189,37 @@ class TestCollisionAvoidance:
 class TestBadInput:
     """Clear errors for bad input; an unreachable goal is not one."""
 
-    def test_start_inside_obstacle(self):
+    def test_start_inside_obstacle(self, cfg):
         scene = open_scene(robot((5.0, 5.0), (9, 5)), obstacles=[Box((5.0, 5.1), (1.0, 1.0))])
         with pytest.raises(ValueError, match="robot 0: start .* inside an obstacle"):
-            run_episode(scene)
+            run_episode(scene, cfg=cfg)
 
-    def test_goal_outside_map(self):
+    def test_goal_outside_map(self, cfg):
         scene = open_scene(robot((5.0, 5.0), (25.0, 5.0)))
         with pytest.raises(ValueError, match="goal .* outside the 20.0 x 20.0 m map"):
-            run_episode(scene)
+            run_episode(scene, cfg=cfg)
 
-    def test_policy_errors(self):
+    def test_policy_errors(self, cfg):
         scene = open_scene(robot((5.0, 5.0), (9, 5)))
         with pytest.raises(PolicyError, match="unknown policy 'up'"):
-            run_episode(scene, "up")
+            run_episode(scene, "up", cfg=cfg)
         with pytest.raises(PolicyError, match="needs a trained checkpoint"):
-            run_episode(scene, "cnn")
+            run_episode(scene, "cnn", cfg=cfg)
 
-    def test_arguments(self):
+    def test_arguments(self, cfg):
         scene = open_scene(robot((5.0, 5.0), (9, 5)))
         with pytest.raises(ValueError, match="moving="):
-            run_episode(scene, moving="some")
+            run_episode(scene, moving="some", cfg=cfg)
         with pytest.raises(ValueError, match="observed="):
-            run_episode(scene, observed=3)
+            run_episode(scene, observed=3, cfg=cfg)
         with pytest.raises(ValueError, match="max_time="):
-            run_episode(scene, max_time=0.0)
+            run_episode(scene, max_time=0.0, cfg=cfg)
 
-    def test_unreachable_goal_is_a_result(self):
+    def test_unreachable_goal_is_a_result(self, cfg):
         """A goal inside an obstacle: the episode ends with unreachable, no exception."""
         scene = open_scene(robot((5.0, 10.0), (10.0, 10.0)),
                            obstacles=[Box((10.0, 10.0), (2.0, 2.0))])
-        r = run_episode(scene, "left", max_time=120.0).robots[0]
+        r = run_episode(scene, "left", max_time=120.0, cfg=cfg).robots[0]
         assert r.unreachable and not r.reached
 
 

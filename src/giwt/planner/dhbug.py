@@ -44,9 +44,9 @@ Collision avoidance (SPEC 6): priority by robot index (lower = higher priority).
 that sees a moving higher-priority teammate approach within ``planner.safety_dist`` waits
 until every such teammate is beyond that distance; every other detected teammate
 (lower-priority, waiting, standing or done) is drawn into the planner's own copy of the
-scan as a disc, inflated by its stopping distance while it still moves. A robot that
-stands (told v = 0 and stopped) broadcasts "waiting", so nobody waits for a robot that is
-itself blocked.
+scan as a disc, inflated by its stopping distance while it still moves, when the disc lies
+within ``planner.disc_horizon``. A robot that stands (told v = 0 and stopped) broadcasts
+"waiting", so nobody waits for a robot that is itself blocked.
 
 Sources: Xu et al., "Distance histogram bug" (DH-bug); Lumelsky and Stepanov, Bug2;
 Kamon and Rivlin, DistBug; the GIWT paper, Section III-B.

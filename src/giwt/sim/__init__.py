@@ -5,7 +5,8 @@
   expert label, collisions).
 - :class:`MultiRobotSim` is the vectorised unicycle simulator with exact collision checks.
 - ``python -m giwt.sim scene=PATH policy=NAME [checkpoint=PATH] [moving=all] ...`` prints
-  the result as JSON. Its real-time factor is ``python -m giwt.bench sim``.
+  the result as JSON. Its real-time factor is ``python -m giwt.bench sim``; an episode is
+  drawn by :func:`giwt.report.episode_plot.plot_episode`.
 """
 
 from giwt.sim.episode import (
@@ -14,8 +15,8 @@ from giwt.sim.episode import (
     RobotResult,
     check_episode_inputs,
     main,
-    plot_episode,
     run_episode,
+    ticks_per_plan,
 )
 from giwt.sim.simulator import MultiRobotSim
 
@@ -26,6 +27,6 @@ __all__ = [
     "RobotResult",
     "check_episode_inputs",
     "main",
-    "plot_episode",
     "run_episode",
+    "ticks_per_plan",
 ]

@@ -29,12 +29,7 @@ from giwt.planner.dhbug import (
     DHBugPlanner,
     TeamArrays,
 )
-from giwt.planner.policies import (
-    DecisionContext,
-    ExpertOracle,
-    WorldSnapshot,
-    make_policy,
-)
+from giwt.planner.policies import DecisionContext, ExpertOracle, WorldSnapshot, make_policy
 from giwt.sensing import comm_neighbours, observe_goals
 from giwt.sim.simulator import MultiRobotSim
 
@@ -156,13 +151,12 @@ def check_episode_inputs(scene, moving: str, observed: int, max_time: float, cfg
 
 
 def ticks_per_plan(cfg) -> int:
-    """Simulator steps per planner tick: (1 / planner.rate) / sim.dt, a whole number."""
-    ratio = 1.0 / (float(cfg.planner.rate) * float(cfg.sim.dt))
-    k = int(round(ratio))
-    if k < 1 or abs(ratio - k) > 1e-6:
-        raise ValueError(f"sim.dt={cfg.sim.dt} must divide the planner period "
-                         f"1/planner.rate={1.0 / cfg.planner.rate} s")
-    return k
+    """Simulator steps per planner tick: (1 / planner.rate) / sim.dt, rounded.
+
+    :func:`giwt.config.validate_cfg` refuses a ``sim.dt`` that does not divide the
+    planner period, so the ratio is a whole number here.
+    """
+    return int(round(1.0 / (float(cfg.planner.rate) * float(cfg.sim.dt))))
 
 
 # --------------------------------------------------------------------------- team view
@@ -204,8 +198,8 @@ def team_view(poses: np.ndarray, speeds: np.ndarray, detect: np.ndarray,
 
 # --------------------------------------------------------------------------- episode
 def run_episode(scene, policy: str = "right", moving: str = "observed", observed: int = 0,
-                max_time: float | None = None, seed: int = 0, checkpoint=None,
-                cfg=None) -> EpisodeResult:
+                max_time: float | None = None, seed: int = 0, checkpoint=None, *,
+                cfg) -> EpisodeResult:
     """Roll out the DHbug team on a scene.
 
     Args:
@@ -216,7 +210,7 @@ def run_episode(scene, policy: str = "right", moving: str = "observed", observed
         max_time: simulated time limit [s]; ``sim.max_time`` when None.
         seed: seed of the ``random`` policy.
         checkpoint: model checkpoint (cnn, sage, gat, giwt).
-        cfg: composed config; the default config when None.
+        cfg: composed config (validated by :func:`giwt.config.validate_cfg`).
 
     Returns:
         The :class:`EpisodeResult`.
@@ -226,10 +220,6 @@ def run_episode(scene, policy: str = "right", moving: str = "observed", observed
             :class:`giwt.planner.PolicyError` for an unknown policy or a missing or
             mismatched checkpoint.
     """
-    if cfg is None:
-        from giwt.config import default_cfg
-
-        cfg = default_cfg()
     max_time = float(cfg.sim.max_time if max_time is None else max_time)
     check_episode_inputs(scene, moving, observed, max_time, cfg)
     per_tick = ticks_per_plan(cfg)
@@ -326,50 +316,16 @@ def _trace_codes(planner: DHBugPlanner, active: np.ndarray) -> np.ndarray:
     return code
 
 
-# --------------------------------------------------------------------------- plot
-def plot_episode(result: EpisodeResult, scene, ax=None, show: bool = False):
-    """Draw the map, every trajectory, the decision points and the goals."""
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle, Polygon
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6, 6))
-    for o in scene.obstacles:
-        if hasattr(o, "radius"):
-            ax.add_patch(Circle(o.center, o.radius, color="0.6"))
-        else:
-            c, s = math.cos(o.yaw), math.sin(o.yaw)
-            hx, hy = o.size[0] / 2, o.size[1] / 2
-            corners = [(o.center[0] + c * a - s * b, o.center[1] + s * a + c * b)
-                       for a, b in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy))]
-            ax.add_patch(Polygon(corners, color="0.6"))
-    for r in result.robots:
-        if r.moving:
-            ax.plot(r.trajectory[:, 0], r.trajectory[:, 1], lw=1)
-            for d in r.decisions:
-                ax.plot(d["pose"][0], d["pose"][1], "k^" if d["choice"] > 0 else "kv", ms=4)
-            ax.plot(*r.goal, "r*", ms=8)
-        else:
-            ax.plot(*r.start, "o", color="0.3", ms=3)
-    ax.set_xlim(0, scene.size[0])
-    ax.set_ylim(0, scene.size[1])
-    ax.set_aspect("equal")
-    ax.set_title(f"policy {result.policy}, {result.moving} moving, "
-                 f"{result.collisions} collisions")
-    if show:  # pragma: no cover
-        plt.show()
-    return ax
-
-
-def main(show: bool = False) -> EpisodeResult:
-    """Demo: one robot goes round a wall to its goal (left policy), plotted when ``show``."""
+def main() -> EpisodeResult:
+    """Demo: one robot goes round a wall to its goal (left policy); ``giwt.report`` plots it."""
+    from giwt.config import compose_cfg
     from giwt.world import Box, Robot, Scene
 
     scene = Scene(size=(8.0, 8.0), obstacles=[Box((4.0, 4.0), (0.4, 4.0), 0.0)],
                   robots=[Robot(np.array([1.5, 4.0]), 0.0, np.array([6.5, 4.2]))])
-    result = run_episode(scene, "left", max_time=60.0)
+    cfg = compose_cfg([])  # the repository's config: a demo runs outside any pipeline
+    result = run_episode(scene, "left", max_time=60.0, cfg=cfg)
     r = result.robots[0]
     log.info("reached=%s length=%.2f m time=%.1f s decisions=%d", r.reached, r.path_length,
              r.time, len(r.decisions))
-    plot_episode(result, scene, show=show)
     return result

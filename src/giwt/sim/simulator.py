@@ -106,9 +106,9 @@ class MultiRobotSim:
     """
 
     def __init__(self, scene, cfg, lidar=None) -> None:
-        from giwt.sensing import make_lidar
+        from giwt.sensing import lidar_from_cfg
 
-        r, s = cfg.robot, cfg.sensor
+        r = cfg.robot
         self.scene = scene
         self.n = len(scene.robots)
         self.radius = float(r.radius)  # [m]
@@ -116,9 +116,7 @@ class MultiRobotSim:
         self.dt = float(cfg.sim.dt)  # [s]
         boxes, circles = scene.geometry()
         self.geometry = (np.ascontiguousarray(boxes), np.ascontiguousarray(circles))
-        self.lidar = lidar if lidar is not None else make_lidar(
-            scene, backend=s.backend, beams=int(s.beams), r_fov=float(s.r_fov),
-            height=float(s.height))
+        self.lidar = lidar if lidar is not None else lidar_from_cfg(scene, cfg)
         self.poses = np.array([[*rb.start, rb.yaw] for rb in scene.robots],
                               dtype=np.float64).reshape(self.n, 3)
         self.goals = np.array([rb.goal for rb in scene.robots], dtype=np.float64).reshape(self.n, 2)
