@@ -4,20 +4,19 @@
   :class:`EpisodeResult` (per-robot trajectories, mode traces, key-point decisions with the
   expert label, collisions).
 - :class:`MultiRobotSim` is the vectorised unicycle simulator with exact collision checks.
-- :func:`benchmark_rtf` measures the real-time factor of a Task II episode (SPEC 9).
 - ``python -m giwt.sim scene=PATH policy=NAME [checkpoint=PATH] [moving=all] ...`` prints
-  the result as JSON.
+  the result as JSON. Its real-time factor is ``python -m giwt.bench sim``; an episode is
+  drawn by :func:`giwt.report.episode_plot.plot_episode`.
 """
 
 from giwt.sim.episode import (
     TRACE_LETTERS,
     EpisodeResult,
     RobotResult,
-    benchmark_rtf,
     check_episode_inputs,
     main,
-    plot_episode,
     run_episode,
+    ticks_per_plan,
 )
 from giwt.sim.simulator import MultiRobotSim
 
@@ -26,9 +25,8 @@ __all__ = [
     "EpisodeResult",
     "MultiRobotSim",
     "RobotResult",
-    "benchmark_rtf",
     "check_episode_inputs",
     "main",
-    "plot_episode",
     "run_episode",
+    "ticks_per_plan",
 ]
