@@ -15,6 +15,7 @@ defaults:
   - logger: mlflow
   - planner: default
   - sim: default
+  - ros: default
   - eval: default
   - fov: default
   - report: default

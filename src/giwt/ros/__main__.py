@@ -1,0 +1,80 @@
+"""``python -m giwt.ros {planner,sim,setup}``: a planner node, the simulator bridge, the .pth.
+
+Examples::
+
+    python -m giwt.ros setup                      # make Debian's rospy visible to this Python
+    python -m giwt.ros planner --ns robot0 --policy right
+    python -m giwt.ros planner --ns robot3 --checkpoint model.pt planner.r_goal=0.4
+    python -m giwt.ros sim --scene scene.json --record run.json
+
+Trailing ``key=value`` arguments are Hydra overrides of ``conf/``; private ROS parameters
+named like conf values (``_planner/r_goal:=0.4``) override them too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+
+
+def parser() -> argparse.ArgumentParser:
+    """The command-line parser of the three subcommands."""
+    p = argparse.ArgumentParser(prog="python -m giwt.ros", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    pl = sub.add_parser("planner", help="run one DHbug planner node")
+    pl.add_argument("--ns", required=True, help="robot namespace, e.g. robot0")
+    pl.add_argument("--index", type=int, default=None,
+                    help="robot index = priority (default: the digits ending --ns)")
+    pl.add_argument("--policy", default=None, help="left, right, random or astar")
+    pl.add_argument("--checkpoint", default=None, help="a trained model checkpoint")
+    pl.add_argument("--scene", default=None, help="the map (needed by --policy astar)")
+    pl.add_argument("--seed", type=int, default=0, help="seed of --policy random")
+    pl.add_argument("--lockstep", action="store_true",
+                    help="run on /clock in lock-step with `giwt.ros sim` (deterministic)")
+    pl.add_argument("--team-size", type=int, default=1,
+                    help="robots on the team topic (--lockstep waits for all of them)")
+    pl.add_argument("--record", default=None, help="write decisions and ticks here on exit")
+    pl.add_argument("overrides", nargs="*", help="Hydra overrides, key=value")
+    sm = sub.add_parser("sim", help="run the simulator as a ROS world")
+    sm.add_argument("--scene", required=True, help="scene JSON file")
+    sm.add_argument("--robots", type=int, nargs="*", default=None,
+                    help="robots driven by planner nodes (default: all)")
+    sm.add_argument("--max-time", type=float, default=None, help="[s] (default: sim.max_time)")
+    sm.add_argument("--record", default=None, help="write trajectories and timings here")
+    sm.add_argument("overrides", nargs="*", help="Hydra overrides, key=value")
+    sub.add_parser("setup", help="write the .pth that makes Debian's rospy importable")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit code."""
+    raw = sys.argv[1:] if argv is None else argv
+    args = parser().parse_args([a for a in raw if ":=" not in a])  # ROS remaps stay in argv
+    if args.command == "setup":
+        from giwt.ros.env import RosUnavailable, write_pth
+
+        try:
+            print(write_pth())
+        except RosUnavailable as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        return 0
+    if args.command == "planner":
+        if args.index is None:
+            m = re.search(r"(\d+)$", args.ns)
+            if m is None:
+                print(f"error: --ns {args.ns!r} ends in no robot index: give --index",
+                      file=sys.stderr)
+                return 2
+            args.index = int(m.group(1))
+        from giwt.ros.node import run_planner
+
+        return run_planner(args)
+    from giwt.ros.bridge import run_sim
+
+    return run_sim(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
