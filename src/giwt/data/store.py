@@ -179,13 +179,13 @@ class GraphStore:
         if not path.exists():
             raise FileNotFoundError(f"{path}: no such dataset file")
         try:
-            with np.load(path) as z:
+            with np.load(path, allow_pickle=False) as z:  # data, never unpickled
                 out = cls(attrs={k[5:]: z[k].item() for k in z.files if k.startswith("attr_")})
                 out.maps, out.cell, out.robot_ids = z["maps"], z["cell"], z["robot_ids"]
                 out.dist, out.bearing, out.node_ptr = z["dist"], z["bearing"], z["node_ptr"]
                 out.meta = {k: z[f"meta_{k}"] for k in GRAPH_FIELDS}
-        except (KeyError, ValueError, OSError) as err:
-            raise ValueError(f"{path}: not a giwt graph store ({err})") from err
+        except (KeyError, ValueError, OSError) as err:  # object arrays raise ValueError
+            raise ValueError(f"{path}: not a giwt graph store, refused ({err})") from err
         return out
 
     def label_balance(self) -> dict:

@@ -176,6 +176,7 @@ def run_planner(args) -> int:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
     rospy.loginfo(f"giwt planner {ns}: robot {index}, policy "
                   f"{model.name if model else args.policy}, lockstep={args.lockstep}")
     try:

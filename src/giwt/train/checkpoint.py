@@ -3,14 +3,23 @@
 A checkpoint is a ``torch.save`` dict: ``format``, ``model_cfg`` (the resolved model
 config, ``_target_`` included), ``state_dict`` and ``meta`` (dataset, seed, metrics).
 Loading into a mismatched config fails with a message naming both configs.
+
+A checkpoint is data, never code (issue 12): it holds only tensors and plain containers
+(dicts, lists, strings, numbers, booleans, None), it is read with
+``torch.load(weights_only=True)``, and a file that needs anything else to unpickle (an
+object with ``__reduce__``, a class instance) is refused with :class:`CheckpointError`
+before any of it runs. The writer converts numpy scalars and tuples to plain values, so
+what it writes always reads back.
 """
 
 from __future__ import annotations
 
 import os
+import pickle
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from giwt.utils import atomic_path
@@ -30,8 +39,26 @@ def save_checkpoint(path: str | os.PathLike, model: torch.nn.Module, model_cfg: 
     """Write a checkpoint atomically."""
     state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
     with atomic_path(path) as tmp:
-        torch.save({"format": FORMAT, "model_cfg": dict(model_cfg), "state_dict": state,
-                    "meta": dict(meta or {})}, tmp)
+        torch.save({"format": FORMAT, "model_cfg": plain(dict(model_cfg)), "state_dict": state,
+                    "meta": plain(dict(meta or {}))}, tmp)
+
+
+def plain(value: Any) -> Any:
+    """``value`` as plain containers and scalars, the only things a checkpoint may hold.
+
+    Raises:
+        CheckpointError: a value that is neither (it would need code to read back).
+    """
+    if isinstance(value, dict) or type(value).__name__ == "DictConfig":
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)) or type(value).__name__ == "ListConfig":
+        return [plain(v) for v in value]
+    if isinstance(value, (np.generic, np.ndarray)) and np.ndim(value) == 0:
+        return value.item()
+    if value is None or isinstance(value, (bool, int, float, str, torch.Tensor)):
+        return value
+    raise CheckpointError(f"checkpoint value {value!r} of type {type(value).__name__} is not "
+                          "a tensor, number, string or plain container")
 
 
 def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
@@ -39,13 +66,24 @@ def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     path = Path(path)
     if not path.exists():
         raise CheckpointError(f"{path}: no such checkpoint file")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:  # noqa: BLE001 - any unpickling failure means "not a checkpoint"
+    try:  # weights_only: tensors and plain containers only; nothing in the file runs
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        raise CheckpointError(
+            f"{path}: refused: the file needs code to load (only tensors and plain "
+            f"containers are allowed in a checkpoint): {_reason(err)}") from err
+    except Exception as err:  # noqa: BLE001 - any other read failure means "not a checkpoint"
         raise CheckpointError(f"{path}: not a readable checkpoint ({err})") from err
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a {FORMAT} checkpoint")
     return ckpt
+
+
+def _reason(err: Exception) -> str:
+    """The line of torch's weights-only error that names what the file needed."""
+    lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
+    named = [ln for ln in lines if "Unsupported" in ln or "global" in ln.lower()]
+    return (named or lines or ["unpickling refused"])[0]
 
 
 def check_model_cfg(path, have: dict, want: dict) -> None:

@@ -203,7 +203,7 @@ class Scene:
             d = json.loads(path.read_text())
         except FileNotFoundError:
             raise SceneFormatError(f"{path}: no such scene file") from None
-        except json.JSONDecodeError as err:
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:  # JSON only, never unpickled
             raise SceneFormatError(f"{path}: not valid JSON ({err})") from None
         return cls.from_dict(d, source=str(path))
 
