@@ -199,10 +199,11 @@ class NodeCore:
         for name, stamp in (("scan", self.scan_stamp), ("odometry", self.odom_stamp)):
             if stamp is None or now - stamp > self.stale_after:
                 age = "none received" if stamp is None else f"{now - stamp:.2f} s old"
-                self.say(logging.WARNING, "stale", f"{name} stale ({age} > ros.stale_after="
+                self.say(logging.WARNING, f"stale {name}", f"{name} stale ({age} > ros.stale_after="
                          f"{self.stale_after} s): holding still")
                 return "stale"
-        self.clear("stale")
+        self.clear("stale scan")
+        self.clear("stale odometry")
         return None
 
     def ready(self) -> bool:
