@@ -304,8 +304,9 @@ def scene3():
 
 def echo_rows(path):
     """Rows of a ``rostopic echo -p`` capture as dicts."""
-    text = Path(path).read_text()
-    return list(csv.DictReader(io.StringIO(text)))
+    lines = Path(path).read_text().splitlines()
+    start = next(k for k, ln in enumerate(lines) if ln.startswith("%time"))  # after warnings
+    return list(csv.DictReader(io.StringIO("\n".join(lines[start:]))))
 
 
 @pytest.mark.slow
@@ -373,7 +374,7 @@ class TestLive:
             time.sleep(0.2)
         sim = ros_world.giwt("sim", "sim", "--scene", str(tmp_path / "scene.json"),
                              "--max-time", "8", "--record", str(tmp_path / "sim.json"))
-        assert sim.wait(timeout=600) == 1 or True
+        assert sim.wait(timeout=600) == 0, ros_world.log("sim")  # the time limit: exit 0
         time.sleep(1.0)
         assert ros_world.interrupt(node) == 0, ros_world.log("node0")
         time.sleep(1.0)
