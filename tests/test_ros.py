@@ -14,8 +14,6 @@ import json
 import logging
 import math
 import os
-import signal
-import socket
 import subprocess
 import sys
 import time
@@ -228,67 +226,13 @@ class TestBadInput:
 
 
 # ---------------------------------------------------------------------------- live
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Procs:
-    """Child processes of one live test, each in its own process group."""
-
-    def __init__(self, env, logdir):
-        self.env, self.logdir, self.procs = env, logdir, []
-
-    def start(self, name, argv):
-        log = open(self.logdir / f"{name}.log", "w")
-        p = subprocess.Popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                             cwd=ROOT, start_new_session=True)
-        self.procs.append((name, p))
-        return p
-
-    def giwt(self, name, *args):
-        return self.start(name, [sys.executable, "-m", "giwt.ros", *args])
-
-    def interrupt(self, p, timeout=30):
-        os.killpg(p.pid, signal.SIGINT)
-        return p.wait(timeout=timeout)
-
-    def log(self, name):
-        return (self.logdir / f"{name}.log").read_text()
-
-    def close(self):
-        for _, p in reversed(self.procs):
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
-                try:
-                    p.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    os.killpg(p.pid, signal.SIGKILL)
-                    p.wait()
-
-
 @pytest.fixture
 def ros_world(tmp_path):
-    """A live roscore on a free port; yields a :class:`Procs` whose children use it."""
-    import rosgraph
+    """A live roscore on a free port (:class:`giwt.ros.launch.RosWorld`) and its children."""
+    from giwt.ros.launch import RosWorld
 
-    port = free_port()
-    uri = f"http://127.0.0.1:{port}"
-    env = child_env({"ROS_MASTER_URI": uri, "ROS_HOME": str(tmp_path / "ros"),
-                     "ROS_HOSTNAME": "127.0.0.1"})
-    procs = Procs(env, tmp_path)
-    procs.start("roscore", ["roscore", "-p", str(port)])
-    master = rosgraph.Master("/giwt_test", master_uri=uri)
-    t0 = time.monotonic()
-    while not master.is_online():
-        assert time.monotonic() - t0 < 60, procs.log("roscore")
-        time.sleep(0.2)
-    procs.master = master
-    try:
-        yield procs
-    finally:
-        procs.close()
+    with RosWorld(tmp_path) as world:
+        yield world
 
 
 def scene3():
@@ -312,8 +256,10 @@ def echo_rows(path):
 @pytest.mark.slow
 class TestLive:
     def test_three_nodes_match_run_episode(self, ros_world, tmp_path):
-        """Bridge + 3 nodes (policy left) == in-process run_episode: goals, no collision,
-        path lengths within 2 %, the same key-point decisions."""
+        """Bridge + 3 nodes (policy left) match the in-process run_episode.
+
+        Goals reached, no collision, path lengths within 2 %, the same key-point decisions.
+        """
         from giwt.sim import run_episode
 
         scene = scene3()
@@ -340,13 +286,16 @@ class TestLive:
             want = [(round(d["time"], 1), d["choice"]) for d in r.decisions]
             got = [(round(d["stamp"], 1), d["choice"]) for d in node["decisions"]]
             assert got == want, (i, got, want)
-            for d, e in zip(node["decisions"], r.decisions):
+            for d, e in zip(node["decisions"], r.decisions, strict=True):
                 assert np.allclose(d["pose"][:2], e["pose"][:2], atol=0.02)
         assert sum(len(r.decisions) for r in ref.robots) >= 2  # the test sees decisions
 
     def test_model_node_shares_features_and_stops_on_ctrl_c(self, ros_world, tmp_path):
-        """One node with a checkpoint: the team topic carries its encoded local map (the
-        model's encoder on its scan in its goal frame); Ctrl-C sends one last zero Twist."""
+        """One node with a checkpoint shares real features; Ctrl-C sends a last zero Twist.
+
+        The team topic carries its encoded local map: the model's encoder on its scan in its
+        goal frame, recomputed here from the scene.
+        """
         import torch
 
         from giwt.data import build_graph

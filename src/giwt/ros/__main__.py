@@ -1,4 +1,4 @@
-"""``python -m giwt.ros {planner,sim,setup}``: a planner node, the simulator bridge, the .pth.
+"""``python -m giwt.ros {planner,sim,setup,team,bench}``: nodes, the bridge, setup, timings.
 
 Examples::
 
@@ -6,6 +6,8 @@ Examples::
     python -m giwt.ros planner --ns robot0 --policy right
     python -m giwt.ros planner --ns robot3 --checkpoint model.pt planner.r_goal=0.4
     python -m giwt.ros sim --scene scene.json --record run.json
+    python -m giwt.ros team --scene scene.json --policy left --max-time 60 --out run/
+    python -m giwt.ros bench                      # latency and the 15-robot RTF
 
 Trailing ``key=value`` arguments are Hydra overrides of ``conf/``; private ROS parameters
 named like conf values (``_planner/r_goal:=0.4``) override them too.
@@ -44,6 +46,16 @@ def parser() -> argparse.ArgumentParser:
     sm.add_argument("--record", default=None, help="write trajectories and timings here")
     sm.add_argument("overrides", nargs="*", help="Hydra overrides, key=value")
     sub.add_parser("setup", help="write the .pth that makes Debian's rospy importable")
+    tm = sub.add_parser("team", help="roscore + the bridge + one lock-stepped node per robot")
+    tm.add_argument("--scene", required=True)
+    tm.add_argument("--policy", default=None)
+    tm.add_argument("--checkpoint", default=None)
+    tm.add_argument("--max-time", type=float, required=True, help="[s] simulated")
+    tm.add_argument("--out", required=True, help="logs and records")
+    tm.add_argument("overrides", nargs="*", help="Hydra overrides, key=value")
+    bn = sub.add_parser("bench", help="scan -> cmd_vel latency and the 15-robot RTF")
+    bn.add_argument("--out", default="results/bench/ros")
+    bn.add_argument("--sim-seconds", type=float, default=20.0)
     return p
 
 
@@ -71,6 +83,24 @@ def main(argv: list[str] | None = None) -> int:
         from giwt.ros.node import run_planner
 
         return run_planner(args)
+    if args.command in ("team", "bench"):
+        import json
+
+        from giwt.ros.env import import_ros
+
+        import_ros()
+        if args.command == "bench":
+            from giwt.ros.bench import benchmark_ros
+
+            print(json.dumps(benchmark_ros(args.out, args.sim_seconds), indent=1))
+            return 0
+        from giwt.ros.launch import run_team
+
+        turn = (["--checkpoint", args.checkpoint] if args.checkpoint
+                else ["--policy", args.policy or ""])
+        rec = run_team(args.scene, args.out, turn, args.max_time, overrides=args.overrides)
+        print(json.dumps({k: rec[k] for k in ("sim_time", "collisions", "rtf")}))
+        return 0
     from giwt.ros.bridge import run_sim
 
     return run_sim(args)

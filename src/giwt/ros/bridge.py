@@ -67,13 +67,13 @@ class SimBridge:
     """
 
     def __init__(self, scene, cfg, robots=None, publish_goals: bool = True) -> None:
+        import rospy
         from geometry_msgs.msg import PoseStamped, Twist
         from nav_msgs.msg import OccupancyGrid, Odometry
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import LaserScan
         from std_msgs.msg import Float64MultiArray
 
-        import rospy
         from giwt.sim import MultiRobotSim
 
         self.rospy = rospy

@@ -85,3 +85,7 @@ def write_pth(site: str | os.PathLike | None = None, dist: Path = DEBIAN_DIST) -
     tmp.write_text(f"{farm}\n")
     tmp.replace(pth)
     return pth
+
+
+if __name__ == "__main__":  # `python src/giwt/ros/env.py`: before the package's deps exist
+    print(write_pth())

@@ -45,6 +45,7 @@ class RosLogHandler(logging.Handler):
     """Forward the ``giwt.ros`` log records to rosout."""
 
     def emit(self, record: logging.LogRecord) -> None:
+        """Send one record to the rospy logger of its level."""
         import rospy
 
         fn = {logging.DEBUG: rospy.logdebug, logging.INFO: rospy.loginfo,
@@ -75,11 +76,12 @@ def run_planner(args) -> int:
         print(f"error: checkpoint {args.checkpoint}: no such file", file=sys.stderr)
         return 2
     rospy = import_ros()
+    from geometry_msgs.msg import PoseStamped
+    from geometry_msgs.msg import Twist as TwistMsg
     from nav_msgs.msg import OccupancyGrid
     from nav_msgs.msg import Odometry as OdometryMsg
     from sensor_msgs.msg import LaserScan as LaserScanMsg
     from std_msgs.msg import Float64MultiArray
-    from geometry_msgs.msg import PoseStamped, Twist as TwistMsg
 
     if args.lockstep:
         set_sim_time(True)
