@@ -5,8 +5,8 @@ Debian ships rospy and the message packages for its system Python 3.11 under
 venv), which does not see that directory. Adding the whole directory would also expose
 Debian's copies of unrelated libraries, so :func:`write_pth` links only the ROS packages
 into ``<site-packages>/giwt_debian_ros/`` and writes ``giwt_debian_ros.pth`` naming it.
-All of them are pure Python (rospy, genpy messages); the interpreter's own PyYAML serves
-them. ``python -m giwt.ros setup`` runs it.
+All of them are pure Python (rospy, genpy messages); Debian's pure-Python PyYAML and
+pyparsing are linked as fallbacks behind the interpreter's own copies. ``python -m giwt.ros setup`` runs it.
 """
 
 from __future__ import annotations
@@ -22,6 +22,9 @@ DEBIAN_DIST = Path("/usr/lib/python3/dist-packages")
 ROS_PACKAGES = ("rospy", "rosgraph", "roslib", "rospkg", "genpy", "genmsg", "catkin",
                 "catkin_pkg", "roscpp", "rosgraph_msgs", "std_msgs", "sensor_msgs",
                 "geometry_msgs", "nav_msgs", "actionlib_msgs")
+#: Pure-Python dependencies of those (PyYAML, catkin_pkg's pyparsing). The folder comes
+#: after site-packages on sys.path, so this Python's own copies win where installed.
+FALLBACKS = ("yaml", "pyparsing")
 PTH_NAME = "giwt_debian_ros"
 
 
@@ -75,7 +78,7 @@ def write_pth(site: str | os.PathLike | None = None, dist: Path = DEBIAN_DIST) -
                              "python3-nav-msgs with apt first")
     farm = site / PTH_NAME
     farm.mkdir(parents=True, exist_ok=True)
-    for name in ROS_PACKAGES:
+    for name in ROS_PACKAGES + tuple(p for p in FALLBACKS if (dist / p).is_dir()):
         link = farm / name
         if link.is_symlink() or link.exists():
             link.unlink()
