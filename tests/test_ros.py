@@ -175,6 +175,20 @@ class TestFaults:
         assert close.plan(0.0)[0].v == 0.0
 
 
+def test_ros_params_become_overrides():
+    """Private parameters named like conf values override them; unknown names are refused."""
+    from giwt.config import ConfigError
+    from giwt.ros.params import to_overrides
+
+    ov = to_overrides({"planner": {"r_goal": 0.4}, "ros": {"team_topic": "/t2"},
+                       "comm": {"require_los": False}})
+    assert ov == ["comm.require_los=false", "planner.r_goal=0.4", 'ros.team_topic="/t2"']
+    c = compose_cfg(ov)
+    assert (c.planner.r_goal, c.ros.team_topic, c.comm.require_los) == (0.4, "/t2", False)
+    with pytest.raises(ConfigError, match="no_such"):
+        compose_cfg(to_overrides({"planner": {"no_such": 1}}))
+
+
 # ---------------------------------------------------------------------------- bad input
 def tiny_checkpoint(path, overrides=()):
     """A random-weights cnn checkpoint written with the project's own writer."""
@@ -350,10 +364,20 @@ class TestLive:
         assert len(rec["decisions"]) >= 1  # the wall makes a key point: the model decided
 
     def test_bad_checkpoint_exits_before_subscribing(self, ros_world, tmp_path):
-        """A checkpoint for another lidar range: exit 2 naming it, no subscription made."""
+        """A checkpoint for another lidar range: exit 2 naming it, no subscription made.
+
+        The second node's private ROS parameter ``sensor/r_fov`` overrides the conf value:
+        a 2.5 m checkpoint is then refused against a 2.0 m lidar.
+        """
         ckpt = tiny_checkpoint(tmp_path / "r2.pt", ["sensor.r_fov=2.0"])
         p = ros_world.giwt("node0", "planner", "--ns", "robot0", "--checkpoint", str(ckpt))
-        assert p.wait(timeout=120) == 2
-        assert "trained with r_fov=2.0" in ros_world.log("node0")
+        good = tiny_checkpoint(tmp_path / "r25.pt")
+        q = ros_world.giwt("node1", "planner", "--ns", "robot1", "--checkpoint", str(good),
+                           "_sensor/r_fov:=2.0")
+        assert p.wait(timeout=120) == 2 and q.wait(timeout=120) == 2
+        assert "trained with r_fov=2.0 but the lidar has sensor.r_fov=2.5" in ros_world.log(
+            "node0")
+        assert "trained with r_fov=2.5 but the lidar has sensor.r_fov=2.0" in ros_world.log(
+            "node1")
         _, subs, _ = ros_world.master.getSystemState()
         assert not any("giwt_planner" in n for _, names in subs for n in names)
