@@ -128,11 +128,12 @@ class SimBridge:
 
     # ------------------------------------------------------------------ run
     def wait_for_nodes(self) -> None:
-        """Block until every driven robot's node subscribes to its scan and odometry."""
+        """Block until every driven robot's node subscribes to its scan, odometry and goal."""
         t0 = time.monotonic()
         while True:
             missing = [i for i in self.driven if self.scan_pub[i].get_num_connections() < 1
                        or self.odom_pub[i].get_num_connections() < 1
+                       or (self.publish_goals and self.goal_pub[i].get_num_connections() < 1)
                        or self.clock.get_num_connections() < 1]
             if not missing:
                 return

@@ -16,8 +16,9 @@ meets and a simulator does not:
 
 The goal distance is known only while the goal is within r_fov and in line of sight
 (SPEC 2); on a robot, line of sight is read from the scan: the beam nearest the goal
-bearing reaches the goal. Teammates are detected the same way (within r_fov, the beam
-toward the teammate not blocked before its body).
+bearing reaches the goal. Teammates are detected the same way: within r_fov, the beam
+toward the teammate reaching its centre, or its body with ``sensor.robots_in_scan: true``
+(a real lidar sees teammates; the simulator does not draw them, SPEC D4).
 """
 
 from __future__ import annotations
@@ -95,6 +96,8 @@ class NodeCore:
         self.beams, self.r_fov = int(s.beams), float(s.r_fov)
         self.r_com = float(cfg.comm.r_com)
         self.radius = float(cfg.robot.radius)
+        # a teammate in the scan (a robot's lidar sees it) ends its own beam at its body
+        self.body = self.radius if bool(s.robots_in_scan) else 0.0
         self.stale_after = float(cfg.ros.stale_after)
         self.period = 1.0 / float(cfg.planner.rate)
         self.node = DHBugNode(self.index, cfg, turn_policy=self._decide)
@@ -262,7 +265,7 @@ class NodeCore:
             rx, ry = s.x - o.x, s.y - o.y
             d = math.hypot(rx, ry)
             if not (d < self.r_fov and self.visible(ranges, wrap(math.atan2(ry, rx) - o.yaw),
-                                                    d, self.radius)):
+                                                    d, self.body)):
                 continue
             wx, wy = s.v * math.cos(s.yaw), s.v * math.sin(s.yaw)
             mates.append(TeammateMessage(j, ci * rx + si * ry, -si * rx + ci * ry,
