@@ -70,7 +70,7 @@ def build_turn(cfg, policy: str | None, checkpoint=None, scene=None, seed: int =
         raise PolicyError(f"policy {policy!r} needs a trained model: use --checkpoint PATH")
     if policy == "astar" and scene is None:
         raise PolicyError("policy 'astar' (the expert) plans on the map: give --scene FILE")
-    return make_policy(policy, scene, None, seed, cfg), None
+    return make_policy(policy, scene=scene, seed=seed, cfg=cfg), None
 
 
 class NodeCore:
@@ -100,7 +100,7 @@ class NodeCore:
         self.body = self.radius if bool(s.robots_in_scan) else 0.0
         self.stale_after = float(cfg.ros.stale_after)
         self.period = 1.0 / float(cfg.planner.rate)
-        self.node = DHBugNode(self.index, cfg, turn_policy=self._decide)
+        self.node = DHBugNode(self.index, cfg=cfg, turn_policy=self._decide)
         self.scan = self.scan_stamp = None
         self.odom: Odometry | None = None
         self.odom_stamp = None
@@ -151,7 +151,7 @@ class NodeCore:
         if self.goal is not None and np.array_equal(xy, self.goal):
             return
         if self.goal is not None:
-            self.node = DHBugNode(self.index, self.cfg, turn_policy=self._decide)
+            self.node = DHBugNode(self.index, cfg=self.cfg, turn_policy=self._decide)
         self.goal = xy
         self.goal_error = None
         self.clear("goal")

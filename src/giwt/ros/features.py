@@ -61,7 +61,7 @@ class SharedFeatureModel:
         scans[0] = ranges
         adjacency = np.zeros((n, n), dtype=bool)
         adjacency[0, 1:] = True
-        return build_graph(0, positions, goal_xy, scans, yaws, adjacency, self.cfg)
+        return build_graph(0, positions, goal_xy, scans, yaws, adjacency, cfg=self.cfg)
 
     def encode(self, ranges, pose, goal_xy) -> np.ndarray:
         """(F,) float32 feature of this robot's local map in its goal frame."""
