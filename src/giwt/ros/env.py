@@ -6,7 +6,8 @@ venv), which does not see that directory. Adding the whole directory would also 
 Debian's copies of unrelated libraries, so :func:`write_pth` links only the ROS packages
 into ``<site-packages>/giwt_debian_ros/`` and writes ``giwt_debian_ros.pth`` naming it.
 All of them are pure Python (rospy, genpy messages); Debian's pure-Python PyYAML and
-pyparsing are linked as fallbacks behind the interpreter's own copies. ``python -m giwt.ros setup`` runs it.
+pyparsing are linked as fallbacks behind the interpreter's own copies.
+``python -m giwt.ros setup`` runs it.
 """
 
 from __future__ import annotations
