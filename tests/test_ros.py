@@ -313,7 +313,7 @@ class TestLive:
         import torch
 
         from giwt.data import build_graph
-        from giwt.sensing import make_lidar
+        from giwt.sensing import lidar_from_cfg
         from giwt.train import load_checkpoint
         from giwt.world import Box, Robot, Scene
 
@@ -349,7 +349,7 @@ class TestLive:
         rows = echo_rows(tmp_path / "team.log")
         assert len(rows) >= 70
         model, _ = load_checkpoint(ckpt)
-        lidar = make_lidar(scene, "fast", int(cfg.sensor.beams), float(cfg.sensor.r_fov))
+        lidar = lidar_from_cfg(scene, cfg, backend="fast")
         for row in rows[::20]:
             data = [float(row[f"field.data{k}"]) for k in range(8 + 16)]
             s = unpack_team(data)
