@@ -10,6 +10,7 @@ import torch
 from omegaconf import OmegaConf
 from torch_geometric.data import Batch, Data
 
+from giwt.bench.train import benchmark_throughput
 from giwt.config import BETA_VARIANTS
 from giwt.models import (
     CNNNet,
@@ -17,7 +18,6 @@ from giwt.models import (
     GIWTNet,
     MiniVGG,
     SAGENet,
-    benchmark_throughput,
     build_model,
     build_model_from_cfg,
     info_gain_weight,

@@ -10,6 +10,7 @@ trainer:
   patience: 10
   seeds: [0, 1, 2]
   device: auto
+  cuda_batch_size: 256     # larger batches keep a GPU busy; the CPU keeps data.batch_size
 model:
   encoder_channels: [16, 32, 64]
 eval:

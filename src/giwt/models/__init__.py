@@ -10,13 +10,7 @@ from giwt.models.giwt_conv import GIWTConv
 from giwt.models.info_gain import VARIANTS, info_gain_weight
 from giwt.models.mapper import DirectionMapper
 from giwt.models.nets import CNNNet, GATNet, GIWTNet, SAGENet, TurnNet, root_index
-from giwt.models.synthetic import (
-    benchmark_throughput,
-    grid_cell,
-    random_graph,
-    star_graph,
-    tune_cpu_allocator,
-)
+from giwt.models.synthetic_graphs import grid_cell, random_graph, star_graph
 
 __all__ = [
     "CNNNet",
@@ -28,7 +22,6 @@ __all__ = [
     "SAGENet",
     "TurnNet",
     "VARIANTS",
-    "benchmark_throughput",
     "build_model",
     "build_model_from_cfg",
     "grid_cell",
@@ -38,5 +31,4 @@ __all__ = [
     "random_graph",
     "root_index",
     "star_graph",
-    "tune_cpu_allocator",
 ]

@@ -2,7 +2,7 @@
 
 Without ``--bench``: builds the four networks on a tiny hard-coded batch of star graphs
 and prints their (left, right) probabilities. With ``--bench``: prints the CPU training
-throughput of each network (:func:`giwt.models.benchmark_throughput`), one JSON line each.
+throughput of each network (:func:`giwt.bench.train.benchmark_throughput`, the old fp32 path), one JSON line each.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import torch
 from torch_geometric.data import Batch
 
 from giwt.models.build import build_model
-from giwt.models.synthetic import benchmark_throughput, star_graph
+from giwt.models.synthetic_graphs import star_graph
 
 MODELS = ("cnn", "sage", "gat", "giwt")
 
@@ -45,6 +45,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     results: dict[str, Any] = {}
     for name in MODELS:
         if args.bench:
+            from giwt.bench.train import benchmark_throughput
+
             results[name] = benchmark_throughput(name, **overrides)
         else:
             torch.manual_seed(0)

@@ -14,7 +14,9 @@ class MiniVGG(nn.Module):
     Each block is ``Conv3x3-BN-ReLU-MaxPool2`` then ``Conv3x3-BN-ReLU``, as in the paper.
     The first half runs as ``Conv3x3-BN-MaxPool2-ReLU``: ReLU and max commute, so the
     output is identical and the ReLU touches a quarter of the cells. Convolutions run in
-    the channels-last layout, which oneDNN executes faster on the CPU.
+    the channels-last layout (:meth:`set_channels_last`), which oneDNN executes faster on
+    the CPU. uint8 maps are converted once, straight to the compute dtype (bf16 inside a
+    bf16 autocast region, else float32) and memory format, in one copy.
 
     Args:
         in_channels (int): channels of the local map (occupied, observed free).
@@ -24,7 +26,7 @@ class MiniVGG(nn.Module):
         feature_dim (int): size F of the output feature (128).
 
     Shapes:
-        - **input:** maps :math:`(N, C_{in}, S, S)`, float
+        - **input:** maps :math:`(N, C_{in}, S, S)`, uint8 or float
         - **output:** features :math:`(N, F)`
     """
 
@@ -61,6 +63,23 @@ class MiniVGG(nn.Module):
         self.features = nn.Sequential(*layers)
         self.flat_dim = channels[-1] * self.out_side(map_size) ** 2
         self.fc = nn.Linear(self.flat_dim, feature_dim)
+        self.channels_last = True
+        self.set_channels_last(True)
+
+    def set_channels_last(self, enabled: bool) -> MiniVGG:
+        """Run the convolutions (inputs and weights) channels-last, or contiguous."""
+        self.channels_last = bool(enabled)
+        fmt = torch.channels_last if self.channels_last else torch.contiguous_format
+        self.features.to(memory_format=fmt)
+        return self
+
+    def input_tensor(self, x: Tensor) -> Tensor:
+        """Maps in the compute dtype and memory format, converted in one copy."""
+        dtype = torch.float32
+        if torch.is_autocast_enabled(x.device.type):
+            dtype = torch.get_autocast_dtype(x.device.type)
+        fmt = torch.channels_last if self.channels_last else torch.contiguous_format
+        return x.to(dtype=dtype, memory_format=fmt)
 
     @staticmethod
     def out_side(map_size: int) -> int:
@@ -74,8 +93,7 @@ class MiniVGG(nn.Module):
                 f"expected maps of shape (N, {self.in_channels}, {self.map_size}, "
                 f"{self.map_size}), got {tuple(x.shape)}"
             )
-        x = x.contiguous(memory_format=torch.channels_last)
-        return self.fc(self.features(x).flatten(1))
+        return self.fc(self.features(self.input_tensor(x)).flatten(1))
 
     def extra_repr(self) -> str:
         return f"map_size={self.map_size}, channels={self.channels}, F={self.feature_dim}"

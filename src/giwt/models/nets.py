@@ -58,8 +58,11 @@ class TurnNet(nn.Module, abc.ABC):
         self.mapper = DirectionMapper(feature_dim, mapper_hidden)
 
     def encode(self, batch: Data) -> Tensor:
-        """Encoded features ``(nodes, F)`` of every node: the message a robot shares."""
-        return self.encoder(batch.x.float())
+        """Encoded features ``(nodes, F)`` of every node: the message a robot shares.
+
+        All nodes of the batch go through the encoder in one call; the uint8 maps are
+        converted there, once, to the compute dtype."""
+        return self.encoder(batch.x)
 
     @abc.abstractmethod
     def graph(self, features: Tensor, batch: Data) -> Tensor:
@@ -110,7 +113,7 @@ class CNNNet(TurnNet):
 
     def root_features(self, batch: Data) -> tuple[Tensor, Tensor]:
         """Encode node 0 of each graph only (the other nodes would be thrown away)."""
-        encoded = self.encoder(batch.x[root_index(batch)].float())
+        encoded = self.encoder(batch.x[root_index(batch)])
         return encoded, encoded
 
 

@@ -14,64 +14,81 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from giwt.config import ConfigError, seed_everything
-from giwt.data.dataset import load_split
+from giwt.config import seed_everything
+from giwt.data.dataset import GraphBatcher, load_split
 from giwt.data.store import GraphStore
 from giwt.tracking import mlflow_run
+from giwt.train.allocator import tune_cpu_allocator
 from giwt.train.checkpoint import save_checkpoint
+from giwt.train.runtime import Runtime, resolve_runtime
 from giwt.utils import write_json, write_text
 
 log = logging.getLogger(__name__)
 
 
-def pick_device(name: str = "auto") -> torch.device:
-    """``auto`` takes CUDA when present, else the CPU."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("config field trainer.device='cuda': CUDA is not available here")
-    if name not in ("cpu", "cuda"):
-        raise ConfigError(f"config field trainer.device={name!r}: must be auto, cpu or cuda")
-    return torch.device(name)
-
-
-def iterate(store: GraphStore, batch_size: int, rng: np.random.Generator | None = None):
+def iterate(batcher: GraphBatcher, batch_size: int, rng: np.random.Generator | None = None):
     """Yield batches over the store, shuffled when ``rng`` is given."""
-    order = rng.permutation(len(store)) if rng is not None else np.arange(len(store))
+    order = rng.permutation(len(batcher)) if rng is not None else np.arange(len(batcher))
     for start in range(0, len(order), batch_size):
-        yield store.batch(order[start:start + batch_size])
+        yield batcher.batch(order[start:start + batch_size])
+
+
+def _as_batcher(store: GraphStore | GraphBatcher, device: torch.device) -> GraphBatcher:
+    if isinstance(store, GraphBatcher):
+        return store
+    return GraphBatcher(store, pin_memory=device.type == "cuda")
 
 
 @torch.no_grad()
-def evaluate(model: torch.nn.Module, store: GraphStore, batch_size: int,
+def evaluate(model: torch.nn.Module, store: GraphStore | GraphBatcher, batch_size: int,
              device: torch.device) -> dict[str, Any]:
-    """Loss, accuracy and the 2 x 2 confusion matrix (rows true, cols predicted)."""
+    """Loss, accuracy and the 2 x 2 confusion matrix (rows true, cols predicted), in fp32."""
     model.eval()
+    batcher = _as_batcher(store, device)
     loss, correct, cm = 0.0, 0, np.zeros((2, 2), dtype=np.int64)
-    for batch in iterate(store, batch_size):
-        batch = batch.to(device)
-        logits = model(batch)
-        loss += float(torch.nn.functional.cross_entropy(logits, batch.y, reduction="sum"))
-        pred = logits.argmax(1)
-        correct += int((pred == batch.y).sum())
-        np.add.at(cm, (batch.y.cpu().numpy(), pred.cpu().numpy()), 1)
-    n = max(len(store), 1)
+    with torch.autocast(device.type, enabled=False):  # evaluation stays fp32
+        for batch in iterate(batcher, batch_size):
+            batch = batch.to(device, non_blocking=True)
+            logits = model(batch).float()
+            loss += float(torch.nn.functional.cross_entropy(logits, batch.y, reduction="sum"))
+            pred = logits.argmax(1)
+            correct += int((pred == batch.y).sum())
+            np.add.at(cm, (batch.y.cpu().numpy(), pred.cpu().numpy()), 1)
+    n = max(len(batcher), 1)
     return {"loss": loss / n, "acc": correct / n, "confusion": cm.tolist()}
 
 
-def _train_epoch(model, store, opt, batch_size, device, rng) -> dict[str, float]:
-    model.train()
-    loss_sum, correct = 0.0, 0
-    for batch in iterate(store, batch_size, rng):
-        batch = batch.to(device)
-        opt.zero_grad(set_to_none=True)
+def train_step(model: torch.nn.Module, opt: torch.optim.Optimizer, batch, rt: Runtime
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+    """One forward (autocast in ``rt.precision``), fp32 loss, backward and Adam step;
+    returns the detached loss and logits."""
+    opt.zero_grad(set_to_none=True)
+    with rt.autocast():
         logits = model(batch)
-        loss = torch.nn.functional.cross_entropy(logits, batch.y)
-        loss.backward()
-        opt.step()
-        loss_sum += float(loss.detach()) * batch.num_graphs
-        correct += int((logits.argmax(1) == batch.y).sum())
-    return {"loss": loss_sum / len(store), "acc": correct / len(store)}
+    loss = torch.nn.functional.cross_entropy(logits.float(), batch.y)
+    loss.backward()
+    opt.step()
+    return loss.detach(), logits.detach()
+
+
+def _train_epoch(model, batcher, opt, batch_size, rt: Runtime, rng) -> dict[str, float]:
+    model.train()
+    loss_sum = torch.zeros((), dtype=torch.float64, device=rt.device)
+    correct = torch.zeros((), dtype=torch.int64, device=rt.device)
+    for batch in iterate(batcher, batch_size, rng):
+        batch = batch.to(rt.device, non_blocking=True)
+        loss, logits = train_step(model, opt, batch, rt)
+        loss_sum += loss.double() * batch.num_graphs  # summed on the device: no sync a step
+        correct += (logits.argmax(1) == batch.y).sum()
+    return {"loss": float(loss_sum) / len(batcher), "acc": int(correct) / len(batcher)}
+
+
+def batch_size_for(cfg: DictConfig, device: torch.device) -> int:
+    """``data.batch_size``, or ``trainer.cuda_batch_size`` (when set) on a GPU."""
+    cuda_bs = cfg.trainer.get("cuda_batch_size")
+    if device.type == "cuda" and cuda_bs is not None:
+        return int(cuda_bs)
+    return int(cfg.data.batch_size)
 
 
 def _confusion_figure(cm, path: Path, title: str) -> None:
@@ -101,11 +118,12 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
     Writes ``checkpoint.pt``, ``metrics.json``, ``config.yaml`` and ``confusion.png``
     into ``run_dir`` and, when ``logger.enabled``, an MLflow run in the train experiment.
     """
-    from giwt.models import build_model_from_cfg, tune_cpu_allocator
+    from giwt.models import build_model_from_cfg
 
     t0 = time.perf_counter()
     run_dir = Path(run_dir)
-    device = pick_device(cfg.trainer.device)
+    rt = resolve_runtime(cfg)  # bad device/precision fail here, before the data is read
+    device = rt.device
     if device.type == "cpu":
         torch.set_num_threads(int(cfg.trainer.threads))
         tune_cpu_allocator()
@@ -113,12 +131,13 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
     model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
     expected = {"r_fov": cfg.model.r_fov, "map_size": cfg.model.map_size}
     # SPEC D8 splits; every split must exist, be non-empty and match the model config
-    splits = {name: load_split(cfg, name, expected).store for name in ("train", "val", "test")}
-    model = build_model_from_cfg(model_cfg).to(device)
+    splits = {name: GraphBatcher(load_split(cfg, name, expected).store, rt.pin_memory)
+              for name in ("train", "val", "test")}
+    model = rt.prepare(build_model_from_cfg(model_cfg))
     opt = torch.optim.Adam(model.parameters(), lr=cfg.trainer.lr,
                            weight_decay=cfg.trainer.weight_decay)
     rng = np.random.default_rng(int(cfg.seed))
-    bs = int(cfg.data.batch_size)
+    bs = batch_size_for(cfg, device)
     tags = {"dataset": cfg.data.name, "model": cfg.model.name, "seed": int(cfg.seed),
             "group": group or "single"}
     run_name = f"{cfg.data.name}-{cfg.model.name}-seed{cfg.seed}"
@@ -127,7 +146,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
     tags["r_fov"] = float(cfg.sensor.r_fov)
     with mlflow_run(cfg, stage, run_name, params=cfg, tags=tags) as mlflow:
         for epoch in range(int(cfg.trainer.max_epochs)):
-            tr = _train_epoch(model, splits["train"], opt, bs, device, rng)
+            tr = _train_epoch(model, splits["train"], opt, bs, rt, rng)
             va = evaluate(model, splits["val"], bs, device)
             row = {"epoch": epoch, "train_loss": tr["loss"], "train_acc": tr["acc"],
                    "val_loss": va["loss"], "val_acc": va["acc"]}
@@ -150,10 +169,10 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
                    "test_graphs": len(splits["test"]), "confusion": te["confusion"],
                    "dataset": cfg.data.name, "model": cfg.model.name, "seed": int(cfg.seed),
                    "r_fov": float(cfg.sensor.r_fov),
-                   "seconds": time.perf_counter() - t0, "device": device.type,
+                   "seconds": time.perf_counter() - t0, **rt.describe(), "batch_size": bs,
                    "history": history}
         meta = {k: metrics[k] for k in ("dataset", "seed", "test_acc", "val_acc", "best_epoch")}
-        meta["data_attrs"] = splits["train"].attrs
+        meta["data_attrs"] = splits["train"].store.attrs
         run_dir.mkdir(parents=True, exist_ok=True)
         save_checkpoint(run_dir / "checkpoint.pt", model, model_cfg, meta)
         write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))

@@ -1,0 +1,207 @@
+"""Training throughput: the old path (fp32, contiguous, eager, per-graph collate) against the
+new one (``trainer.precision``, channels-last, index-gather collate), side by side in one
+process on the same batches, for every model at the ``quick`` and ``paper`` widths.
+
+Rounds alternate old and new on the same batches, so CPU time taken by other processes
+hits both alike; each path's figure is its best round and the ratio is taken per round
+(median). The bench measures, it asserts nothing (SPEC 9).
+"""
+
+from __future__ import annotations
+
+import math
+import resource
+import statistics
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import torch
+
+from giwt.data.dataset import GraphBatcher
+from giwt.data.store import GRAPH_FIELDS, GraphStore
+from giwt.train.allocator import tune_cpu_allocator
+from giwt.train.runtime import Runtime, pick_device, resolve_precision
+
+MODELS = ("cnn", "sage", "gat", "giwt")
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process so far [MB] (``ru_maxrss``)."""
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return rss / 1024.0 if sys.platform != "darwin" else rss / 2**20
+
+
+def synthetic_store(n_graphs: int, nodes_per_graph: int, map_size: int, r_fov: float,
+                    seed: int = 0) -> GraphStore:
+    """A store of ``n_graphs`` star graphs of random 0/1 uint8 maps and neighbour offsets,
+    in the data stage's columnar format (what training reads)."""
+    rng = np.random.default_rng(seed)
+    nodes = n_graphs * nodes_per_graph
+    edges = n_graphs * (nodes_per_graph - 1)
+    radius = r_fov * np.sqrt(rng.uniform(0.01, 1.0, edges))  # [m]
+    store = GraphStore(attrs={"r_fov": r_fov, "map_size": map_size})
+    store.maps = (rng.random((nodes, 2, map_size, map_size)) < 0.3).astype(np.uint8)
+    store.cell = rng.integers(0, 49, nodes).astype(np.int8)
+    store.robot_ids = np.arange(nodes, dtype=np.int16) % nodes_per_graph
+    store.dist = radius.astype(np.float32)
+    store.bearing = rng.uniform(-np.pi, np.pi, edges).astype(np.float32)
+    store.node_ptr = np.arange(0, nodes + 1, nodes_per_graph, dtype=np.int64)
+    store.meta = {k: np.zeros((n_graphs, 2) if k in ("pos", "goal") else n_graphs, dtype=t)
+                  for k, t in GRAPH_FIELDS.items()}
+    store.meta["y"] = rng.integers(0, 2, n_graphs).astype(np.int64)
+    return store.finalize()
+
+
+class _Path:
+    """One model trained along one path: its collate, runtime and optimizer."""
+
+    def __init__(self, name: str, cfg: dict, store: GraphStore, rt: Runtime, old: bool,
+                 seed: int, compile_model: bool = False):
+        from giwt.models import build_model_from_cfg
+
+        torch.manual_seed(seed)  # both paths start from the same weights
+        self.rt, self.old = rt, old
+        self.model = rt.prepare(build_model_from_cfg(cfg)).train()
+        self.opt = torch.optim.Adam(self.model.parameters(), lr=1e-3)
+        self.store = store
+        self.batcher = GraphBatcher(store, pin_memory=rt.pin_memory)
+        self.forward = torch.compile(self.model) if compile_model else self.model
+
+    def run(self, index_batches: list[np.ndarray]) -> float:
+        """Train on the batches; returns the seconds taken (collate included)."""
+        sync = torch.cuda.synchronize if self.rt.device.type == "cuda" else (lambda: None)
+        sync()
+        t0 = time.perf_counter()
+        for idx in index_batches:
+            batch = self.store.batch(idx) if self.old else self.batcher.batch(idx)
+            batch = batch.to(self.rt.device, non_blocking=True)
+            self.opt.zero_grad(set_to_none=True)
+            with self.rt.autocast():
+                logits = self.forward(batch)
+            loss = torch.nn.functional.cross_entropy(logits.float(), batch.y)
+            loss.backward()
+            self.opt.step()
+        sync()
+        return time.perf_counter() - t0
+
+
+def compare(name: str, widths: list[int], device: torch.device, precision: str = "bf16",
+            batch_size: int = 64, nodes_per_graph: int = 3, batches: int = 4, rounds: int = 5,
+            seed: int = 0, compile_model: bool = False, map_size: int | None = None
+            ) -> dict[str, Any]:
+    """Old and new training path of model ``name`` at ``widths``, alternated ``rounds``
+    times on the same ``batches`` batches; graphs/s of each, their ratio, the peak RSS."""
+    from giwt.models.build import model_cfg
+
+    overrides: dict[str, Any] = {"encoder_channels": list(widths)}
+    if map_size is not None:
+        overrides["map_size"] = map_size
+    cfg = model_cfg(name, **overrides)
+    store = synthetic_store(batch_size * batches, nodes_per_graph, int(cfg["map_size"]),
+                            float(cfg["r_fov"]), seed)
+    rng = np.random.default_rng(seed)
+    index_batches = [rng.permutation(len(store))[:batch_size] for _ in range(batches)]
+    prec, why = resolve_precision(precision, device)
+    old = _Path(name, cfg, store, Runtime(device, "fp32", False, "old path"), True, seed)
+    new = _Path(name, cfg, store, Runtime(device, prec, True, why), False, seed, compile_model)
+    old.run(index_batches[:1])  # warm-up: allocator, kernels (and the compile)
+    new.run(index_batches[:1])
+    t_old, t_new = [], []
+    for _ in range(rounds):
+        t_old.append(old.run(index_batches))
+        t_new.append(new.run(index_batches))
+    graphs = batch_size * batches
+    return {
+        "model": name, "widths": list(widths), "device": device.type, "precision": prec,
+        "old_graphs_per_s": graphs / min(t_old), "new_graphs_per_s": graphs / min(t_new),
+        "ratio": statistics.median(o / n for o, n in zip(t_old, t_new)),
+        "peak_rss_mb": peak_rss_mb(), "batch_size": batch_size,
+        "nodes_per_graph": nodes_per_graph, "threads": torch.get_num_threads(),
+        "compile": compile_model,
+    }
+
+
+def benchmark_throughput(name: str, n_graphs: int = 256, batch_size: int = 64,
+                         nodes_per_graph: int = 3, seed: int = 0, **overrides: Any
+                         ) -> dict[str, Any]:
+    """Training throughput of model ``name`` on the CPU along the old path (fp32,
+    contiguous, eager): graphs/s of forward, backward and Adam step on random batches
+    (one warm-up batch not counted).
+
+    Args:
+        name: cnn | sage | gat | giwt.
+        n_graphs: graphs timed (rounded up to whole batches).
+        batch_size: graphs per batch.
+        nodes_per_graph: nodes of each star graph (1 = no neighbours).
+        seed: seeds the weights and the graphs.
+        **overrides: model config keys, e.g. ``encoder_channels=[4, 8, 16]``.
+
+    Returns:
+        ``graphs_per_s``, ``nodes_per_s``, ``seconds``, and the settings measured
+        (threads = ``torch.get_num_threads()``).
+    """
+    from giwt.models.build import model_cfg
+
+    tune_cpu_allocator()
+    cfg = model_cfg(name, **overrides)
+    n_batches = max(1, math.ceil(n_graphs / batch_size))
+    store = synthetic_store(batch_size * (n_batches + 1), nodes_per_graph,
+                            int(cfg["map_size"]), float(cfg["r_fov"]), seed)
+    idx = np.arange(len(store)).reshape(n_batches + 1, batch_size)
+    path = _Path(name, cfg, store, Runtime(torch.device("cpu"), "fp32", False, "old path"),
+                 True, seed)
+    path.run([idx[0]])
+    seconds = path.run(list(idx[1:]))
+    graphs = n_batches * batch_size
+    return {
+        "model": name,
+        "graphs_per_s": graphs / seconds,
+        "nodes_per_s": graphs * nodes_per_graph / seconds,
+        "seconds": seconds,
+        "graphs": graphs,
+        "batch_size": batch_size,
+        "nodes_per_graph": nodes_per_graph,
+        "threads": torch.get_num_threads(),
+        "encoder_channels": list(path.model.encoder.channels),
+        "parameters": sum(p.numel() for p in path.model.parameters()),
+    }
+
+
+def profile_widths() -> dict[str, list[int]]:
+    """Encoder widths of the ``quick`` and ``paper`` profiles (read from ``conf/``)."""
+    from giwt.config import compose_cfg
+
+    return {p: list(compose_cfg([f"profile={p}"]).model.encoder_channels)
+            for p in ("quick", "paper")}
+
+
+def bench_train(seed: int = 0, device: str = "cpu", models: tuple[str, ...] = MODELS,
+                rounds: int = 5, compile_model: bool = False, threads: int | None = None,
+                printer=print) -> dict:
+    """Old vs new training path of every model at the quick and paper widths."""
+    from giwt.config import compose_cfg
+
+    cfg = compose_cfg()
+    dev = pick_device(device)
+    if dev.type == "cpu":
+        torch.set_num_threads(int(cfg.trainer.threads) if threads is None else threads)
+        tune_cpu_allocator()
+    bs = int(cfg.data.batch_size)
+    if dev.type == "cuda" and cfg.trainer.get("cuda_batch_size") is not None:
+        bs = int(cfg.trainer.cuda_batch_size)
+    out: dict[str, Any] = {}
+    printer(f"{'model':6} {'profile':7} {'widths':12} {'old g/s':>9} {'new g/s':>9} "
+            f"{'ratio':>6} {'peak RSS MB':>11}  ({dev.type}, {torch.get_num_threads()} "
+            f"thread(s), batch {bs})")
+    for profile, widths in profile_widths().items():
+        for name in models:
+            r = compare(name, widths, dev, str(cfg.trainer.precision), batch_size=bs,
+                        rounds=rounds, seed=seed, compile_model=compile_model)
+            r["profile"] = profile
+            out[f"{name}_{profile}"] = r
+            printer(f"{name:6} {profile:7} {str(widths):12} {r['old_graphs_per_s']:9.1f} "
+                    f"{r['new_graphs_per_s']:9.1f} {r['ratio']:6.2f} {r['peak_rss_mb']:11.0f}"
+                    f"  {r['precision']}")
+    return out

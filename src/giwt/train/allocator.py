@@ -1,0 +1,28 @@
+"""glibc heap settings for CPU training: large activation buffers are reused, not re-mapped."""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+
+#: glibc ``mallopt`` parameters (malloc.h).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+
+
+def tune_cpu_allocator(threshold_bytes: int = 1 << 30) -> bool:
+    """Keep large freed buffers in the glibc heap instead of returning them to the OS.
+
+    The encoder's activations (tens of MB a batch) are otherwise ``mmap``-ed and page-
+    faulted afresh on every step, which costs about a fifth of a CPU training step.
+    Process-wide; call it once in a training or benchmark process. Returns whether glibc
+    accepted the settings (False on other C libraries, where it does nothing).
+    """
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError, TypeError):
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, threshold_bytes)) and bool(
+        mallopt(_M_TRIM_THRESHOLD, threshold_bytes)
+    )
