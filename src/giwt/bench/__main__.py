@@ -28,6 +28,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"],
                         help="where the train benchmark runs (cuda: needs a GPU)")
     parser.add_argument("--rounds", type=int, default=5, help="old/new alternations (train)")
+    parser.add_argument("--models", nargs="+", default=None,
+                        choices=["cnn", "sage", "gat", "giwt"], help="train bench: models")
     parser.add_argument("--compile", action="store_true",
                         help="train bench: torch.compile the new path")
     args = parser.parse_args(argv)
@@ -38,6 +40,8 @@ def main(argv: list[str] | None = None) -> dict:
         kwargs = {"seed": args.seed}
         if name == "train":
             kwargs.update(device=args.device, rounds=args.rounds, compile_model=args.compile)
+            if args.models:
+                kwargs["models"] = tuple(args.models)
         results[name] = _jsonable(BENCHES[name](**kwargs))
         results[name]["bench_seconds"] = round(time.perf_counter() - t0, 2)
         print(json.dumps({name: results[name]}), flush=True)

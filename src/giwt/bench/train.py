@@ -205,3 +205,89 @@ def bench_train(seed: int = 0, device: str = "cpu", models: tuple[str, ...] = MO
                     f"{r['new_graphs_per_s']:9.1f} {r['ratio']:6.2f} {r['peak_rss_mb']:11.0f}"
                     f"  {r['precision']}")
     return out
+
+
+#: graphs per (scene, snapshot) of an expert dataset, measured on the quick ds4 dataset
+#: (1201 graphs from 60 scenes x 8 snapshots); sizes the paper-profile projection.
+GRAPHS_PER_SNAPSHOT = 2.5
+
+
+def paper_jobs(cfg) -> list[dict[str, Any]]:
+    """The training jobs of a profile (Table I, the task pools, the FOV sweep), each with
+    its train/eval graph counts, epochs (the max: early stopping only shortens) and its
+    map-size cost factor relative to ``sensor.map_size``."""
+    d = cfg.data
+    per_dataset = d.scenes * d.snapshots_per_scene * GRAPHS_PER_SNAPSHOT
+    train_share = d.splits[0] / sum(d.splits)
+    jobs = []
+    for _ in range(len(d.catalog) * len(cfg.report.models) * len(cfg.trainer.seeds)):
+        jobs.append({"kind": "table1", "datasets": 1, "epochs": cfg.trainer.max_epochs,
+                     "cost": 1.0})
+    for pool in d.pools.values():
+        for _ in range(len(cfg.report.models)):
+            jobs.append({"kind": "pool", "datasets": len(pool),
+                         "epochs": cfg.trainer.max_epochs, "cost": 1.0})
+    for r in cfg.fov.radii:
+        side = 2 * r / cfg.world.resolution + 1  # local map cells per side at radius r
+        for _ in range(len(cfg.fov.datasets) * len(cfg.fov.models) * len(cfg.fov.seeds)):
+            jobs.append({"kind": "fov", "datasets": 1, "epochs": cfg.fov.max_epochs,
+                         "cost": (side / cfg.sensor.map_size) ** 2})
+    for job in jobs:
+        n = per_dataset * job.pop("datasets")
+        job["train_graphs"], job["eval_graphs"] = n * train_share, n * (1 - train_share)
+    return jobs
+
+
+def gpu_check(epochs: int = 3, seed: int = 0, printer=print) -> dict[str, Any]:
+    """Train one paper-size GIWT run (paper widths, ``trainer.cuda_batch_size``, bf16,
+    channels-last, pinned batches) for ``epochs`` epochs on CUDA; print graphs/s and the
+    projected wall time of every training job of the ``paper`` profile.
+
+    Raises:
+        ConfigError: no CUDA device (``trainer.device=cuda`` is refused).
+    """
+    from giwt.config import compose_cfg
+    from giwt.models import build_model_from_cfg
+    from giwt.train.loop import _train_epoch, batch_size_for, evaluate
+    from giwt.train.runtime import resolve_runtime
+
+    cfg = compose_cfg(["profile=paper", "model=giwt", "trainer.device=cuda",
+                       "logger.enabled=false"])
+    rt = resolve_runtime(cfg)  # ConfigError without a GPU
+    bs = batch_size_for(cfg, rt.device)
+    jobs = paper_jobs(cfg)
+    n_train = int(jobs[0]["train_graphs"])
+    n_eval = int(jobs[0]["eval_graphs"])
+    m = cfg.model
+    train_b = GraphBatcher(synthetic_store(n_train, 3, m.map_size, m.r_fov, seed), True)
+    eval_b = GraphBatcher(synthetic_store(n_eval, 3, m.map_size, m.r_fov, seed + 1), True)
+    torch.manual_seed(seed)
+    model = rt.prepare(build_model_from_cfg(m))
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.trainer.lr)
+    rng = np.random.default_rng(seed)
+    times, eval_times = [], []
+    for _ in range(epochs + 1):  # the first epoch warms up cuDNN autotuning and caches
+        torch.cuda.synchronize()
+        t0 = time.perf_counter()
+        _train_epoch(model, train_b, opt, bs, rt, rng)
+        torch.cuda.synchronize()
+        t1 = time.perf_counter()
+        evaluate(model, eval_b, bs, rt.device)
+        torch.cuda.synchronize()
+        times.append(t1 - t0)
+        eval_times.append(time.perf_counter() - t1)
+    train_rate = n_train / statistics.median(times[1:])
+    eval_rate = n_eval / statistics.median(eval_times[1:])
+    total = sum(j["epochs"] * j["cost"] * (j["train_graphs"] / train_rate
+                                            + j["eval_graphs"] / eval_rate) for j in jobs)
+    out = {"device": torch.cuda.get_device_name(rt.device), "precision": rt.precision,
+           "batch_size": bs, "widths": list(m.encoder_channels), "train_graphs": n_train,
+           "train_graphs_per_s": train_rate, "eval_graphs_per_s": eval_rate,
+           "paper_jobs": len(jobs), "projected_paper_train_hours": total / 3600,
+           "peak_gpu_mem_gb": torch.cuda.max_memory_allocated() / 1e9}
+    printer(f"GIWT paper widths {out['widths']} on {out['device']} ({rt.precision}, batch "
+            f"{bs}): {train_rate:.0f} train graphs/s, {eval_rate:.0f} eval graphs/s")
+    printer(f"projected wall time of the {len(jobs)} paper training jobs, one GPU, max "
+            f"epochs (GIWT's rate for every model, an upper bound): "
+            f"{out['projected_paper_train_hours']:.2f} h")
+    return out

@@ -26,3 +26,18 @@ def tune_cpu_allocator(threshold_bytes: int = 1 << 30) -> bool:
     return bool(mallopt(_M_MMAP_THRESHOLD, threshold_bytes)) and bool(
         mallopt(_M_TRIM_THRESHOLD, threshold_bytes)
     )
+
+
+def release_cpu_memory() -> bool:
+    """Hand the heap's free pages back to the OS (glibc ``malloc_trim``).
+
+    :func:`tune_cpu_allocator` keeps freed activation buffers for the next step; once
+    training is over they only inflate the job's resident set, so the end of a job (the
+    test pass, the checkpoint, the figure) runs on a trimmed heap. Returns whether glibc
+    trimmed anything (False on other C libraries).
+    """
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c"))
+        return bool(libc.malloc_trim(0))
+    except (OSError, AttributeError, TypeError):
+        return False

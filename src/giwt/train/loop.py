@@ -18,7 +18,7 @@ from giwt.config import seed_everything
 from giwt.data.dataset import GraphBatcher, load_split
 from giwt.data.store import GraphStore
 from giwt.tracking import mlflow_run
-from giwt.train.allocator import tune_cpu_allocator
+from giwt.train.allocator import release_cpu_memory, tune_cpu_allocator
 from giwt.train.checkpoint import save_checkpoint
 from giwt.train.runtime import Runtime, resolve_runtime
 from giwt.utils import write_json, write_text
@@ -162,6 +162,8 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
                 if stale >= int(cfg.trainer.patience):
                     break
         model.load_state_dict(best_state)
+        if device.type == "cpu":
+            release_cpu_memory()  # the kept activation buffers would only add to peak RSS
         te = evaluate(model, splits["test"], bs, device)
         metrics = {"test_acc": te["acc"], "test_loss": te["loss"], "val_acc": best,
                    "best_epoch": best_epoch, "epochs": len(history),
