@@ -116,7 +116,7 @@ def compare(name: str, widths: list[int], device: torch.device, precision: str =
     return {
         "model": name, "widths": list(widths), "device": device.type, "precision": prec,
         "old_graphs_per_s": graphs / min(t_old), "new_graphs_per_s": graphs / min(t_new),
-        "ratio": statistics.median(o / n for o, n in zip(t_old, t_new)),
+        "ratio": statistics.median(o / n for o, n in zip(t_old, t_new, strict=True)),
         "peak_rss_mb": peak_rss_mb(), "batch_size": batch_size,
         "nodes_per_graph": nodes_per_graph, "threads": torch.get_num_threads(),
         "compile": compile_model,

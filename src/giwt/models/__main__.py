@@ -2,7 +2,8 @@
 
 Without ``--bench``: builds the four networks on a tiny hard-coded batch of star graphs
 and prints their (left, right) probabilities. With ``--bench``: prints the CPU training
-throughput of each network (:func:`giwt.bench.train.benchmark_throughput`, the old fp32 path), one JSON line each.
+throughput of each network along the old fp32 path
+(:func:`giwt.bench.train.benchmark_throughput`), one JSON line each.
 """
 
 from __future__ import annotations

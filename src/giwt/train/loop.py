@@ -4,7 +4,6 @@ validation accuracy, the best checkpoint kept, test accuracy reported (SPEC 5)."
 from __future__ import annotations
 
 import copy
-import json
 import logging
 import time
 from pathlib import Path
