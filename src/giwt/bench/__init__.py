@@ -29,11 +29,19 @@ BENCHES: dict[str, Bench] = {
 }
 
 
-def run(name: str, cfg: Any, seed: int = 0) -> dict:
-    """Run the benchmark ``name`` of :data:`BENCHES` with ``cfg``; returns its report."""
+def run(name: str, cfg: Any, seed: int = 0, **options: Any) -> dict:
+    """Run the benchmark ``name`` of :data:`BENCHES` with ``cfg`` (and the module's own
+    CLI ``options``, see :func:`add_arguments`); returns its report."""
     if name not in BENCHES:
         raise ValueError(f"unknown benchmark {name!r}: choose one of {', '.join(BENCHES)}")
-    return importlib.import_module(BENCHES[name].module).run(cfg, seed=seed)
+    return importlib.import_module(BENCHES[name].module).run(cfg, seed=seed, **options)
 
 
-__all__ = ["BENCHES", "Bench", "run"]
+def add_arguments(name: str, parser: Any) -> None:
+    """Add the options of benchmark ``name`` (its module's ``add_arguments``, if any)."""
+    hook = getattr(importlib.import_module(BENCHES[name].module), "add_arguments", None)
+    if hook is not None:
+        hook(parser)
+
+
+__all__ = ["BENCHES", "Bench", "add_arguments", "run"]

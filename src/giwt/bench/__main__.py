@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from giwt.bench import BENCHES, run
+from giwt.bench import BENCHES, add_arguments, run
 
 
 def _jsonable(obj):
@@ -32,6 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
                            else BENCHES[name].summary)
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. sensor.beams=720")
+        if name != "all":
+            add_arguments(name, p)
     return parser
 
 
@@ -45,7 +47,9 @@ def main(argv: list[str] | None = None) -> dict:
     results = {}
     for name in names:
         t0 = time.perf_counter()
-        results[name] = _jsonable(run(name, cfg, seed=args.seed))
+        options = {k: v for k, v in vars(args).items()
+                   if k not in ("which", "seed", "overrides")} if name == args.which else {}
+        results[name] = _jsonable(run(name, cfg, seed=args.seed, **options))
         results[name]["bench_seconds"] = round(time.perf_counter() - t0, 2)
         print(json.dumps({name: results[name]}), flush=True)
     return results

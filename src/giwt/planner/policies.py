@@ -211,6 +211,7 @@ class ModelTurn(TurnPolicy):
 
     def __init__(self, name: str, checkpoint, cfg) -> None:
         from giwt.train.checkpoint import CheckpointError, load_checkpoint
+        from giwt.train.runtime import resolve_device
 
         self.name = name
         self.cfg = cfg
@@ -218,6 +219,8 @@ class ModelTurn(TurnPolicy):
             self.model, self.model_cfg = load_checkpoint(checkpoint, expected_model=name)
         except CheckpointError as err:
             raise PolicyError(f"policy {name!r}: {err}") from err
+        self.device = resolve_device(cfg)  # the rollout runs the model where training did
+        self.model.to(self.device)
         for key in ("r_fov", "map_size"):
             want = self.model_cfg.get(key)
             have = cfg.sensor[key]
@@ -239,7 +242,8 @@ class ModelTurn(TurnPolicy):
             graphs.append(build_graph(ctx.index, w.positions, ctx.goal_xy, w.scans, w.yaws,
                                       w.adjacency, self.cfg))
         with torch.no_grad():
-            logits = self.model(Batch.from_data_list(graphs))
+            batch = Batch.from_data_list(graphs).to(self.device, non_blocking=True)
+            logits = self.model(batch).float()
         col = logits.argmax(dim=1).cpu().numpy()
         return np.where(col == 0, 1, -1).astype(np.int64)  # column 0 = left, 1 = right
 
