@@ -24,8 +24,7 @@ def one_torch_thread():
 @pytest.fixture(scope="package")
 def cfg_global():
     """The tiny profile on the CPU with MLflow off: what every stage test starts from."""
-    cfg = compose_cfg(["profile=tiny", "trainer.device=cpu", "logger.enabled=false",
-                       "data.num_workers=0"])
+    cfg = compose_cfg(["profile=tiny", "trainer.device=cpu", "logger.enabled=false"])
     return cfg
 
 

@@ -61,11 +61,74 @@ class TestValidation:
         ("world.cylinder_size=area", "world.cylinder_size"),
         ("model.beta=cubic", "model.beta"),
         ("data.datasets=[ds9]", "data.datasets"),
+        ("world.wall_thickness=0", "world.wall_thickness"),
+        ("task.goal_x=25", "task.goal_x"),
+        ("expert.label_path=curvy", "expert.label_path"),
+        # issue 8: the sections the rollouts and training read are checked at compose time
+        ("planner.theta_0=120", "planner.theta_0"),
+        ("planner.loop_winding=90", "planner.loop_winding"),
+        ("planner.v_safe_min=2.0", "planner.v_safe_min"),
+        ("planner.goal_fix_tol=0", "planner.goal_fix_tol"),
+        ("sim.dt=0.07", "sim.dt"),
+        ("sim.max_time=0", "sim.max_time"),
+        ("trainer.lr=0", "trainer.lr"),
+        ("trainer.device=tpu", "trainer.device"),
+        ("trainer.seeds=[]", "trainer.seeds"),
+        ("eval.policies=[left,telepathy]", "eval.policies"),
+        ("eval.shards=0", "eval.shards"),
+        ("report.bootstrap=0", "report.bootstrap"),
+        ("report.table3_policies=[left,foo]", "report.table3_policies"),
+        ("report.trajectory_policies=[left,foo]", "report.trajectory_policies"),
+        ("fov.models=[mlp]", "fov.models"),
+        ("fov.radii=[0.0]", "fov.radii"),
     ])
     def test_bad_value(self, override, field):
         """The error names the field."""
         with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
             compose_cfg([override])
+
+    def test_message_names_value(self):
+        """The message names the field and the value that was refused."""
+        with pytest.raises(ConfigError, match=r"planner\.theta_0=120.*\(0, 90\)"):
+            compose_cfg(["planner.theta_0=120"])
+
+    def test_every_section_checked(self):
+        """Every section a job reads has a registered validator (the hook for new ones)."""
+        from giwt.config import _SECTION_CHECKS, BOOKKEEPING_SECTIONS
+
+        cfg = compose_cfg()
+        sections = {k for k in cfg if k not in BOOKKEEPING_SECTIONS and k != "seed"}
+        assert sections <= set(_SECTION_CHECKS), sections - set(_SECTION_CHECKS)
+
+    def test_new_section_hook(self):
+        """A section registered with section_check is validated when present."""
+        from omegaconf import OmegaConf
+
+        from giwt.config import _SECTION_CHECKS, _check, section_check, validate_cfg
+
+        cfg = OmegaConf.create(OmegaConf.to_container(compose_cfg(), resolve=True))
+        cfg.gadget = {"size": -1}
+
+        @section_check("gadget")
+        def _gadget(c):
+            _check(c.gadget.size > 0, "gadget.size", c.gadget.size, "must be > 0")
+
+        try:
+            with pytest.raises(ConfigError, match="gadget.size=-1"):
+                validate_cfg(cfg)
+        finally:
+            del _SECTION_CHECKS["gadget"]
+
+    def test_model_keys_do_not_leak(self):
+        """A model config holds only its network's keys: model=cnn model.beta=none is
+        refused naming model.beta, at compose time and when built."""
+        from giwt.models import build_model_from_cfg
+
+        with pytest.raises(ConfigError, match=r"model\.beta"):
+            compose_cfg(["model=cnn", "model.beta=none"])
+        cfg = compose_cfg(["model=cnn", "+model.beta=none"])
+        with pytest.raises(ValueError, match=r"model\.beta"):
+            build_model_from_cfg(cfg.model)
 
     def test_unknown_profile(self):
         """An unknown profile lists the known ones."""
@@ -76,3 +139,34 @@ class TestValidation:
         """An unknown group option (model=foo) is a ConfigError, not a Hydra traceback."""
         with pytest.raises(ConfigError, match="model=foo"):
             compose_cfg(["model=foo"])
+
+
+class TestRegistries:
+    """One registry per kind (issue 8), every copy checked against it."""
+
+    def test_schema_profiles_match_conf(self):
+        """The Snakemake schema's profile enum is exactly the files in conf/profile/."""
+        import yaml
+
+        from giwt.config import available_profiles
+
+        root = Path(__file__).resolve().parents[1]
+        schema = yaml.safe_load((root / "workflow/schemas/config.schema.yaml").read_text())
+        assert sorted(schema["properties"]["profile"]["enum"]) == available_profiles()
+
+    def test_policy_table_models_match_conf(self):
+        """The model rows of the policy table are exactly the files in conf/model/."""
+        from giwt.registry import POLICY_TABLE, KINDS, model_names, model_policies
+
+        assert sorted(model_policies()) == model_names()
+        assert all(p.kind in KINDS for p in POLICY_TABLE)
+        assert len({p.name for p in POLICY_TABLE}) == len(POLICY_TABLE)
+        assert len({p.colour for p in POLICY_TABLE}) == len(POLICY_TABLE)
+
+    def test_config_lists_name_registered_things(self):
+        """eval.policies, report.models and fov.models only name registered ones."""
+        from giwt.registry import model_names, policy_names
+
+        cfg = compose_cfg()
+        assert set(cfg.eval.policies) <= set(policy_names())
+        assert set(cfg.report.models) <= set(model_names())

@@ -27,6 +27,8 @@ from giwt.expert import (
 from giwt.expert.taut import segment_free
 from giwt.world import Box, Cylinder, Scene, generate_scene
 
+CFG = default_cfg()  # the repository's config (tests read, never change it)
+
 IMPLEMENTATIONS = {"numba": shortest_path, "reference": shortest_path_reference}
 SQRT2 = math.sqrt(2.0)
 
@@ -271,7 +273,7 @@ class TestShortestPathOracle:
 
     def test_scene_grid_matches_reference(self):
         """On a generated 400 x 400 inflated scene grid, far queries agree with the reference."""
-        free = expert_free_grid(generate_scene("C", "I", 3, count=1))
+        free = expert_free_grid(generate_scene("C", "I", 3, CFG, count=1), CFG)
         rng = np.random.default_rng(0)
         cells = np.argwhere(free)
         for a, b in cells[rng.integers(len(cells), size=(3, 2))]:
@@ -358,13 +360,13 @@ class TestKeyPointSynthetic:
         cfg = default_cfg()
         r = cfg.expert.key_dist
         pos, goal = (5.0, 5.0), (10.0, 5.0)
-        assert is_key_point(self.scan({180: r - 0.01}), 0.0, pos, goal)
-        assert not is_key_point(self.scan({180: r + 0.01}), 0.0, pos, goal)
+        assert is_key_point(self.scan({180: r - 0.01}), 0.0, pos, goal, CFG.robot.r_protect, CFG.expert.key_dist)
+        assert not is_key_point(self.scan({180: r + 0.01}), 0.0, pos, goal, CFG.robot.r_protect, CFG.expert.key_dist)
 
     def test_bad_scan(self):
         """A scan that is not 1-D is refused, naming ranges."""
         with pytest.raises(ValueError, match="ranges"):
-            is_key_point(np.ones((2, 3)), 0.0, (0, 0), (1, 1))
+            is_key_point(np.ones((2, 3)), 0.0, (0, 0), (1, 1), CFG.robot.r_protect, CFG.expert.key_dist)
 
 
 class TestKeyPointScenes:
@@ -411,12 +413,12 @@ class TestKeyPointScenes:
     def test_matches_fast_lidar(self):
         """With the sensing stage's fast lidar the answers equal the exact caster's."""
         sensing = pytest.importorskip("giwt.sensing")
-        scene = generate_scene("C", "I", 11)
+        scene = generate_scene("C", "I", 11, CFG)
         with sensing.make_lidar(scene, backend="fast") as lidar:
             for r in scene.robots:
                 yaw = facing(r.start, r.goal)
-                exact = is_key_point(cast(scene, *r.start, yaw), yaw, r.start, r.goal)
-                fast = is_key_point(lidar.scan(*r.start, yaw), yaw, r.start, r.goal)
+                exact = is_key_point(cast(scene, *r.start, yaw), yaw, r.start, r.goal, CFG.robot.r_protect, CFG.expert.key_dist)
+                fast = is_key_point(lidar.scan(*r.start, yaw), yaw, r.start, r.goal, CFG.robot.r_protect, CFG.expert.key_dist)
                 assert exact == fast
 
 
@@ -434,17 +436,17 @@ class TestLabelScenes:
     def test_opening_left(self):
         """Wall from the bottom edge to y = 14: the gap is on the left, label +1."""
         scene = Scene(obstacles=[self.wall(0.0, 14.0)])
-        assert turn_label(scene, self.START, self.GOAL) == 1
+        assert turn_label(scene, self.START, self.GOAL, cfg=CFG) == 1
 
     def test_opening_right(self):
         """Wall from y = 6 to the top edge: the gap is on the right, label -1."""
         scene = Scene(obstacles=[self.wall(6.0, 20.0)])
-        assert turn_label(scene, self.START, self.GOAL) == -1
+        assert turn_label(scene, self.START, self.GOAL, cfg=CFG) == -1
 
     def test_short_side_wins(self):
         """A block off-centre: the path takes the shorter side."""
         scene = Scene(obstacles=[Box((10.0, 10.6), (0.5, 4.0))])  # y in [8.6, 12.6]
-        assert turn_label(scene, self.START, self.GOAL) == -1
+        assert turn_label(scene, self.START, self.GOAL, cfg=CFG) == -1
 
     @pytest.mark.parametrize("obstacles", [
         [Box((10.0, 7.0), (0.4, 14.0))],
@@ -455,15 +457,15 @@ class TestLabelScenes:
     def test_mirror_flips_label(self, obstacles):
         """Mirroring the scene about the start-goal line flips the label."""
         scene = Scene(obstacles=obstacles)
-        label = turn_label(scene, self.START, self.GOAL)
-        assert turn_label(mirror_y(scene), self.START, self.GOAL) == -label
+        label = turn_label(scene, self.START, self.GOAL, cfg=CFG)
+        assert turn_label(mirror_y(scene), self.START, self.GOAL, cfg=CFG) == -label
 
     def test_rotation_keeps_label(self):
         """A quarter turn of scene, start and goal keeps the label and the length."""
         scene = Scene(obstacles=[Box((10.0, 10.6), (0.5, 4.0)), Cylinder((8.0, 13.0), 1.0)])
-        a = expert_label(scene, self.START, self.GOAL)
+        a = expert_label(scene, self.START, self.GOAL, cfg=CFG)
         rot = lambda p: (20.0 - p[1], p[0])  # noqa: E731
-        b = expert_label(rotate_90(scene), rot(self.START), rot(self.GOAL))
+        b = expert_label(rotate_90(scene), rot(self.START), rot(self.GOAL), cfg=CFG)
         assert b.label == a.label
         assert b.length_m == pytest.approx(a.length_m, abs=0.05)
 
@@ -485,7 +487,7 @@ class TestExpertLabel:
     def test_fields(self):
         """Label, length in metres and a path from near start to near goal."""
         scene = Scene(obstacles=[Box((10.0, 7.0), (0.4, 14.0))])
-        out = expert_label(scene, self.START, self.GOAL)
+        out = expert_label(scene, self.START, self.GOAL, cfg=CFG)
         assert isinstance(out, ExpertLabel) and out.label == 1
         res = default_cfg().world.resolution
         assert np.linalg.norm(out.path_xy[0] - self.START) <= res
@@ -502,56 +504,55 @@ class TestExpertLabel:
     def test_free_grid_reuse(self):
         """Passing the scene's inflated free grid gives the same answer."""
         scene = Scene(obstacles=[Box((10.0, 10.6), (0.5, 4.0))])
-        free = expert_free_grid(scene)
-        a, b = expert_label(scene, self.START, self.GOAL), expert_label(
-            scene, self.START, self.GOAL, free=free)
+        free = expert_free_grid(scene, CFG)
+        a, b = expert_label(scene, self.START, self.GOAL, cfg=CFG), expert_label(scene, self.START, self.GOAL, free=free, cfg=CFG)
         assert a.label == b.label and a.length_m == b.length_m
         assert np.array_equal(a.path_xy, b.path_xy)
 
     def test_free_shape_mismatch(self):
         """A free grid of the wrong shape is refused, naming free."""
         with pytest.raises(ValueError, match="free"):
-            expert_label(Scene(), self.START, self.GOAL, free=np.ones((10, 10), bool))
+            expert_label(Scene(), self.START, self.GOAL, free=np.ones((10, 10), bool), cfg=CFG)
 
     def test_unreachable(self):
         """A goal inside a closed ring: label 0 / inf / None, and turn_label raises."""
         ring = [Box((13.0, 11.5), (3.4, 0.4)), Box((13.0, 8.5), (3.4, 0.4)),
                 Box((11.5, 10.0), (0.4, 3.4)), Box((14.5, 10.0), (0.4, 3.4))]
         scene = Scene(obstacles=ring)
-        out = expert_label(scene, self.START, self.GOAL)
+        out = expert_label(scene, self.START, self.GOAL, cfg=CFG)
         assert (out.label, out.length_m, out.path_xy) == (0, math.inf, None)
         with pytest.raises(UnreachableGoalError, match=r"13\.0.*7\.0") as err:
-            turn_label(scene, self.START, self.GOAL)
+            turn_label(scene, self.START, self.GOAL, cfg=CFG)
         assert isinstance(err.value, ValueError)
 
     def test_start_inside_band_snaps(self):
         """A start 0.24 m from a wall (cell inside the inflated band) still gets a label."""
         scene = Scene(obstacles=[Box((10.0, 7.0), (0.4, 14.0))])
         start = (10.2 + 0.24, 10.0)  # just right of the wall
-        free = expert_free_grid(scene)
+        free = expert_free_grid(scene, CFG)
         res = default_cfg().world.resolution
         i, j = int(start[1] // res), int(start[0] // res)
         assert not free[i, j]  # the robot's own cell is blocked
-        out = expert_label(scene, start, (16.0, 10.0), free=free)
+        out = expert_label(scene, start, (16.0, 10.0), free=free, cfg=CFG)
         assert out.label != 0 and np.isfinite(out.length_m)
 
     def test_start_deep_inside_obstacle(self):
         """A start far inside an obstacle has no free cell nearby: label 0."""
         scene = Scene(obstacles=[Box((10.0, 10.0), (2.0, 2.0))])
-        assert expert_label(scene, (10.0, 10.0), (15.0, 10.0)).label == 0
+        assert expert_label(scene, (10.0, 10.0), (15.0, 10.0), cfg=CFG).label == 0
 
     def test_start_equals_goal(self):
         """Start and goal at the same point have no goal frame: ValueError."""
         with pytest.raises(ValueError, match="coincide"):
-            expert_label(Scene(), (5.0, 5.0), (5.0, 5.0))
+            expert_label(Scene(), (5.0, 5.0), (5.0, 5.0), cfg=CFG)
 
     def test_random_scenes(self):
         """Every robot of generated scenes gets +1/-1 and a length at least the distance."""
         for map_type in "AB":
-            scene = generate_scene(map_type, "I", 21, count=4)
-            free = expert_free_grid(scene)
+            scene = generate_scene(map_type, "I", 21, CFG, count=4)
+            free = expert_free_grid(scene, CFG)
             for r in scene.robots:
-                out = expert_label(scene, r.start, r.goal, free=free)
+                out = expert_label(scene, r.start, r.goal, free=free, cfg=CFG)
                 assert out.label in (1, -1)
                 assert out.length_m >= math.dist(r.start, r.goal) - 0.1
 

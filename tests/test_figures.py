@@ -107,11 +107,14 @@ class TestStyleAndSaving:
         assert sorted(p.name for p in tmp_path.iterdir()) == ["a.pdf", "a.png", "b.pdf", "b.png"]
         assert plt.get_fignums() == []
 
-    def test_dotted_stem_and_default_formats(self, tmp_path):
-        """A dot in the stem is kept; formats default to report.formats of the config."""
+    def test_dotted_stem_and_formats_required(self, tmp_path):
+        """A dot in the stem is kept; without formats (no config default) it is refused."""
         fig, _ = plt.subplots()
-        paths = save_figure(fig, tmp_path / "fov_r2.5")
+        paths = save_figure(fig, tmp_path / "fov_r2.5", ("pdf", "png"))
         assert [p.name for p in paths] == ["fov_r2.5.pdf", "fov_r2.5.png"]
+        fig, _ = plt.subplots()
+        with pytest.raises(ValueError, match="report.formats"):
+            save_figure(fig, tmp_path / "x")
 
     def test_palette_covers_every_policy(self):
         """Each policy and model has its own colour."""
@@ -263,7 +266,8 @@ class TestTrajectories:
         """A policy without trajectories is named."""
         traj, dirs = files
         with pytest.raises(ValueError, match="astar"):
-            plot_trajectories(traj, dirs, tmp_path / "t", policies=("astar", "giwt"))
+            plot_trajectories(traj, dirs, tmp_path / "t", policies=("astar", "giwt"),
+                              formats=FORMATS)
 
 
 # --------------------------------------------------------------------------- t-SNE
@@ -345,3 +349,45 @@ class TestTsne:
         assert knn_agreement(pts, np.array([0, 0, 0, 1, 1, 0]), k=2) == pytest.approx(0.5)
         with pytest.raises(ValueError, match="at least 3"):
             embed(np.zeros((2, 4)), 30, 0)
+
+
+# --------------------------------------------------------------------------- registry
+class TestFigureRegistry:
+    """One registry of figures (issue 8): plot, inputs, caption and reads, in paper order."""
+
+    def test_entries_resolve(self):
+        """Each entry's plot function exists and takes a stem and formats; captions are set."""
+        import inspect
+
+        from giwt.report.figure_registry import FIGURES, plot_function
+
+        assert list(FIGURES) == ["fov_sweep", "tsne", "ft_hist", "trajectories",
+                                 "mode_trace", "scene_gallery"]
+        for name, fig in FIGURES.items():
+            params = inspect.signature(plot_function(fig)).parameters
+            assert {"stem", "formats"} <= set(params), name
+            assert fig.inputs and fig.caption.strip() and "report.formats" in fig.config_reads
+
+    def test_draw_from_registry(self, tmp_path):
+        """draw_figure draws a registry figure from its named inputs, in every format."""
+        from omegaconf import OmegaConf
+
+        from giwt.report.entry_points import draw_figure
+
+        csv = tmp_path / "fov.csv"
+        pd.DataFrame({"r_fov": [1.5, 2.5, 1.5, 2.5], "model": ["cnn", "cnn", "giwt", "giwt"],
+                      "test_acc": [0.6, 0.7, 0.65, 0.8]}).to_csv(csv, index=False)
+        cfg = OmegaConf.create({"report": {"formats": ["pdf", "png"]}})
+        out = draw_figure(cfg, "fov_sweep", tmp_path / "f.pdf", {"csv": str(csv)})
+        assert [p.name for p in out["paths"]] == ["f.pdf", "f.png"]
+        assert out["lines"]["giwt"][1][1] == pytest.approx(0.8)
+        with pytest.raises(KeyError, match="csv"):
+            draw_figure(cfg, "fov_sweep", tmp_path / "g.pdf", {})
+        with pytest.raises(KeyError, match="unknown figure"):
+            draw_figure(cfg, "nonsense", tmp_path / "g.pdf", {})
+
+    def test_old_module_name_still_imports(self):
+        """giwt.report.pipeline (the former name) still gives the entry points."""
+        from giwt.report import entry_points, pipeline
+
+        assert pipeline.draw_figure is entry_points.draw_figure

@@ -94,7 +94,8 @@ class TestRolloutMetrics:
         both = pd.concat([episodes, episodes.assign(task="II")])
         tex = table2(policy_metrics(both, n_boot=50), "tiny", 2)
         assert "turn left" in tex and "turn right" in tex and "Task II" in tex
-        means, tex3 = table3(both, maps=2, profile="tiny")
+        means, tex3 = table3(both, maps=2, policies=["left", "right", "giwt"], profile="tiny")
+        assert list(means.columns) == ["turn left", "turn right"]  # giwt: no episodes
         assert means.loc["1", "turn left"] == pytest.approx(11.0)  # mean(12, 10)
         assert means.loc["2", "turn left"] == pytest.approx(10.0)  # observed did not arrive
         assert means.loc["average", "turn right"] == pytest.approx((10 + 15) / 2)

@@ -103,7 +103,8 @@ class TestBadInput:
 
 
 class TestHydraCLI:
-    """The Hydra app as users type it; runs land in the MLflow store."""
+    """The Hydra app as users type it; runs land in the MLflow store. One single run in the
+    developer loop; the multiruns (several trainings each) are ``slow``."""
 
     def _run(self, args, root, env):
         env = dict(env, GIWT_ROOT=str(root))
@@ -133,26 +134,31 @@ class TestHydraCLI:
         history = client.get_metric_history(run.info.run_id, "val_acc")
         assert len(history) == json.loads((run_dir / "metrics.json").read_text())["epochs"]
 
-    def test_multirun_ablation(self, tiny_root, repo_env):
-        """The documented ablation multirun runs every variant, grouped by one tag."""
+    @pytest.mark.slow
+    def test_multirun_ablation(self, tiny_root, repo_env, tmp_path):
+        """The documented ablation multirun runs every variant, grouped by one tag (in its
+        own sweep directory, so no other test's runs are counted)."""
+        sweep = tmp_path / "sweep"
         out = self._run(["-m", "+experiment=giwt_ablation", "model.beta=paper,none",
-                         "model.pos_embedding=true,false", "logger.enabled=false"],
-                        tiny_root, repo_env)
+                         "model.pos_embedding=true,false", "logger.enabled=false",
+                         f"hydra.sweep.dir={sweep}"], tiny_root, repo_env)
         assert out.returncode == 0, out.stderr[-3000:]
-        metrics = list((tiny_root / "results" / "runs" / "multirun").rglob("metrics.json"))
+        metrics = list(sweep.rglob("metrics.json"))
         assert len(metrics) == 4
 
-    def test_multirun_encoder_width(self, tiny_root, repo_env):
+    @pytest.mark.slow
+    def test_multirun_encoder_width(self, tiny_root, repo_env, tmp_path):
         """The documented encoder-width multirun trains one run per width."""
+        sweep = tmp_path / "sweep"
         out = self._run(["-m", "+experiment=encoder_width", "model=cnn",
-                         "model.encoder_channels=[4,4,4],[4,8,8]", "logger.enabled=false"],
-                        tiny_root, repo_env)
+                         "model.encoder_channels=[4,4,4],[4,8,8]", "logger.enabled=false",
+                         f"hydra.sweep.dir={sweep}"], tiny_root, repo_env)
         assert out.returncode == 0, out.stderr[-3000:]
-        sweep = tiny_root / "results" / "runs" / "multirun"
         runs = [d for d in sweep.iterdir() if "experiment=encoder_width" in d.name
                 and (d / "metrics.json").exists()]
         assert len(runs) == 2, runs
 
+    @pytest.mark.slow
     def test_multirun_models(self, tiny_root, repo_env):
         """`-m model=cnn,giwt seed=0,1` trains four runs sharing the sweep's group tag."""
         out = self._run(["-m", "model=cnn,giwt", "seed=0,1"], tiny_root, repo_env)

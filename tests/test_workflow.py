@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -31,9 +32,10 @@ class TestWorkflowStatic:
         assert lints, out.stdout + out.stderr  # the conda lint is expected on every rule
         assert all("conda environment or container" in l for l in lints), lints
 
-    @pytest.mark.parametrize("profile", ["tiny", "quick", "paper"])
+    @pytest.mark.parametrize("profile", ["tiny", pytest.param("quick", marks=pytest.mark.slow),
+                                         pytest.param("paper", marks=pytest.mark.slow)])
     def test_dry_run(self, tmp_path, repo_env, profile):
-        """Every profile resolves its DAG."""
+        """Every profile resolves its DAG (tiny in the developer loop, the others slow)."""
         out = snakemake(["-n", "-q", "--config", f"profile={profile}"], tmp_path, repo_env)
         assert out.returncode == 0, out.stderr[-3000:]
 
@@ -43,10 +45,15 @@ class TestWorkflowStatic:
         assert out.returncode != 0 and "huge" in out.stdout + out.stderr
         assert not (tmp_path / "data").exists()
 
-    def test_bad_override(self, tmp_path, repo_env):
-        """A Hydra override that breaks the config schema is refused at parse time."""
-        out = snakemake(["-n", "--config", "overrides=[sensor.beams=4]"], tmp_path, repo_env)
-        assert out.returncode != 0 and "sensor.beams" in out.stdout + out.stderr
+    @pytest.mark.parametrize("override, field", [("sensor.beams=4", "sensor.beams"),
+                                                 ("planner.theta_0=120", "planner.theta_0")])
+    def test_bad_override(self, tmp_path, repo_env, override, field):
+        """A bad value in any section (planner included) is refused at parse time, naming
+        the field, before any job runs."""
+        out = snakemake(["-n", "all", "--config", f"overrides=[{override}]"], tmp_path, repo_env)
+        text = out.stdout + out.stderr
+        assert out.returncode != 0 and field in text and "ConfigError" in text, text[-2000:]
+        assert not (tmp_path / "data").exists() and "Building DAG" not in text
 
     def test_unknown_config_key(self, tmp_path, repo_env):
         """A Snakemake config key outside the JSON schema is refused."""
@@ -54,12 +61,24 @@ class TestWorkflowStatic:
         assert out.returncode != 0 and "epochs" in out.stdout + out.stderr
 
     def test_report_annotations(self):
-        """Every figure and table CSV is annotated for `snakemake --report` with a caption."""
+        """Every table CSV and the figure rule are annotated for `snakemake --report` with a
+        caption; the figure caption comes from the registry."""
         rules = "".join(p.read_text() for p in (ROOT / "workflow" / "rules").glob("*.smk"))
-        for name in ("fov_sweep", "tsne", "ft_hist", "trajectories", "mode_trace",
-                     "scene_gallery", "table1", "table2", "table3"):
+        for name in ("figure", "table1", "table2", "table3"):
             assert f'caption="../report/{name}.rst"' in rules, name
             assert (ROOT / "workflow" / "report" / f"{name}.rst").read_text().strip()
+        assert "snakemake.params.caption" in (ROOT / "workflow/report/figure.rst").read_text()
+
+    def test_every_config_rule_has_declared_digest(self):
+        """Every rule that composes a config (an ``overrides`` param) has a ``digest``
+        built from declared reads, never from a hand list of sections."""
+        for path in (ROOT / "workflow" / "rules").glob("*.smk"):
+            for block in path.read_text().split("\nrule ")[1:]:
+                name = block.split(":")[0]
+                if "overrides=" in block:
+                    assert "digest=get_digest(" in block or "digest=get_figure_digest" in block, (
+                        path.name, name)
+                assert "get_config_digest" not in block
 
     def test_pdf_without_latexmk(self, tmp_path, repo_env):
         """Asking for the paper PDF without latexmk fails before any job, naming latexmk;
@@ -72,3 +91,116 @@ class TestWorkflowStatic:
         out = snakemake(["-n", "--config", "profile=tiny"], tmp_path, env)
         assert out.returncode == 0, (out.stdout + out.stderr)[-3000:]
         assert "skips compiling" in out.stdout + out.stderr
+
+
+# ----------------------------------------------------------------------- rerun triggers
+#: One changed value per config section (file under conf/, key, new value) and the rules
+#: whose params change first: a job whose upstream job reruns anyway shows that reason
+#: instead, so each set holds the most upstream readers of the value.
+RERUNS = [
+    ("world/default.yaml", "mix_box_prob", "0.4", {"scenes", "eval_scenes"}),
+    ("robot/default.yaml", "a_max", "0.6", {"scenes", "eval_scenes"}),
+    ("task/default.yaml", "goal_jitter", "0.2", {"scenes", "eval_scenes"}),
+    ("sensor/default.yaml", "height", "0.25", {"expert_shard", "rollout"}),
+    ("comm/default.yaml", "require_los", "false", {"expert_shard", "rollout"}),
+    # labels of the rollouts go through the expert too (issue 8)
+    ("expert/default.yaml", "label_dist", "1.1", {"expert_shard", "rollout"}),
+    ("data/default.yaml", "splits", "[2, 2, 1]", {"dataset"}),
+    ("data/default.yaml", "batch_size", "32", {"train", "fov_train"}),
+    ("model/shared/turnnet.yaml", "mapper_hidden", "8", {"train", "fov_train"}),
+    ("trainer/default.yaml", "lr", "2.0e-3", {"train", "fov_train"}),
+    ("planner/default.yaml", "k", "1.1", {"rollout"}),
+    ("sim/default.yaml", "max_time", "200.0", {"rollout"}),
+    ("eval/default.yaml", "trajectories", "2", {"rollout"}),
+    ("eval/default.yaml", "seed", "900000001", {"eval_scenes"}),
+    # bootstrap and table sizes are read by the tables only: no episode reruns
+    ("report/default.yaml", "table3_policies", "[left, right, giwt]", {"rollout_tables"}),
+    ("report/default.yaml", "tsne_perplexity", "20", {"figure:tsne"}),
+    ("profile/tiny.yaml", "  max_epochs", "3", {"fov_train"}),  # fov.max_epochs (last one)
+    ("logger/mlflow.yaml", "enabled", "false", set()),  # bookkeeping: nothing reruns
+]
+
+
+def _set_value(path: Path, key: str, value: str) -> None:
+    """Replace the value of the last ``key:`` line of a YAML file (its comment kept)."""
+    import re
+
+    lines = path.read_text().splitlines()
+    hits = [k for k, line in enumerate(lines) if re.match(rf"^{key}:", line)]
+    assert hits, (path, key)
+    k = hits[-1]
+    lines[k] = re.sub(rf"^({key}:\s*)([^#]*?)(\s*(#.*)?)$", rf"\g<1>{value}\g<3>", lines[k])
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _params_reruns(text: str) -> set[str]:
+    """Rules of a dry run whose reason is changed params (figure:<name> for figures)."""
+    found, rule = set(), None
+    for line in text.splitlines():
+        if line.startswith("rule ") or line.startswith("localrule "):
+            rule = line.split()[1].rstrip(":")
+        elif rule and line.strip().startswith("reason:") and "Params have changed" in line:
+            found.add(rule)
+        elif rule == "figure" and line.strip().startswith("wildcards:") and "figure" in found:
+            found.discard("figure")
+            found.add("figure:" + line.split("figure=")[1].split(",")[0].strip())
+    return found
+
+
+@pytest.fixture(scope="module")
+def touched(tmp_path_factory):
+    """A tiny-profile work directory whose every output exists and is recorded (``--touch``)
+    with its params, and a private copy of conf/ that the workflow reads."""
+    root = tmp_path_factory.mktemp("touched")
+    work, conf = root / "work", root / "conf"
+    work.mkdir()
+    shutil.copytree(ROOT / "conf", conf)
+    env = dict(os.environ, GIWT_ROOT=str(work), GIWT_CONF_DIR=str(conf))
+    summary = snakemake(["--summary", "--config", "profile=tiny"], work, env)
+    assert summary.returncode == 0, summary.stderr[-3000:]
+    for row in summary.stdout.splitlines()[1:]:
+        path, _, rule = row.split("\t")[:3]
+        target = work / path
+        if rule in ("scenes", "eval_scenes"):  # directory() outputs
+            target.mkdir(parents=True, exist_ok=True)
+        else:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.touch()
+    # --forceall: every job is touched, so every job's params are recorded
+    out = snakemake(["--touch", "--forceall", "-j1", "--config", "profile=tiny"], work, env)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return work, conf, env
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("file, key, value, expected", RERUNS,
+                         ids=[f"{f.split('/')[0]}.{k.strip()}" for f, k, _, _ in RERUNS])
+def test_rerun_exactly_the_readers(touched, file, key, value, expected):
+    """A changed value in conf/ reruns exactly the rules whose entry points declare it."""
+    work, conf, env = touched
+    base = snakemake(["-n", "--rerun-triggers", "params", "--config", "profile=tiny"], work, env)
+    assert base.returncode == 0 and "Nothing to be done" in base.stdout + base.stderr
+    path = conf / file
+    original = path.read_text()
+    try:
+        _set_value(path, key, value)
+        assert path.read_text() != original
+        out = snakemake(["-n", "--rerun-triggers", "params", "--config", "profile=tiny"],
+                        work, env)
+        assert out.returncode == 0, out.stderr[-3000:]
+        assert _params_reruns(out.stdout) == expected, out.stdout[-4000:]
+    finally:
+        path.write_text(original)
+
+
+@pytest.mark.slow
+def test_figures_target_from_saved_results(touched):
+    """`figures` with the report rules forced redraws every table and figure and runs no
+    experiment."""
+    work, _, env = touched
+    out = snakemake(["-n", "figures", "--forcerun", "figure", "table1", "rollout_tables",
+                     "fov_sweep", "--config", "profile=tiny"], work, env)
+    assert out.returncode == 0, out.stderr[-3000:]
+    stats = out.stdout.split("Job stats:")[1].split("total")[0]
+    ran = {line.split()[0] for line in stats.splitlines()[3:] if line.strip()}
+    assert ran == {"figure", "table1", "rollout_tables", "fov_sweep", "figures"}, ran

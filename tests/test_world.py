@@ -11,7 +11,10 @@ import pytest
 
 from giwt.world import (Box, Cylinder, Robot, Scene, SceneFormatError, generate_scene,
                         occupancy_grid, world_to_cell)
+from giwt.config import default_cfg
 from giwt.world.generate import free_components
+
+CFG = default_cfg()
 
 
 def _one_box_scene() -> Scene:
@@ -24,7 +27,7 @@ class TestSceneFormat:
 
     def test_round_trip(self, tmp_path):
         """save -> load gives the same dict; from_dict(to_dict()) is the identity."""
-        scene = generate_scene("C", "I", 11)
+        scene = generate_scene("C", "I", 11, CFG)
         path = tmp_path / "s.json"
         scene.save(path)
         again = Scene.load(path)
@@ -80,7 +83,7 @@ class TestGeneration:
     def test_invariants(self, map_type, task):
         """Obstacle count and types, robot clearance and spacing, reachable goals."""
         for seed in range(3):
-            s = generate_scene(map_type, task, seed)
+            s = generate_scene(map_type, task, seed, CFG)
             assert 10 <= len(s.obstacles) <= 30
             kinds = {o.type for o in s.obstacles}
             assert kinds <= {"A": {"box"}, "B": {"cylinder"}, "C": {"box", "cylinder"}}[map_type]
@@ -106,24 +109,24 @@ class TestGeneration:
 
     def test_deterministic(self):
         """Same seed -> identical scene; another seed -> another scene."""
-        assert generate_scene("C", "I", 5).to_dict() == generate_scene("C", "I", 5).to_dict()
-        assert generate_scene("C", "I", 5).to_dict() != generate_scene("C", "I", 6).to_dict()
+        assert generate_scene("C", "I", 5, CFG).to_dict() == generate_scene("C", "I", 5, CFG).to_dict()
+        assert generate_scene("C", "I", 5, CFG).to_dict() != generate_scene("C", "I", 6, CFG).to_dict()
 
     def test_cylinder_size_decision(self):
         """SPEC D1: diameter draws give radii in [0.25, 1.5]; radius draws in [0.5, 3]."""
-        d = generate_scene("B", "I", 2)
+        d = generate_scene("B", "I", 2, CFG)
         assert all(0.25 <= o.radius <= 1.5 for o in d.obstacles)
-        r = generate_scene("B", "I", 2, cylinder_size="radius", count=2)
+        r = generate_scene("B", "I", 2, CFG, cylinder_size="radius", count=2)
         assert all(0.5 <= o.radius <= 3.0 for o in r.obstacles)
 
     def test_bad_arguments(self):
         """Unknown map type, task or override is refused by name."""
         with pytest.raises(ValueError, match="map_type"):
-            generate_scene("D", "I", 0)
+            generate_scene("D", "I", 0, CFG)
         with pytest.raises(ValueError, match="task"):
-            generate_scene("A", "III", 0)
+            generate_scene("A", "III", 0, CFG)
         with pytest.raises(TypeError, match="nonsense"):
-            generate_scene("A", "I", 0, nonsense=1)
+            generate_scene("A", "I", 0, CFG, nonsense=1)
 
 
 class TestOccupancyGrid:
@@ -155,3 +158,46 @@ class TestOccupancyGrid:
         assert occ[:, :5].all() and occ[:5, :].all() and occ[-5:, :].all() and occ[:, -5:].all()
         assert not occ[5:-5, 5:-5].any()
         assert occupancy_grid(Scene(), 0.05, 0.0).sum() == 0
+
+
+class TestConfigOnly:
+    """Scene parameters come from conf/ only (issue 8): no code defaults, wired walls."""
+
+    def test_scene_params_read_every_field_from_cfg(self):
+        """Every field equals its conf value; a changed conf value reaches the field."""
+        from omegaconf import OmegaConf, open_dict
+
+        from giwt.world import SceneParams
+
+        p = SceneParams.from_cfg(CFG)
+        assert p.count == CFG.robot.count and p.goal_x == CFG.task.goal_x
+        assert p.snapshot_column_x == tuple(CFG.task.snapshot_column_x)
+        cfg = OmegaConf.create(OmegaConf.to_container(CFG, resolve=True))
+        with open_dict(cfg):
+            cfg.world.max_resample = 7
+        assert SceneParams.from_cfg(cfg).max_resample == 7
+        with pytest.raises(TypeError):  # no field has a code default
+            SceneParams()
+
+    def test_missing_section_key_is_named(self):
+        """A config without one of the fields fails naming it."""
+        from omegaconf import OmegaConf
+
+        from giwt.config import ConfigError
+        from giwt.world import SceneParams
+
+        cfg = OmegaConf.create(OmegaConf.to_container(CFG, resolve=True))
+        del cfg.task["goal_x"]
+        with pytest.raises(ConfigError, match="goal_x"):
+            SceneParams.from_cfg(cfg)
+
+    def test_wall_thickness_is_wired(self):
+        """The caster walls are world.wall_thickness thick, inner faces on the map edges."""
+        boxes, _ = Scene().geometry(wall_thickness=0.5)
+        assert boxes.shape == (4, 5)
+        sizes = sorted(float(min(b[2], b[3])) for b in boxes)
+        assert sizes == [0.5] * 4
+        left = boxes[np.argmin(boxes[:, 0])]
+        assert left[0] + left[2] / 2 == pytest.approx(0.0)  # inner face on x = 0
+        conf_boxes, _ = Scene().geometry(wall_thickness=CFG.world.wall_thickness)
+        assert np.allclose(conf_boxes, Scene().geometry()[0])  # unwired callers: same walls

@@ -18,4 +18,3 @@ shards: 2                   # parallel expert jobs per dataset
 splits: [3, 1, 1]           # train:test:val, by map (SPEC D8)
 seed: 100000                # scene seeds: seed + 1e6 * dataset number + map index
 batch_size: 64
-num_workers: 0

@@ -1,6 +1,6 @@
 # CNN baseline (SPEC 5): same encoder and mapper as GIWT, node 0 only.
 defaults:
-  - giwt
+  - shared/turnnet@_here_
   - _self_
 _target_: giwt.models.nets.CNNNet
 name: cnn

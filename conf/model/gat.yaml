@@ -1,7 +1,10 @@
 # GAT baseline (SPEC 5): same encoder and mapper as GIWT, GATConv with self loops.
 defaults:
-  - giwt
+  - shared/turnnet@_here_
   - _self_
 _target_: giwt.models.nets.GATNet
 name: gat
 heads: 1                        # attention heads, averaged to keep F
+act: elu                        # sigma after the graph layer, as GIWT's
+negative_slope: 0.2             # LeakyReLU of the attention
+attn_dropout: 0.0               # dropout of the attention coefficients

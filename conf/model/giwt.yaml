@@ -1,14 +1,12 @@
 # GIWT (SPEC 5): mini-VGG encoder, the GIWT message-passing layer, the direction mapper.
-# The other models compose this file and replace _target_ (and name); a net ignores the
-# keys its constructor does not take (giwt.models.build_model_from_cfg logs them).
+# Every key is a constructor argument of its _target_ (giwt.models.build_model_from_cfg
+# refuses any other), so each model file lists only what its network takes.
+defaults:
+  - shared/turnnet@_here_
+  - _self_
 _target_: giwt.models.nets.GIWTNet
 name: giwt
-in_channels: 2
-map_size: ${sensor.map_size}
 r_fov: ${sensor.r_fov}
-encoder_channels: [8, 16, 32]   # mini-VGG widths of the three blocks
-feature_dim: 128                # F
-mapper_hidden: 16
 beta: paper                     # SPEC D9: paper|taylor|geometric|none
 pos_embedding: true
 act: elu                        # sigma after the graph layer (the paper leaves it open)

@@ -1,7 +1,8 @@
 # SAGE baseline (SPEC 5): same encoder and mapper as GIWT, SAGEConv with its root weight.
 defaults:
-  - giwt
+  - shared/turnnet@_here_
   - _self_
 _target_: giwt.models.nets.SAGENet
 name: sage
 aggr: mean                      # SAGEConv neighbour aggregation
+act: elu                        # sigma after the graph layer, as GIWT's

@@ -13,6 +13,7 @@ model:
 eval:
   maps_per_task: 3
   shards: 1
+report:
   bootstrap: 200
   table3_maps: 3
 fov:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 import os
 import random
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +22,11 @@ CONF_DIR = Path(os.environ.get("GIWT_CONF_DIR", Path(__file__).resolve().parents
 MAP_TYPES = ("A", "B", "C")
 TASKS = ("I", "II")
 BETA_VARIANTS = ("paper", "taylor", "geometric", "none")
-PROFILES = ("tiny", "quick", "paper")
+LIDAR_BACKENDS = ("fast", "pybullet")
+TRAIN_DEVICES = ("auto", "cpu", "cuda")
+#: Sections that say where files go or how runs are logged, never what a job computes:
+#: they are left out of every rule's rerun digest.
+BOOKKEEPING_SECTIONS = ("paths", "logger", "hydra", "debug", "local")
 
 
 if not OmegaConf.has_resolver("giwt_cwd"):
@@ -87,32 +91,111 @@ def _check(ok: bool, field: str, value, why: str) -> None:
         raise ConfigError(f"config field {field}={value!r}: {why}")
 
 
+#: Validators by top-level config section (``validate_cfg`` runs those present).
+_SECTION_CHECKS: dict[str, Callable[[DictConfig], None]] = {}
+
+
+def section_check(section: str) -> Callable:
+    """Register a validator of one config section (the hook for new sections).
+
+    ``validate_cfg`` calls it with the whole config whenever ``section`` is present.
+    """
+    def register(fn: Callable[[DictConfig], None]) -> Callable[[DictConfig], None]:
+        _SECTION_CHECKS[section] = fn
+        return fn
+    return register
+
+
 def validate_cfg(cfg: DictConfig) -> None:
-    """Refuse invalid values with a :class:`ConfigError` naming field and value."""
-    w, r, s, d = cfg.world, cfg.robot, cfg.sensor, cfg.data
+    """Refuse invalid values with a :class:`ConfigError` naming field and value.
+
+    Every section a job reads has a registered check (:func:`section_check`), so a bad
+    value fails ``snakemake -n`` at parse time, before any job runs.
+    """
+    for section, check in _SECTION_CHECKS.items():
+        if section in cfg:
+            check(cfg)
+
+
+def _positive(cfg: DictConfig, section: str, keys: Sequence[str]) -> None:
+    for key in keys:
+        value = cfg[section][key]
+        _check(value > 0, f"{section}.{key}", value, "must be > 0")
+
+
+@section_check("world")
+def _check_world(cfg: DictConfig) -> None:
+    w = cfg.world
     _check(len(w.size) == 2 and all(v > 0 for v in w.size), "world.size", list(w.size),
            "must be two positive lengths [m]")
-    _check(w.resolution > 0, "world.resolution", w.resolution, "must be > 0")
+    _positive(cfg, "world", ("resolution", "wall_thickness", "box_min", "box_max",
+                             "cylinder_min", "cylinder_max", "max_resample"))
     _check(w.cylinder_size in ("diameter", "radius"), "world.cylinder_size", w.cylinder_size,
            "must be 'diameter' or 'radius' (SPEC D1)")
     _check(0 <= w.min_obstacles <= w.max_obstacles, "world.min_obstacles", w.min_obstacles,
            f"must be in [0, world.max_obstacles={w.max_obstacles}]")
-    for key in ("box_min", "box_max", "cylinder_min", "cylinder_max"):
-        _check(w[key] > 0, f"world.{key}", w[key], "must be > 0")
-    for key in ("radius", "r_protect", "v_max", "w_max", "a_max"):
-        _check(r[key] > 0, f"robot.{key}", r[key], "must be > 0")
+    _check(w.box_min <= w.box_max, "world.box_min", w.box_min,
+           f"must be <= world.box_max={w.box_max}")
+    _check(w.cylinder_min <= w.cylinder_max, "world.cylinder_min", w.cylinder_min,
+           f"must be <= world.cylinder_max={w.cylinder_max}")
+    _check(0 <= w.mix_box_prob <= 1, "world.mix_box_prob", w.mix_box_prob, "must be in [0, 1]")
+
+
+@section_check("robot")
+def _check_robot(cfg: DictConfig) -> None:
+    r = cfg.robot
+    _positive(cfg, "robot", ("radius", "r_protect", "v_max", "w_max", "a_max"))
     _check(r.r_protect >= r.radius, "robot.r_protect", r.r_protect,
            f"must be >= robot.radius={r.radius}")
     _check(r.count >= 1, "robot.count", r.count, "must be >= 1")
+
+
+@section_check("task")
+def _check_task(cfg: DictConfig) -> None:
+    t, w = cfg.task, cfg.world
+    _positive(cfg, "task", ("min_goal_dist", "strip_width"))
+    for key in ("goal_jitter", "snapshot_jitter"):
+        _check(t[key] >= 0, f"task.{key}", t[key], "must be >= 0")
+    for key in ("column_x", "goal_x"):
+        _check(0 < t[key] < w.size[0], f"task.{key}", t[key],
+               f"must lie inside the map (0, world.size[0]={w.size[0]})")
+    lo_hi = list(t.snapshot_column_x)
+    _check(len(lo_hi) == 2 and 0 < lo_hi[0] <= lo_hi[1] < w.size[0], "task.snapshot_column_x",
+           lo_hi, f"must be [lo, hi] with 0 < lo <= hi < world.size[0]={w.size[0]}")
+
+
+@section_check("sensor")
+def _check_sensor(cfg: DictConfig) -> None:
+    s = cfg.sensor
     _check(s.beams >= 8, "sensor.beams", s.beams, "must be >= 8")
     _check(s.r_fov > 0, "sensor.r_fov", s.r_fov, "must be > 0")
-    _check(s.backend in ("fast", "pybullet"), "sensor.backend", s.backend,
-           "must be 'fast' or 'pybullet'")
+    _check(s.backend in LIDAR_BACKENDS, "sensor.backend", s.backend,
+           f"must be one of {LIDAR_BACKENDS}")
     _check(s.map_size % 2 == 1 and s.map_size >= 3, "sensor.map_size", s.map_size,
            "must be odd and >= 3")
+
+
+@section_check("comm")
+def _check_comm(cfg: DictConfig) -> None:
     _check(cfg.comm.r_com > 0, "comm.r_com", cfg.comm.r_com, "must be > 0")
-    for key in ("key_dist", "label_dist"):
-        _check(cfg.expert[key] > 0, f"expert.{key}", cfg.expert[key], "must be > 0")
+
+
+@section_check("expert")
+def _check_expert(cfg: DictConfig) -> None:
+    e = cfg.expert
+    _positive(cfg, "expert", ("key_dist", "label_dist"))
+    _check(e.lidar_backend in LIDAR_BACKENDS, "expert.lidar_backend", e.lidar_backend,
+           f"must be one of {LIDAR_BACKENDS}")
+    _check(e.label_path in ("taut", "grid"), "expert.label_path", e.label_path,
+           "must be 'taut' or 'grid' (SPEC D7)")
+    _check(e.straight_label in (-1, 1), "expert.straight_label", e.straight_label,
+           "must be 1 (left) or -1 (right)")
+    _check(e.snap_cells >= 0, "expert.snap_cells", e.snap_cells, "must be >= 0")
+
+
+@section_check("data")
+def _check_data(cfg: DictConfig) -> None:
+    d = cfg.data
     splits = list(d.splits)
     _check(len(splits) == 3 and all(int(v) == v and v >= 1 for v in splits) and sum(splits) == 5,
            "data.splits", splits, "must be three positive integers summing to 5 (3:1:1)")
@@ -124,14 +207,233 @@ def validate_cfg(cfg: DictConfig) -> None:
     for name in d.datasets:
         _check(name in d.catalog, "data.datasets", list(d.datasets),
                f"unknown dataset {name!r}; known: {list(d.catalog)}")
+    for pool, members in d.pools.items():
+        for name in members:
+            _check(name in d.catalog, f"data.pools.{pool}", list(members),
+                   f"unknown dataset {name!r}; known: {list(d.catalog)}")
     for key in ("scenes", "snapshots_per_scene", "shards", "batch_size"):
         _check(d[key] >= 1, f"data.{key}", d[key], "must be >= 1")
     _check(d.scenes >= 5, "data.scenes", d.scenes, "must be >= 5 to split 3:1:1 by map")
-    if "model" in cfg:
+
+
+@section_check("model")
+def _check_model(cfg: DictConfig) -> None:
+    if "beta" in cfg.model:
         _check(cfg.model.beta in BETA_VARIANTS, "model.beta", cfg.model.beta,
                f"must be one of {BETA_VARIANTS} (SPEC D9)")
-    if "profile" in cfg:
-        _check(cfg.profile in PROFILES, "profile", cfg.profile, f"must be one of {PROFILES}")
+
+
+@section_check("trainer")
+def _check_trainer(cfg: DictConfig) -> None:
+    t = cfg.trainer
+    _check(t.max_epochs >= 1, "trainer.max_epochs", t.max_epochs, "must be >= 1")
+    _check(t.patience >= 1, "trainer.patience", t.patience, "must be >= 1")
+    _check(t.lr > 0, "trainer.lr", t.lr, "must be > 0")
+    _check(t.weight_decay >= 0, "trainer.weight_decay", t.weight_decay, "must be >= 0")
+    _check(t.device in TRAIN_DEVICES, "trainer.device", t.device,
+           f"must be one of {TRAIN_DEVICES}")
+    _check(t.threads >= 1, "trainer.threads", t.threads, "must be >= 1")
+    seeds = list(t.seeds)
+    _check(len(seeds) >= 1 and all(int(v) == v and v >= 0 for v in seeds), "trainer.seeds",
+           seeds, "must be a non-empty list of integers >= 0")
+    if "logger" in cfg:
+        _check(t.experiment in cfg.logger.experiments, "trainer.experiment", t.experiment,
+               f"must be a key of logger.experiments: {list(cfg.logger.experiments)}")
+
+
+@section_check("planner")
+def _check_planner(cfg: DictConfig) -> None:
+    pl = cfg.planner
+    ranges = [("rate", pl.rate > 0, "> 0"), ("k", pl.k > 0, "> 0"),
+              ("theta_0", 0 < pl.theta_0 < 90, "in (0, 90) [deg]"),
+              ("theta_1", 0 <= pl.theta_1 < 90, "in [0, 90) [deg]"),
+              ("r_goal", pl.r_goal > 0, "> 0"),
+              ("v_safe_min", 0 < pl.v_safe_min <= cfg.robot.v_max,
+               f"in (0, robot.v_max={cfg.robot.v_max}]"),
+              ("follow_dist", pl.follow_dist > 0, "> 0"),
+              ("follow_lookahead", pl.follow_lookahead > 0, "> 0"),
+              ("w_turn", pl.w_turn > 0, "> 0"), ("leave_margin", pl.leave_margin > 0, "> 0"),
+              ("loop_radius", pl.loop_radius > 0, "> 0"),
+              ("loop_min_length", pl.loop_min_length >= 0, ">= 0"),
+              ("loop_anchor_step", pl.loop_anchor_step > 0, "> 0"),
+              ("loop_winding", 180 < pl.loop_winding <= 360, "in (180, 360] [deg]"),
+              ("follow_lost_dist", pl.follow_lost_dist > 0, "> 0"),
+              ("safety_dist", pl.safety_dist > 0, "> 0"),
+              ("goal_fix_tol", pl.goal_fix_tol > 0, "> 0")]
+    if "disc_horizon" in pl:  # issue 8: its own key, split from follow_lost_dist
+        ranges.append(("disc_horizon", pl.disc_horizon > 0, "> 0"))
+    for name, ok, why in ranges:
+        _check(ok, f"planner.{name}", pl[name], f"must be {why}")
+    _check(pl.astar_fallback in (-1, 1), "planner.astar_fallback", pl.astar_fallback,
+           "must be 1 (left) or -1 (right)")
+
+
+@section_check("sim")
+def _check_sim(cfg: DictConfig) -> None:
+    s = cfg.sim
+    _check(s.max_time > 0, "sim.max_time", s.max_time, "must be > 0")
+    _check(s.dt > 0, "sim.dt", s.dt, "must be > 0")
+    if "planner" in cfg:
+        ratio = 1.0 / (float(cfg.planner.rate) * float(s.dt))
+        ok = round(ratio) >= 1 and abs(ratio - round(ratio)) <= 1e-6
+        _check(ok, "sim.dt", s.dt,
+               f"must divide the planner period 1/planner.rate={1.0 / cfg.planner.rate} s")
+
+
+@section_check("eval")
+def _check_eval(cfg: DictConfig) -> None:
+    from giwt.registry import policy_names
+
+    e = cfg.eval
+    for key in ("maps_per_task", "shards"):
+        _check(e[key] >= 1, f"eval.{key}", e[key], "must be >= 1")
+    _check(e.trajectories >= 0, "eval.trajectories", e.trajectories, "must be >= 0")
+    _check(e.shards <= e.maps_per_task, "eval.shards", e.shards,
+           f"must be <= eval.maps_per_task={e.maps_per_task}")
+    known = policy_names()
+    for name in e.policies:
+        _check(name in known, "eval.policies", list(e.policies),
+               f"unknown policy {name!r}; known: {list(known)}")
+
+
+@section_check("fov")
+def _check_fov(cfg: DictConfig) -> None:
+    from giwt.registry import model_names
+
+    f = cfg.fov
+    radii = list(f.radii)
+    _check(len(radii) >= 1 and all(r > 0 for r in radii), "fov.radii", radii,
+           "must be a non-empty list of radii > 0 [m]")
+    for name in f.datasets:
+        _check(name in cfg.data.catalog, "fov.datasets", list(f.datasets),
+               f"unknown dataset {name!r}; known: {list(cfg.data.catalog)}")
+    for name in f.models:
+        _check(name in model_names(), "fov.models", list(f.models),
+               f"unknown model {name!r}; known: {model_names()}")
+    _check(f.max_epochs >= 1, "fov.max_epochs", f.max_epochs, "must be >= 1")
+
+
+@section_check("report")
+def _check_report(cfg: DictConfig) -> None:
+    from giwt.registry import model_names, policy_names
+
+    r = cfg.report
+    for name in r.models:
+        _check(name in model_names(), "report.models", list(r.models),
+               f"unknown model {name!r}; known: {model_names()}")
+    for name in r.trajectory_policies:
+        _check(name in cfg.eval.policies, "report.trajectory_policies",
+               list(r.trajectory_policies), f"{name!r} is not in eval.policies")
+    _check(r.tsne_checkpoint_data in cfg.data.catalog, "report.tsne_checkpoint_data",
+           r.tsne_checkpoint_data, f"must be one of {list(cfg.data.catalog)}")
+    for key in ("bootstrap", "table3_maps"):
+        _check(r[key] >= 1, f"report.{key}", r[key], "must be >= 1")
+    for name in r.table3_policies:
+        _check(name in policy_names(), "report.table3_policies", list(r.table3_policies),
+               f"unknown policy {name!r}; known: {list(policy_names())}")
+    _check(r.tsne_samples >= 2, "report.tsne_samples", r.tsne_samples, "must be >= 2")
+    _check(r.tsne_perplexity > 0, "report.tsne_perplexity", r.tsne_perplexity, "must be > 0")
+    _check(len(r.formats) >= 1 and "pdf" in r.formats, "report.formats", list(r.formats),
+           "must include pdf (the paper includes the PDFs)")
+
+
+@section_check("profile")
+def _check_profile(cfg: DictConfig) -> None:
+    _check(cfg.profile in available_profiles(), "profile", cfg.profile,
+           f"must be one of {available_profiles()} (conf/profile/)")
+
+
+def available_profiles() -> list[str]:
+    """The scale profiles: one file each in ``conf/profile/``."""
+    return _available("profile")
+
+
+def reads(*keys: str) -> Callable:
+    """Declare the config sections (``world``) or dotted keys (``data.scenes``) that a
+    pipeline entry point reads: its rule's rerun digest is built from them (issue 8).
+
+    The declaration lives next to the function, as ``fn.config_reads``; leave out only the
+    bookkeeping sections (:data:`BOOKKEEPING_SECTIONS`), which never change a result.
+    """
+    for key in keys:
+        if key.partition(".")[0] in BOOKKEEPING_SECTIONS:
+            raise ValueError(f"reads({key!r}): {BOOKKEEPING_SECTIONS} are bookkeeping, not reads")
+
+    def mark(fn: Callable) -> Callable:
+        fn.config_reads = tuple(keys)
+        return fn
+    return mark
+
+
+#: Reads of entry points in modules that do not carry a ``@reads`` declaration yet, by
+#: ``module:function`` (the rollout and training entry points; issue 8 moves these next
+#: to their functions).
+PENDING_READS: dict[str, tuple[str, ...]] = {
+    # evaluation maps: generate_scene per map (world, robot, task) and the eval seeds
+    "giwt.sim.evaluate:generate_eval_scenes_atomic": (
+        "world", "robot", "task", "eval.maps_per_task", "eval.seed"),
+    # every decision is labelled through the expert (expert.label_dist, world.resolution);
+    # policies, bootstrap and table sizes are not read by an episode
+    "giwt.sim.evaluate:run_shard_tracked": (
+        "planner", "sim", "sensor", "comm", "robot", "world", "expert",
+        "eval.shards", "eval.trajectories"),
+    # `python -m giwt.train`: the model, the optimiser and the loader batch size
+    "giwt.train.loop:train": (
+        "model", "trainer.max_epochs", "trainer.patience", "trainer.lr",
+        "trainer.weight_decay", "data.batch_size"),
+}
+
+
+def declared_reads(entry: str) -> tuple[str, ...]:
+    """The config keys an entry point ``module:function`` declares it reads.
+
+    Raises:
+        ConfigError: the function has no declaration (neither ``@reads`` nor
+            :data:`PENDING_READS`).
+    """
+    import importlib
+
+    if entry in PENDING_READS:  # no import: the training module would pull in torch
+        return PENDING_READS[entry]
+    module, _, name = entry.partition(":")
+    found = getattr(getattr(importlib.import_module(module), name), "config_reads", None)
+    if found is None:
+        raise ConfigError(f"entry point {entry} declares no config reads (giwt.config.reads)")
+    return tuple(found)
+
+
+def config_digest(cfg: DictConfig, keys: Sequence[str],
+                  replace: dict[str, object] | None = None) -> str:
+    """A digest of the resolved values of ``keys`` in ``cfg`` (``replace`` sets dotted
+    keys first, as a rule's own overrides do): it changes exactly when one of them does.
+
+    Raises:
+        ConfigError: a key that is not in the config.
+    """
+    import hashlib
+    import json
+
+    values = {}
+    for key in keys:
+        if OmegaConf.select(cfg, key, default=_MISSING) is _MISSING:
+            raise ConfigError(f"declared config read {key!r} is not in the config")
+        v = OmegaConf.select(cfg, key)
+        values[key] = OmegaConf.to_container(v, resolve=True) if OmegaConf.is_config(v) else v
+    for key, v in (replace or {}).items():
+        head, _, rest = key.partition(".")
+        if key in values:
+            values[key] = v
+        elif head in values and isinstance(values[head], dict):
+            node = values[head]
+            *path, leaf = rest.split(".")
+            for part in path:
+                node = node[part]
+            node[leaf] = v
+    blob = json.dumps(values, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+_MISSING = object()
 
 
 def seed_everything(seed: int) -> None:
@@ -160,7 +462,9 @@ def dataset_spec(cfg: DictConfig, name: str) -> tuple[str, str, int]:
 
 @functools.lru_cache(maxsize=1)
 def default_cfg() -> DictConfig:
-    """The repository's default config, composed once (read-only use)."""
+    """The repository's default config, composed once and read-only: the one convenience
+    for interactive use, demos and tests. Pipeline functions take ``cfg`` and never fall
+    back to it."""
     cfg = compose_cfg()
     OmegaConf.set_readonly(cfg, True)
     return cfg

@@ -16,6 +16,8 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from giwt.config import reads
+
 log = logging.getLogger(__name__)
 
 
@@ -39,6 +41,7 @@ def artifact_root(cfg: DictConfig) -> str:
     return (store_path(cfg).parent / "artifacts").resolve().as_uri()
 
 
+@reads()
 def init_store(cfg: DictConfig) -> list[str]:
     """Create the store and one experiment per stage; idempotent. Returns experiment ids."""
     mlflow = _mlflow()

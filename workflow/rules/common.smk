@@ -7,7 +7,7 @@ import sys
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-from giwt.config import compose_cfg, fov_tag
+from giwt.config import compose_cfg, config_digest, declared_reads, fov_tag
 from giwt.report.paper import latexmk_path
 
 
@@ -29,16 +29,21 @@ MLFLOW_READY = f"{os.path.relpath(CFG.paths.mlflow_dir)}/.initialized"
 DATASETS = list(CFG.data.catalog)
 
 
+from giwt.registry import model_names, model_policies
+from giwt.report.figure_registry import FIGURES
+
+
 wildcard_constraints:
     dataset="ds[0-9]+",
     fov=r"r[0-9]+\.[0-9]",
     shard=r"[0-9]+",
     split="train|test|val",
-    model="cnn|sage|gat|giwt",
+    model="|".join(model_names()),
     data="ds[0-9]+|task[0-9]+",
     seed=r"[0-9]+",
     task="I|II",
     policy="|".join(CFG.eval.policies),
+    figure="|".join(FIGURES),
 
 
 def get_fov_tag(r_fov=None):
@@ -46,21 +51,18 @@ def get_fov_tag(r_fov=None):
     return fov_tag(CFG.sensor.r_fov if r_fov is None else r_fov)
 
 
-def get_config_digest(*keys):
-    """A digest of resolved config values (sections like ``world`` or dotted keys like
-    ``data.scenes``): as a rule param it makes Snakemake rerun the rule when those values
-    change in conf/ (params are a rerun trigger)."""
-    import hashlib
-    import json
+def get_digest(entry, **replace):
+    """The rerun digest of a rule: the config values that its entry point ``module:function``
+    declares it reads (giwt.config.reads), so a rule reruns exactly when one of them
+    changes (params are a rerun trigger). ``replace`` sets dotted keys (given with ``__``
+    for dots) the way the rule's own overrides do."""
+    keys = declared_reads(entry)
+    return config_digest(CFG, keys, {k.replace("__", "."): v for k, v in replace.items()})
 
-    from omegaconf import OmegaConf
 
-    def value(key):
-        v = OmegaConf.select(CFG, key)
-        return OmegaConf.to_container(v, resolve=True) if OmegaConf.is_config(v) else v
-
-    blob = json.dumps({k: value(k) for k in keys}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+def get_figure_digest(wildcards):
+    """The rerun digest of one figure: the config keys of its registry entry."""
+    return config_digest(CFG, FIGURES[wildcards.figure].config_reads)
 
 
 def get_overrides(*extra):
@@ -76,7 +78,7 @@ def get_fov_overrides(wildcards):
 def get_expert_shards(wildcards):
     """All expert shard files of one dataset at one perception radius."""
     return expand(
-        f"{DATA}/expert/{{dataset}}/{{fov}}/shard{{shard}}.npz",
+        rules.expert_shard.output.shard,
         dataset=wildcards.dataset,
         fov=wildcards.fov,
         shard=range(CFG.data.shards),
@@ -85,12 +87,8 @@ def get_expert_shards(wildcards):
 
 def get_split_files(datasets, fov_dir):
     """The train/test/val files of the given datasets in one ``r<r_fov>`` directory."""
-    return expand(
-        f"{DATA}/datasets/{{dataset}}/{{fov}}/{{split}}.npz",
-        dataset=datasets,
-        fov=fov_dir,
-        split=["train", "test", "val"],
-    )
+    out = rules.dataset.output
+    return expand([out.train, out.test, out.val], dataset=datasets, fov=fov_dir)
 
 
 def get_shell_args(args):
@@ -128,7 +126,7 @@ def get_train_overrides(wildcards, output):
 def get_table1_metrics():
     """Metrics of every model on every dataset and seed of the profile (Table I)."""
     return expand(
-        f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/metrics.json",
+        rules.train.output.metrics,
         data=DATASETS,
         model=list(CFG.report.models),
         seed=list(CFG.trainer.seeds),
@@ -136,23 +134,25 @@ def get_table1_metrics():
 
 
 TASK_POOLS = {"I": "task1", "II": "task2"}
-MODEL_POLICIES = ("cnn", "sage", "gat", "giwt")
 
 
 def get_policy_checkpoint(wildcards):
     """The per-task pooled checkpoint of a model policy (SPEC 6); none for the others."""
-    if wildcards.policy not in MODEL_POLICIES:
+    if wildcards.policy not in model_policies():
         return []
-    seed = CFG.trainer.seeds[0]
-    return f"{RUNS}/train/{TASK_POOLS[wildcards.task]}/{wildcards.policy}/seed{seed}/checkpoint.pt"
+    return expand(
+        rules.train.output.checkpoint,
+        data=TASK_POOLS[wildcards.task],
+        model=wildcards.policy,
+        seed=CFG.trainer.seeds[0],
+    )
 
 
 def get_rollout_files(kind):
-    """Rollout shard outputs (``jsonl`` episodes or ``json`` trajectories) of every
-    policy on both tasks."""
-    suffix = ".jsonl" if kind == "jsonl" else "_trajectories.json"
+    """Rollout shard outputs (``episodes`` or ``trajectories``) of every policy on both
+    tasks."""
     return expand(
-        f"{RUNS}/eval/{{task}}/{{policy}}/shard{{shard}}{suffix}",
+        getattr(rules.rollout.output, kind),
         task=list(TASK_POOLS),
         policy=list(CFG.eval.policies),
         shard=range(CFG.eval.shards),
@@ -182,7 +182,7 @@ def get_fov_train_overrides(wildcards, output):
 def get_fov_metrics():
     """Metrics of every FOV-sweep point."""
     return expand(
-        f"{RUNS}/fov/{{dataset}}/{{fov}}/{{model}}/seed{{seed}}/metrics.json",
+        rules.fov_train.output.metrics,
         dataset=list(CFG.fov.datasets),
         fov=[fov_tag(r) for r in CFG.fov.radii],
         model=list(CFG.fov.models),
@@ -190,21 +190,14 @@ def get_fov_metrics():
     )
 
 
-FIGURES = ("fov_sweep", "tsne", "ft_hist", "trajectories", "mode_trace", "scene_gallery")
-
-
 def get_trajectory_files():
-    """Trajectory files of the policies drawn in the trajectories figure."""
+    """Shard-0 trajectory files of the policies drawn in the trajectories figure."""
     return expand(
-        f"{RUNS}/eval/{{task}}/{{policy}}/shard0_trajectories.json",
+        rules.rollout.output.trajectories,
         task=list(TASK_POOLS),
         policy=list(CFG.report.trajectory_policies),
+        shard=0,
     )
-
-
-def get_mode_trace_file():
-    """The Task I trajectories of the last drawn policy (GIWT by default)."""
-    return f"{RUNS}/eval/I/{CFG.report.trajectory_policies[-1]}/shard0_trajectories.json"
 
 
 def get_gallery_datasets():
@@ -218,15 +211,48 @@ def get_gallery_datasets():
 
 def get_tsne_checkpoint():
     """The Table I GIWT checkpoint whose test split feeds the t-SNE figure."""
-    return (
-        f"{RUNS}/train/{CFG.report.tsne_checkpoint_data}/giwt/"
-        f"seed{CFG.trainer.seeds[0]}/checkpoint.pt"
+    return expand(
+        rules.train.output.checkpoint,
+        data=CFG.report.tsne_checkpoint_data,
+        model="giwt",
+        seed=CFG.trainer.seeds[0],
     )
 
 
 def get_tsne_split():
     """The test split of the t-SNE dataset."""
-    return f"{DATA}/datasets/{CFG.report.tsne_checkpoint_data}/{get_fov_tag()}/test.npz"
+    return expand(rules.dataset.output.test, dataset=CFG.report.tsne_checkpoint_data,
+                  fov=get_fov_tag())
+
+
+def get_figure_sources():
+    """The saved results each figure input name stands for (giwt.report.figure_registry)."""
+    return {
+        "fov_sweep": {"csv": rules.fov_sweep.output.csv},
+        "tsne": {"features": rules.tsne_features.output.npz},
+        "ft_hist": {"episodes": rules.rollout_tables.output.episodes},
+        "trajectories": {
+            "trajectories": get_trajectory_files(),
+            "scenes": expand(rules.eval_scenes.output.scenes, task=list(TASK_POOLS)),
+        },
+        "mode_trace": {
+            "trajectories": expand(rules.rollout.output.trajectories, task="I",
+                                   policy=CFG.report.trajectory_policies[-1], shard=0),
+        },
+        "scene_gallery": {
+            "scenes": expand(rules.scenes.output.scenes, dataset=get_gallery_datasets()),
+        },
+    }
+
+
+def get_figure_inputs(wildcards):
+    """The named inputs of one figure rule, checked against its registry entry."""
+    sources = get_figure_sources()[wildcards.figure]
+    wanted = FIGURES[wildcards.figure].inputs
+    if set(sources) != set(wanted):
+        raise WorkflowError(f"figure {wildcards.figure}: the workflow gives inputs "
+                            f"{sorted(sources)}, the registry wants {sorted(wanted)}")
+    return sources
 
 
 def get_paper_tables():
@@ -235,17 +261,18 @@ def get_paper_tables():
 
 
 def get_paper_figures():
-    """The PDF of every figure, in the order of FIGURES."""
-    return [f"{RESULTS}/figures/{name}.pdf" for name in FIGURES]
+    """The PDF of every registry figure, in the paper's order."""
+    return expand(rules.figure.output.pdf, figure=list(FIGURES))
+
+
+def get_figure_files():
+    """Every file of every figure (all report.formats), in the paper's order."""
+    return expand(rules.figure.output, figure=list(FIGURES))
 
 
 def get_manifests():
     """The manifests of the six datasets (their sizes go into the captions)."""
-    return expand(
-        f"{DATA}/datasets/{{dataset}}/{{fov}}/manifest.json",
-        dataset=DATASETS,
-        fov=get_fov_tag(),
-    )
+    return expand(rules.dataset.output.manifest, dataset=DATASETS, fov=get_fov_tag())
 
 
 def has_latexmk():
@@ -272,7 +299,7 @@ def get_final_output():
         + rules.table1.output
         + rules.rollout_tables.output
         + rules.fov_sweep.output
-        + get_paper_figures()
+        + get_figure_files()
         + rules.paper_tex.output
     )
     if has_latexmk():

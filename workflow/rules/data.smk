@@ -10,6 +10,7 @@ rule mlflow_init:
         f"{LOGS}/benchmarks/mlflow_init.tsv"
     params:
         overrides=get_overrides(),
+        digest=get_digest("giwt.tracking:init_store"),
     script:
         "../scripts/mlflow_init.py"
 
@@ -25,7 +26,7 @@ rule scenes:
         f"{LOGS}/benchmarks/scenes/{{dataset}}.tsv"
     params:
         overrides=get_overrides(),
-        digest=get_config_digest("world", "robot", "task", "data.scenes", "data.seed", "data.catalog"),
+        digest=get_digest("giwt.data.generate:generate_scenes_tracked"),
     script:
         "../scripts/scenes.py"
 
@@ -43,10 +44,7 @@ rule expert_shard:
         f"{LOGS}/benchmarks/expert/{{dataset}}_{{fov}}_{{shard}}.tsv"
     params:
         overrides=get_fov_overrides,
-        digest=get_config_digest(
-            "world", "robot", "task", "sensor", "comm", "expert",
-            "data.snapshots_per_scene", "data.shards", "data.seed",
-        ),
+        digest=get_digest("giwt.data.generate:generate_shard_tracked"),
     script:
         "../scripts/expert_shard.py"
 
@@ -66,7 +64,7 @@ rule dataset:
         f"{LOGS}/benchmarks/datasets/{{dataset}}_{{fov}}.tsv"
     params:
         overrides=get_fov_overrides,
-        digest=get_config_digest("data.splits", "data.seed", "data.scenes", "data.shards"),
+        digest=get_digest("giwt.data.generate:merge_shards_tracked"),
     script:
         "../scripts/dataset.py"
 

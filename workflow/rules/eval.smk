@@ -12,7 +12,7 @@ rule eval_scenes:
         f"{LOGS}/benchmarks/eval/scenes_{{task}}.tsv"
     params:
         overrides=get_overrides(),
-        digest=get_config_digest("world", "robot", "task", "eval"),
+        digest=get_digest("giwt.sim.evaluate:generate_eval_scenes_atomic"),
     script:
         "../scripts/eval_scenes.py"
 
@@ -31,14 +31,14 @@ rule rollout:
         f"{LOGS}/benchmarks/eval/{{task}}_{{policy}}_{{shard}}.tsv"
     params:
         overrides=get_overrides(),
-        digest=get_config_digest("planner", "sim", "sensor", "comm", "robot", "eval"),
+        digest=get_digest("giwt.sim.evaluate:run_shard_tracked"),
     script:
         "../scripts/rollout.py"
 
 
 rule rollout_tables:
     input:
-        episodes=get_rollout_files("jsonl"),
+        episodes=get_rollout_files("episodes"),
     output:
         table2=f"{RESULTS}/tables/table2_rollouts.tex",
         table2_csv=report(f"{RESULTS}/tables/table2_rollouts.csv", caption="../report/table2.rst", category="Tables"),
@@ -51,5 +51,6 @@ rule rollout_tables:
         f"{LOGS}/benchmarks/report/rollout_tables.tsv"
     params:
         overrides=get_overrides(),
+        digest=get_digest("giwt.report.rollouts:write_rollout_tables"),
     script:
         "../scripts/rollout_tables.py"

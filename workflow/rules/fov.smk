@@ -14,10 +14,8 @@ rule fov_train:
         f"{LOGS}/benchmarks/fov/{{dataset}}_{{fov}}_{{model}}_seed{{seed}}.tsv"
     params:
         overrides=get_fov_train_overrides,
-        digest=get_config_digest(
-            "model", "trainer.patience", "trainer.lr", "trainer.weight_decay",
-            "data.batch_size", "fov.max_epochs",
-        ),
+        # the sweep trains for fov.max_epochs (its override of trainer.max_epochs)
+        digest=get_digest("giwt.train.loop:train", trainer__max_epochs=CFG.fov.max_epochs),
     shell:
         "python -m giwt.train {params.overrides} > {log} 2>&1"
 
@@ -33,5 +31,6 @@ rule fov_sweep:
         f"{LOGS}/benchmarks/report/fov_sweep.tsv"
     params:
         overrides=get_overrides(),
+        digest=get_digest("giwt.report.tables:fov_sweep_frame"),
     script:
         "../scripts/fov_sweep.py"

@@ -1,88 +1,21 @@
 # Report stage (SPEC 7): figures from saved data, t-SNE, the LaTeX paper and its PDF.
+# Every figure comes from the registry giwt.report.figure_registry: one rule draws any of them.
 
 
-rule fov_figure:
+rule figure:
     input:
-        csv=rules.fov_sweep.output.csv,
+        unpack(get_figure_inputs),
     output:
-        pdf=f"{RESULTS}/figures/fov_sweep.pdf",
-        png=report(f"{RESULTS}/figures/fov_sweep.png", caption="../report/fov_sweep.rst", category="Figures"),
+        pdf=f"{RESULTS}/figures/{{figure}}.pdf",
+        png=report(f"{RESULTS}/figures/{{figure}}.png", caption="../report/figure.rst", category="Figures"),
     log:
-        f"{LOGS}/report/fov_figure.log",
+        f"{LOGS}/report/figure_{{figure}}.log",
     benchmark:
-        f"{LOGS}/benchmarks/report/fov_figure.tsv"
+        f"{LOGS}/benchmarks/report/figure_{{figure}}.tsv"
     params:
         overrides=get_overrides(),
-        figure="fov_sweep",
-    script:
-        "../scripts/figure.py"
-
-
-rule ft_hist:
-    input:
-        episodes=rules.rollout_tables.output.episodes,
-    output:
-        pdf=f"{RESULTS}/figures/ft_hist.pdf",
-        png=report(f"{RESULTS}/figures/ft_hist.png", caption="../report/ft_hist.rst", category="Figures"),
-    log:
-        f"{LOGS}/report/ft_hist.log",
-    benchmark:
-        f"{LOGS}/benchmarks/report/ft_hist.tsv"
-    params:
-        overrides=get_overrides(),
-        figure="ft_hist",
-    script:
-        "../scripts/figure.py"
-
-
-rule trajectories_figure:
-    input:
-        trajectories=get_trajectory_files(),
-        scenes=expand(rules.eval_scenes.output.scenes, task=list(TASK_POOLS)),
-    output:
-        pdf=f"{RESULTS}/figures/trajectories.pdf",
-        png=report(f"{RESULTS}/figures/trajectories.png", caption="../report/trajectories.rst", category="Figures"),
-    log:
-        f"{LOGS}/report/trajectories.log",
-    benchmark:
-        f"{LOGS}/benchmarks/report/trajectories.tsv"
-    params:
-        overrides=get_overrides(),
-        figure="trajectories",
-    script:
-        "../scripts/figure.py"
-
-
-rule mode_trace:
-    input:
-        trajectories=get_mode_trace_file(),
-    output:
-        pdf=f"{RESULTS}/figures/mode_trace.pdf",
-        png=report(f"{RESULTS}/figures/mode_trace.png", caption="../report/mode_trace.rst", category="Figures"),
-    log:
-        f"{LOGS}/report/mode_trace.log",
-    benchmark:
-        f"{LOGS}/benchmarks/report/mode_trace.tsv"
-    params:
-        overrides=get_overrides(),
-        figure="mode_trace",
-    script:
-        "../scripts/figure.py"
-
-
-rule scene_gallery:
-    input:
-        scenes=expand(rules.scenes.output.scenes, dataset=get_gallery_datasets()),
-    output:
-        pdf=f"{RESULTS}/figures/scene_gallery.pdf",
-        png=report(f"{RESULTS}/figures/scene_gallery.png", caption="../report/scene_gallery.rst", category="Figures"),
-    log:
-        f"{LOGS}/report/scene_gallery.log",
-    benchmark:
-        f"{LOGS}/benchmarks/report/scene_gallery.tsv"
-    params:
-        overrides=get_overrides(),
-        figure="scene_gallery",
+        digest=get_figure_digest,
+        caption=lambda wildcards: FIGURES[wildcards.figure].caption,
     script:
         "../scripts/figure.py"
 
@@ -99,25 +32,27 @@ rule tsne_features:
         f"{LOGS}/benchmarks/report/tsne_features.tsv"
     params:
         overrides=get_overrides(),
+        digest=get_digest("giwt.report.entry_points:tsne_features_file"),
     script:
         "../scripts/tsne_features.py"
 
 
-rule tsne_figure:
+rule figures:
+    # Every table and figure; after `snakemake --forcerun figure table1 rollout_tables
+    # fov_sweep` it redraws them all from the saved results alone.
     input:
-        features=rules.tsne_features.output.npz,
+        rules.table1.output,
+        rules.rollout_tables.output,
+        rules.fov_sweep.output,
+        get_figure_files(),
     output:
-        pdf=f"{RESULTS}/figures/tsne.pdf",
-        png=report(f"{RESULTS}/figures/tsne.png", caption="../report/tsne.rst", category="Figures"),
+        done=touch(f"{RESULTS}/figures/.all"),
     log:
-        f"{LOGS}/report/tsne.log",
+        f"{LOGS}/report/figures.log",
     benchmark:
-        f"{LOGS}/benchmarks/report/tsne.tsv"
-    params:
-        overrides=get_overrides(),
-        figure="tsne",
-    script:
-        "../scripts/figure.py"
+        f"{LOGS}/benchmarks/report/figures.tsv"
+    shell:
+        "echo 'every table and figure drawn' > {log}"
 
 
 rule paper_tex:
@@ -133,6 +68,7 @@ rule paper_tex:
         f"{LOGS}/benchmarks/report/paper_tex.tsv"
     params:
         overrides=get_overrides(),
+        digest=get_digest("giwt.report.entry_points:build_paper"),
         figure_names=list(FIGURES),
     script:
         "../scripts/paper_tex.py"
@@ -150,5 +86,6 @@ rule paper:
         f"{LOGS}/benchmarks/report/paper.tsv"
     params:
         overrides=get_overrides(),
+        digest=get_digest("giwt.report.paper:compile_paper"),
     script:
         "../scripts/paper_pdf.py"

@@ -14,10 +14,7 @@ rule train:
         f"{LOGS}/benchmarks/train/{{data}}_{{model}}_seed{{seed}}.tsv"
     params:
         overrides=get_train_overrides,
-        digest=get_config_digest(
-            "model", "trainer.max_epochs", "trainer.patience", "trainer.lr",
-            "trainer.weight_decay", "data.batch_size",
-        ),
+        digest=get_digest("giwt.train.loop:train"),
     shell:
         "python -m giwt.train {params.overrides} > {log} 2>&1"
 
@@ -34,5 +31,6 @@ rule table1:
         f"{LOGS}/benchmarks/report/table1.tsv"
     params:
         overrides=get_overrides(),
+        digest=get_digest("giwt.report.tables:table1"),
     script:
         "../scripts/table1.py"

@@ -1,7 +1,7 @@
 """Snakemake: results/paper/main.tex, inputting every table and including every figure."""
 
 from giwt.config import script_config
-from giwt.report.pipeline import build_paper
+from giwt.report.entry_points import build_paper
 
 cfg = script_config(snakemake)  # noqa: F821
 figures = dict(zip(snakemake.params.figure_names, snakemake.input.figures))  # noqa: F821

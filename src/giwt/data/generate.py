@@ -16,7 +16,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from giwt.config import dataset_spec
+from giwt.config import dataset_spec, reads
 from giwt.utils import atomic_dir, write_json
 from giwt.world import Scene, SceneParams, generate_scene, occupancy_grid, scene_seed
 from giwt.world.generate import free_components, redraw_robots
@@ -62,9 +62,9 @@ def expert_samples(scene: Scene, scene_index: int, cfg: DictConfig, store) -> in
     p = SceneParams.from_cfg(cfg)
     free = ~occupancy_grid(scene, p.resolution, p.r_protect)
     components = free_components(free)
-    geometry = scene.geometry()
+    geometry = scene.geometry(wall_thickness=float(cfg.world.wall_thickness))
     s = cfg.sensor
-    lidar = make_lidar(scene, backend=cfg.expert.lidar_backend, beams=s.beams, r_fov=s.r_fov,
+    lidar = make_lidar(geometry, backend=cfg.expert.lidar_backend, beams=s.beams, r_fov=s.r_fov,
                        height=s.height)
     added = 0
     try:
@@ -140,12 +140,23 @@ def split_of_scenes(n_scenes: int, splits, seed: int) -> np.ndarray:
     return out
 
 
-DATA_SECTIONS = ("world", "robot", "task", "sensor", "comm", "expert", "data")
+#: The config sections that determine a dataset, and the keys of ``data`` that do (the
+#: batch size and the training pools are read by training only).
+DATA_SECTIONS = ("world", "robot", "task", "sensor", "comm", "expert")
+DATA_KEYS = ("catalog", "scenes", "snapshots_per_scene", "shards", "splits", "seed")
+#: What each step reads: scenes need the map and robot layout, shards add perception and
+#: the expert, the merge writes all of it into the manifest.
+SCENE_READS = ("world", "robot", "task", "data.catalog", "data.scenes", "data.seed")
+SHARD_READS = (*DATA_SECTIONS, "data.scenes", "data.shards", "data.snapshots_per_scene")
+MERGE_READS = (*DATA_SECTIONS, *(f"data.{k}" for k in DATA_KEYS), "profile")
 
 
 def data_config(cfg: DictConfig) -> dict:
-    """The resolved config sections that determine a dataset (manifest and MLflow params)."""
-    return {k: OmegaConf.to_container(cfg[k], resolve=True) for k in DATA_SECTIONS}
+    """The resolved config values that determine a dataset (manifest and MLflow params)."""
+    out = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in DATA_SECTIONS}
+    out["data"] = {k: OmegaConf.to_container(cfg.data[k], resolve=True)
+                   if OmegaConf.is_config(cfg.data[k]) else cfg.data[k] for k in DATA_KEYS}
+    return out
 
 
 def merge_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
@@ -185,7 +196,7 @@ def merge_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
 # ---------------------------------------------------------------------- tracked entry points
 def _data_params(cfg: DictConfig) -> dict:
     params = data_config(cfg)
-    params["data"] = {k: v for k, v in params["data"].items() if k not in ("catalog", "pools")}
+    params["data"] = {k: v for k, v in params["data"].items() if k != "catalog"}
     return params | {"seed": int(cfg.seed)}
 
 
@@ -196,6 +207,7 @@ def _log_summary(mlflow, summary: dict) -> None:
                         if isinstance(v, (int, float)) and not isinstance(v, bool)})
 
 
+@reads(*SCENE_READS)
 def generate_scenes_tracked(cfg: DictConfig, dataset: str, out_dir: str | Path) -> dict:
     """:func:`generate_scenes` into a temporary directory renamed at the end, as an MLflow run."""
     from giwt.tracking import mlflow_run
@@ -209,6 +221,7 @@ def generate_scenes_tracked(cfg: DictConfig, dataset: str, out_dir: str | Path) 
     return summary
 
 
+@reads(*SHARD_READS)
 def generate_shard_tracked(cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | Path,
                            out_path: str | Path) -> dict:
     """:func:`generate_shard` as an MLflow run with its params, counts and timing."""
@@ -222,6 +235,7 @@ def generate_shard_tracked(cfg: DictConfig, dataset: str, shard: int, scenes_dir
     return summary
 
 
+@reads(*MERGE_READS)
 def merge_shards_tracked(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
                          out_dir: str | Path) -> dict:
     """:func:`merge_shards` as an MLflow run; the manifest is logged as an artifact."""

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import torch
+from omegaconf import DictConfig
 from torch_geometric.data import Data
 
 from giwt.sensing import cell_index, local_maps
@@ -22,7 +23,7 @@ def goal_frame(pos: np.ndarray, goal: np.ndarray) -> float:
 
 
 def build_graph(i: int, positions: np.ndarray, goal_xy: np.ndarray, scans: np.ndarray,
-                yaws: np.ndarray, adjacency: np.ndarray, cfg=None) -> Data:
+                yaws: np.ndarray, adjacency: np.ndarray, cfg: DictConfig) -> Data:
     """Build the model input of robot ``i`` from everyone's scans, live or offline.
 
     Args:
@@ -32,12 +33,8 @@ def build_graph(i: int, positions: np.ndarray, goal_xy: np.ndarray, scans: np.nd
         scans: (N, beams) ranges [m] (+inf = no return), beam k at yaw - pi + 2 pi k / beams.
         yaws: (N,) headings [rad] at which the scans were taken.
         adjacency: (N, N) bool communication graph (SPEC D5).
-        cfg: composed config (``sensor`` section); the default config when None.
+        cfg: composed config (``sensor`` section).
     """
-    if cfg is None:
-        from giwt.config import default_cfg
-
-        cfg = default_cfg()
     s = cfg.sensor
     positions = np.asarray(positions, dtype=np.float64)
     neighbours = np.flatnonzero(adjacency[i])

@@ -20,6 +20,7 @@ def main(show: bool = False) -> dict:
         dict with ``key_point`` (bool), ``label`` (int), ``length_m`` (float) and
         ``path_xy`` ((K, 2) [m]).
     """
+    from giwt.config import default_cfg
     from giwt.sensing import make_lidar
     from giwt.world import Box, Scene
 
@@ -31,9 +32,11 @@ def main(show: bool = False) -> dict:
     yaw = math.atan2(goal[1] - start[1], goal[0] - start[0])  # [rad] faces the goal
     with make_lidar(scene, "fast") as lidar:
         ranges = lidar.scan(start[0], start[1], yaw)
-    free = expert_free_grid(scene)
-    result = expert_label(scene, start, goal, free=free)
-    out = {"key_point": is_key_point(ranges, yaw, start, goal), "label": result.label,
+    cfg = default_cfg()  # a demo: the repository's config
+    free = expert_free_grid(scene, cfg)
+    result = expert_label(scene, start, goal, free=free, cfg=cfg)
+    key = is_key_point(ranges, yaw, start, goal, cfg.robot.r_protect, cfg.expert.key_dist)
+    out = {"key_point": key, "label": result.label,
            "length_m": result.length_m, "path_xy": result.path_xy}
     if show:  # pragma: no cover
         import matplotlib.pyplot as plt

@@ -39,8 +39,7 @@ def corridor_hits(ranges, yaw: float, pos, goal) -> np.ndarray:
     return np.column_stack([r[hit] * np.cos(rel), r[hit] * np.sin(rel)])
 
 
-def is_key_point(ranges, yaw: float, pos, goal, r_protect: float | None = None,
-                 key_dist: float | None = None) -> bool:
+def is_key_point(ranges, yaw: float, pos, goal, r_protect: float, key_dist: float) -> bool:
     """Whether a robot facing its goal is blocked straight ahead (SPEC D6).
 
     The scan is expected to be taken facing the goal (``yaw`` = goal bearing); the
@@ -51,19 +50,13 @@ def is_key_point(ranges, yaw: float, pos, goal, r_protect: float | None = None,
         yaw: heading of the scan [rad].
         pos: robot position (x, y) [m].
         goal: goal position (x, y) [m].
-        r_protect: corridor half-width [m] (``robot.r_protect`` when None).
-        key_dist: how far ahead to look [m] (``expert.key_dist`` when None).
+        r_protect: corridor half-width [m] (``robot.r_protect``).
+        key_dist: how far ahead to look [m] (``expert.key_dist``).
 
     Returns:
         True when some hit has 0 < x <= key_dist and |y| <= r_protect in the goal frame
         and the goal is farther than the nearest such hit.
     """
-    if r_protect is None or key_dist is None:
-        from giwt.config import default_cfg
-
-        cfg = default_cfg()
-        r_protect = cfg.robot.r_protect if r_protect is None else r_protect
-        key_dist = cfg.expert.key_dist if key_dist is None else key_dist
     p = corridor_hits(ranges, yaw, pos, goal)
     ahead = (p[:, 0] > 0.0) & (p[:, 0] <= key_dist) & (np.abs(p[:, 1]) <= r_protect)
     if not ahead.any():

@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from omegaconf import DictConfig
 
 from giwt.expert.astar import shortest_path
 from giwt.expert.grid_query import check_free
@@ -52,24 +53,15 @@ class ExpertLabel:
     path_xy: np.ndarray | None
 
 
-def _cfg(cfg):
-    if cfg is None:
-        from giwt.config import default_cfg
-
-        cfg = default_cfg()
-    return cfg
-
-
-def expert_free_grid(scene, cfg=None) -> np.ndarray:
+def expert_free_grid(scene, cfg: DictConfig) -> np.ndarray:
     """The expert's free grid (H, W): not within r_protect of an obstacle or wall.
 
     Args:
         scene: a :class:`giwt.world.Scene`.
-        cfg: config for ``world.resolution`` and ``robot.r_protect`` (default when None).
+        cfg: config for ``world.resolution`` and ``robot.r_protect``.
     """
     from giwt.world import occupancy_grid
 
-    cfg = _cfg(cfg)
     return ~occupancy_grid(scene, float(cfg.world.resolution), float(cfg.robot.r_protect))
 
 
@@ -141,8 +133,8 @@ def label_from_path(path_xy: np.ndarray, start_xy, goal_xy, label_dist: float,
     return int(straight_label)
 
 
-def expert_label(scene, start_xy, goal_xy, free: np.ndarray | None = None,
-                 cfg=None) -> ExpertLabel:
+def expert_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, *,
+                 cfg: DictConfig) -> ExpertLabel:
     """The expert's turn label and optimal path at one pose (SPEC 3, D7).
 
     Args:
@@ -152,8 +144,7 @@ def expert_label(scene, start_xy, goal_xy, free: np.ndarray | None = None,
         free: the inflated free grid of ``scene`` (``expert_free_grid``), to reuse across
             the robots of one scene; computed when None.
         cfg: config for ``world.resolution``, ``robot.r_protect``, ``expert.label_dist``,
-            ``expert.snap_cells``, ``expert.straight_label`` and ``expert.label_path``
-            (default when None).
+            ``expert.snap_cells``, ``expert.straight_label`` and ``expert.label_path``.
 
     Returns:
         An :class:`ExpertLabel`; label 0, length inf and path None when the goal cannot
@@ -163,7 +154,6 @@ def expert_label(scene, start_xy, goal_xy, free: np.ndarray | None = None,
         ValueError: when ``free`` does not match the scene's grid, start and goal
             coincide, or ``expert.label_path`` is unknown.
     """
-    cfg = _cfg(cfg)
     label_path = str(cfg.expert.label_path)
     if label_path not in LABEL_PATHS:
         raise ValueError(f"expert.label_path={label_path!r}: must be one of {LABEL_PATHS}")
@@ -200,7 +190,8 @@ def expert_label(scene, start_xy, goal_xy, free: np.ndarray | None = None,
     return ExpertLabel(label, length * res, path_xy)
 
 
-def turn_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, cfg=None) -> int:
+def turn_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, *,
+               cfg: DictConfig) -> int:
     """The expert's turn at one pose: +1 left, -1 right (SPEC D7).
 
     Args:
@@ -208,12 +199,12 @@ def turn_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, cfg=Non
         start_xy: robot position (x, y) [m].
         goal_xy: goal position (x, y) [m].
         free: the inflated free grid to reuse (computed when None).
-        cfg: config as for :func:`expert_label` (default when None).
+        cfg: config as for :func:`expert_label`.
 
     Raises:
         UnreachableGoalError: when the goal cannot be reached from the start.
     """
-    result = expert_label(scene, start_xy, goal_xy, free, cfg)
+    result = expert_label(scene, start_xy, goal_xy, free, cfg=cfg)
     if result.label == 0:
         raise UnreachableGoalError(
             f"goal {tuple(float(v) for v in goal_xy)} cannot be reached from start "

@@ -17,8 +17,7 @@ from torch_geometric.data import Batch
 
 from giwt.models.build import build_model
 from giwt.models.synthetic import benchmark_throughput, star_graph
-
-MODELS = ("cnn", "sage", "gat", "giwt")
+from giwt.registry import model_policies
 
 
 def demo_batch(map_size: int = 21, r_fov: float = 2.5) -> Batch:
@@ -43,7 +42,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     torch.set_num_threads(args.threads)
     overrides = {} if args.widths is None else {"encoder_channels": args.widths}
     results: dict[str, Any] = {}
-    for name in MODELS:
+    for name in model_policies():  # every model, in display order
         if args.bench:
             results[name] = benchmark_throughput(name, **overrides)
         else:

@@ -20,9 +20,9 @@ _CONFIG_ONLY_KEYS = ("name",)
 
 def model_names() -> list[str]:
     """The models with a config file in ``conf/model/`` (cnn, gat, giwt, sage)."""
-    from giwt.config import CONF_DIR
+    from giwt.registry import model_names as names
 
-    return sorted(p.stem for p in (CONF_DIR / "model").glob("*.yaml"))
+    return names()
 
 
 def model_cfg(name: str, **overrides: Any) -> dict[str, Any]:
@@ -71,11 +71,12 @@ def build_model(name: str, **overrides: Any) -> nn.Module:
 def build_model_from_cfg(cfg: Mapping[str, Any] | DictConfig) -> nn.Module:
     """Instantiate the ``_target_`` of a model config (a dict or a ``DictConfig``).
 
-    Keys the target's constructor does not take (``name``, and e.g. ``beta`` for the CNN)
-    are left out and logged, so that one config schema serves every network.
+    Strict: every key but ``_target_`` and ``name`` must be a constructor argument of the
+    target, so a key that would silently do nothing (``model=cnn model.beta=none``) is
+    refused by name.
 
     Raises:
-        ValueError: the config has no ``_target_``.
+        ValueError: the config has no ``_target_``, or a key the target does not take.
     """
     from hydra.utils import get_class, instantiate
 
@@ -86,11 +87,14 @@ def build_model_from_cfg(cfg: Mapping[str, Any] | DictConfig) -> nn.Module:
     if not target:
         raise ValueError(f"model config has no _target_: {cfg}")
     accepted = _constructor_params(get_class(target))
+    unused = sorted(k for k in cfg if k not in accepted and k not in ("_target_",
+                                                                       *_CONFIG_ONLY_KEYS))
+    if unused:
+        raise ValueError(
+            f"model {cfg.get('name', '?')!r} ({target}) takes no config key(s) "
+            f"{', '.join(f'model.{k}' for k in unused)}; it takes {', '.join(sorted(accepted))}")
     kwargs = {k: v for k, v in cfg.items() if k in accepted}
-    ignored = sorted(k for k in cfg if k not in accepted and k != "_target_")
     log.info("building model %s: %s", cfg.get("name", "?"), target)
-    if ignored:
-        log.debug("%s does not use the config keys %s", target, ", ".join(ignored))
     return instantiate({"_target_": target, **kwargs}, _convert_="all")
 
 

@@ -27,22 +27,14 @@ import pandas as pd  # noqa: E402
 from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-from giwt.report.tables import MODEL_LABELS, POLICY_LABELS  # noqa: E402
+from giwt.registry import POLICY_TABLE, labels, model_labels  # noqa: E402
 from giwt.utils import atomic_path  # noqa: E402
 from giwt.world import Box, Scene  # noqa: E402
 
-#: One colour per turn policy / model, the same in every figure. Blue, green and red
-#: are kept free for the trajectory figure's teammates, neighbours and start/goal.
-PALETTE = {
-    "left": "#949494",    # grey
-    "right": "#de8f05",   # orange
-    "random": "#cc78bc",  # pink
-    "cnn": "#56b4e9",     # light blue
-    "sage": "#029e73",    # green
-    "gat": "#ca9161",     # brown
-    "giwt": "#7b3294",    # purple: the proposed method
-    "astar": "#222222",   # black: the oracle
-}
+#: One colour per turn policy / model (from the policy table of :mod:`giwt.registry`),
+#: the oracle last. Blue, green and red are kept free for the trajectory figure's
+#: teammates, neighbours and start/goal.
+PALETTE = {p.name: p.colour for p in sorted(POLICY_TABLE, key=lambda p: p.kind == "oracle")}
 #: Label colours of the t-SNE figure, as in the paper's Fig. 5: blue left, red right.
 LABEL_COLOURS = {0: "#1f5fbf", 1: "#d62728"}
 LABEL_NAMES = {0: "left", 1: "right"}
@@ -69,7 +61,7 @@ DPI = 200
 
 def label_of(name: str) -> str:
     """Display name of a policy or model (``giwt`` -> ``GIWT``)."""
-    return POLICY_LABELS.get(name, MODEL_LABELS.get(name, name))
+    return labels().get(name, name)
 
 
 def colour_of(name: str) -> str:
@@ -112,15 +104,13 @@ def save_figure(fig, stem: str | os.PathLike, formats: Sequence[str] | None = No
     Args:
         fig: a matplotlib figure.
         stem: output path without the extension.
-        formats: file formats; ``report.formats`` of the default config when None.
+        formats: file formats (``report.formats``); required, None is refused.
 
     Returns:
         The written paths, in the order of ``formats``.
     """
     if formats is None:
-        from giwt.config import default_cfg
-
-        formats = list(default_cfg().report.formats)
+        raise ValueError("save_figure: no formats given; pass report.formats of the config")
     metadata = {"pdf": {"CreationDate": None, "ModDate": None, "Producer": None,
                         "Creator": None},
                 "png": {"Software": None}, "svg": {"Date": None, "Creator": None}}
@@ -229,7 +219,7 @@ def plot_fov_sweep(csv: str | os.PathLike, stem: str | os.PathLike,
     agg = fov_summary(csv)
     set_paper_style()
     fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 2.5))
-    order = [m for m in MODEL_LABELS if m in set(agg.model)]
+    order = [m for m in model_labels() if m in set(agg.model)]
     order += sorted(set(agg.model) - set(order))
     lines = {}
     for m in order:

@@ -17,6 +17,7 @@ import subprocess
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from giwt.config import reads
 from giwt.utils import write_text
 
 log = logging.getLogger(__name__)
@@ -149,6 +150,7 @@ def latexmk_available() -> bool:
     return latexmk_path() is not None
 
 
+@reads()
 def compile_paper(tex: str | os.PathLike, require: bool = False, timeout: float = 300.0,
                   log_file: str | os.PathLike | None = None) -> Path | None:
     """Build the PDF of ``tex`` with ``latexmk -pdf`` in the file's directory.

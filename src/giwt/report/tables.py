@@ -8,15 +8,15 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from giwt.config import reads
+from giwt.registry import labels, model_labels
 from giwt.utils import write_text
-
-MODEL_LABELS = {"cnn": "CNN", "sage": "GraphSAGE", "gat": "GAT", "giwt": "GIWT"}
 
 
 def format_mean_std(values: Iterable[float], digits: int = 3) -> str:
@@ -71,6 +71,7 @@ def write_table(tex_path: str | os.PathLike, csv_frame: pd.DataFrame, tex: str) 
     write_text(Path(tex_path).with_suffix(".csv"), csv_frame.to_csv(index=True))
 
 
+@reads("profile")
 def table1(metrics_files: Iterable[str | os.PathLike], profile: str = "") -> tuple[pd.DataFrame, str]:
     """Table I: test accuracy of the models on the six datasets (mean and std over seeds).
 
@@ -81,17 +82,18 @@ def table1(metrics_files: Iterable[str | os.PathLike], profile: str = "") -> tup
         raise ValueError("table1: no metrics files given")
     df = pd.DataFrame([{k: r[k] for k in ("dataset", "model", "seed", "test_acc")} for r in rows])
     agg = df.groupby(["model", "dataset"])["test_acc"].agg(["mean", "std", "count"]).reset_index()
-    models = [m for m in MODEL_LABELS if m in set(df.model)]
+    model_label = model_labels()
+    models = [m for m in model_label if m in set(df.model)]
     datasets = sorted(set(df.dataset), key=lambda d: int(d[2:]) if d[2:].isdigit() else 99)
-    cells = pd.DataFrame(index=[MODEL_LABELS[m] for m in models],
+    cells = pd.DataFrame(index=[model_label[m] for m in models],
                          columns=[d[2:] if d.startswith("ds") else d for d in datasets], dtype=object)
     means = cells.copy()
     for m in models:
         for d in datasets:
             vals = df[(df.model == m) & (df.dataset == d)].test_acc
             col = d[2:] if d.startswith("ds") else d
-            cells.loc[MODEL_LABELS[m], col] = format_mean_std(vals)
-            means.loc[MODEL_LABELS[m], col] = vals.mean() if len(vals) else np.nan
+            cells.loc[model_label[m], col] = format_mean_std(vals)
+            means.loc[model_label[m], col] = vals.mean() if len(vals) else np.nan
     seeds = int(agg["count"].max())
     spread = ", mean $\\pm$ std" if seeds > 1 else ""
     caption = (f"Test accuracy of the models on the six expert datasets "
@@ -102,9 +104,6 @@ def table1(metrics_files: Iterable[str | os.PathLike], profile: str = "") -> tup
                                "count": "seeds"}), tex
 
 
-POLICY_LABELS = {"left": "turn left", "right": "turn right", "random": "random", "cnn": "CNN",
-                 "sage": "GraphSAGE", "gat": "GAT", "astar": "A*", "giwt": "GIWT"}
-TABLE2_ORDER = ("left", "right", "random", "cnn", "sage", "gat", "astar", "giwt")
 
 
 def _ci(point: float, lo: float, hi: float, fmt: str) -> str:
@@ -119,11 +118,12 @@ def table2(metrics: pd.DataFrame, profile: str = "", episodes: int | None = None
     ``metrics`` is :func:`giwt.sim.evaluate.policy_metrics` output. A* (the oracle) is
     shown but never bold.
     """
-    policies = [p for p in TABLE2_ORDER if p in set(metrics.policy)]
+    label = labels()
+    policies = [p for p in label if p in set(metrics.policy)]
     tasks = [t for t in ("I", "II") if t in set(metrics.task)]
     cols = pd.MultiIndex.from_tuples([(f"Task {t}", k) for t in tasks
                                       for k in ("Acc", "APL [m]", "SR")])
-    rows = [POLICY_LABELS[p] for p in policies]
+    rows = [label[p] for p in policies]
     cells = pd.DataFrame("--", index=rows, columns=cols, dtype=object)
     means = pd.DataFrame(np.nan, index=rows, columns=cols)
     for p in policies:
@@ -134,9 +134,9 @@ def table2(metrics: pd.DataFrame, profile: str = "", episodes: int | None = None
             r = r.iloc[0]
             for key, name, fmt in (("acc", "Acc", ".3f"), ("apl", "APL [m]", ".2f"),
                                    ("sr", "SR", ".3f")):
-                cells.loc[POLICY_LABELS[p], (f"Task {t}", name)] = _ci(
+                cells.loc[label[p], (f"Task {t}", name)] = _ci(
                     r[key], r[f"{key}_lo"], r[f"{key}_hi"], fmt)
-                means.loc[POLICY_LABELS[p], (f"Task {t}", name)] = r[key]
+                means.loc[label[p], (f"Task {t}", name)] = r[key]
     bold = pd.DataFrame(False, index=rows, columns=cols)
     for col in cols:
         hib = col[1] != "APL [m]"
@@ -147,24 +147,23 @@ def table2(metrics: pd.DataFrame, profile: str = "", episodes: int | None = None
     return latex_table(cells, bold, caption, "table:ros_test")
 
 
-TABLE3_POLICIES = ("left", "right", "random", "cnn", "giwt")
-
-
-def table3(episodes: pd.DataFrame, maps: int, profile: str = "") -> tuple[pd.DataFrame, str]:
+def table3(episodes: pd.DataFrame, maps: int, policies: Sequence[str], profile: str = ""
+           ) -> tuple[pd.DataFrame, str]:
     """Table III analogue: APL per map (all moving robots that arrived) over the first
-    ``maps`` Task II evaluation maps, for left, right, random, CNN and GIWT."""
-    df = episodes[(episodes.task == "II") & episodes.policy.isin(TABLE3_POLICIES)]
+    ``maps`` Task II evaluation maps, one column per policy (``report.table3_policies``)."""
+    label = labels()
+    df = episodes[(episodes.task == "II") & episodes.policy.isin(list(policies))]
     scenes = sorted(set(df.scene))[:maps]
-    policies = [p for p in TABLE3_POLICIES if p in set(df.policy)]
+    policies = [p for p in policies if p in set(df.policy)]
     means = pd.DataFrame(np.nan, index=[str(k + 1) for k in range(len(scenes))] + ["average"],
-                         columns=[POLICY_LABELS[p] for p in policies])
+                         columns=[label[p] for p in policies])
     for k, scene in enumerate(scenes):
         for p in policies:
             row = df[(df.scene == scene) & (df.policy == p)]
             if row.empty:
                 continue
             ok = [l for l, r in zip(row.iloc[0].moving_lengths, row.iloc[0].moving_reached) if r]
-            means.loc[str(k + 1), POLICY_LABELS[p]] = np.mean(ok) if ok else np.nan
+            means.loc[str(k + 1), label[p]] = np.mean(ok) if ok else np.nan
     means.loc["average"] = means.iloc[:-1].mean()
     cells = means.map(lambda v: "--" if np.isnan(v) else f"{v:.2f}")
     caption = (f"Average path length [m] of the robots on {len(scenes)} Task II maps "
@@ -175,6 +174,7 @@ def table3(episodes: pd.DataFrame, maps: int, profile: str = "") -> tuple[pd.Dat
     return means, tex
 
 
+@reads()
 def fov_sweep_frame(metrics_files: Iterable[str | os.PathLike]) -> pd.DataFrame:
     """One row per FOV-sweep run: r_fov, model, dataset, seed, test_acc, val_acc, graphs."""
     rows = []

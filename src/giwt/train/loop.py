@@ -111,7 +111,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
         tune_cpu_allocator()
     seed_everything(int(cfg.seed))
     model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
-    expected = {"r_fov": cfg.model.r_fov, "map_size": cfg.model.map_size}
+    expected = {"r_fov": cfg.model.get("r_fov", cfg.sensor.r_fov), "map_size": cfg.model.map_size}
     # SPEC D8 splits; every split must exist, be non-empty and match the model config
     splits = {name: load_split(cfg, name, expected).store for name in ("train", "val", "test")}
     model = build_model_from_cfg(model_cfg).to(device)

@@ -14,14 +14,17 @@ from giwt.world.scene import Scene
 
 def main(show: bool = False) -> dict:
     """Build maps A/B/C for Task I and report their inflated-obstacle share; plot if ``show``."""
+    from giwt.config import default_cfg
+
+    cfg = default_cfg()  # a demo: the repository's config
     out = {}
     for map_type in "ABC":
-        scene = generate_scene(map_type, "I", seed=1)
+        scene = generate_scene(map_type, "I", 1, cfg)
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "scene.json"
             scene.save(path)
             assert Scene.load(path).to_dict() == scene.to_dict()
-        occ = occupancy_grid(scene, 0.05, 0.25)
+        occ = occupancy_grid(scene, cfg.world.resolution, cfg.robot.r_protect)
         out[map_type] = {"obstacles": len(scene.obstacles), "occupied_share": float(occ.mean()),
                          "robots": len(scene.robots)}
         if show:  # pragma: no cover

@@ -11,56 +11,68 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from omegaconf import ListConfig
+from omegaconf import DictConfig, ListConfig
 from scipy import ndimage
 
 from giwt.world.grid import occupancy_grid, world_to_cell
 from giwt.world.scene import Box, Cylinder, Robot, Scene
 
 
+#: The config sections :class:`SceneParams` reads its fields from.
+SCENE_SECTIONS = ("world", "robot", "task")
+
+
 @dataclass(frozen=True)
 class SceneParams:
-    """Generation parameters, taken from the ``world``, ``robot`` and ``task`` configs."""
+    """Generation parameters, read from the ``world``, ``robot`` and ``task`` configs
+    (:meth:`from_cfg`; no field has a code default, conf/ holds every value)."""
 
-    size: tuple[float, float] = (20.0, 20.0)  # [m]
-    resolution: float = 0.05  # [m]
-    min_obstacles: int = 10
-    max_obstacles: int = 30
-    box_min: float = 0.5  # [m]
-    box_max: float = 3.0  # [m]
-    cylinder_min: float = 0.5  # [m]
-    cylinder_max: float = 3.0  # [m]
-    cylinder_size: str = "diameter"  # SPEC D1
-    mix_box_prob: float = 0.5
-    max_resample: int = 200
-    count: int = 15
-    radius: float = 0.2  # [m]
-    r_protect: float = 0.25  # [m]
-    min_goal_dist: float = 5.0  # [m] SPEC D2
-    column_x: float = 1.0  # [m]
-    goal_x: float = 19.0  # [m]
-    strip_width: float = 1.5  # [m] SPEC D3
-    goal_jitter: float = 0.3  # [m]
-    snapshot_column_x: tuple[float, float] = (1.0, 15.0)  # [m] SPEC D10
-    snapshot_jitter: float = 0.3  # [m]
+    size: tuple[float, float]  # [m]
+    resolution: float  # [m]
+    min_obstacles: int
+    max_obstacles: int
+    box_min: float  # [m]
+    box_max: float  # [m]
+    cylinder_min: float  # [m]
+    cylinder_max: float  # [m]
+    cylinder_size: str  # SPEC D1
+    mix_box_prob: float
+    max_resample: int
+    count: int
+    radius: float  # [m]
+    r_protect: float  # [m]
+    min_goal_dist: float  # [m] SPEC D2
+    column_x: float  # [m]
+    goal_x: float  # [m]
+    strip_width: float  # [m] SPEC D3
+    goal_jitter: float  # [m]
+    snapshot_column_x: tuple[float, float]  # [m] SPEC D10
+    snapshot_jitter: float  # [m]
 
     @classmethod
-    def from_cfg(cls, cfg=None, **overrides) -> SceneParams:
-        """Read the fields from a composed config (the default one when None)."""
-        if cfg is None:
-            from giwt.config import compose_cfg
+    def from_cfg(cls, cfg: DictConfig, **overrides) -> SceneParams:
+        """Read the fields from a composed config; ``overrides`` replace single fields.
 
-            cfg = compose_cfg()
+        Raises:
+            TypeError: an override that is no field.
+            ConfigError: a field that the config lacks.
+        """
+        from giwt.config import ConfigError
+
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(overrides) - set(names))
+        if unknown:
+            raise TypeError(f"unknown scene parameter(s) {unknown}; known: {sorted(names)}")
         values = {}
-        names = {f.name for f in dataclasses.fields(cls)}
-        for section in ("world", "robot", "task"):
+        for section in SCENE_SECTIONS:
             for key, value in cfg[section].items():
                 if key in names:
                     values[key] = tuple(value) if isinstance(value, ListConfig) else value
-        unknown = sorted(set(overrides) - names)
-        if unknown:
-            raise TypeError(f"unknown scene parameter(s) {unknown}; known: {sorted(names)}")
         values.update(overrides)
+        missing = [n for n in names if n not in values]
+        if missing:
+            raise ConfigError(f"scene parameter(s) {missing} are in none of the config "
+                              f"sections {SCENE_SECTIONS}")
         return cls(**values)
 
 
@@ -69,14 +81,14 @@ def scene_seed(base: int, dataset_number: int, index: int) -> int:
     return int(base) + 1_000_000 * int(dataset_number) + int(index)
 
 
-def generate_scene(map_type: str, task: str, seed: int, cfg=None, **overrides) -> Scene:
+def generate_scene(map_type: str, task: str, seed: int, cfg: DictConfig, **overrides) -> Scene:
     """Generate a reachability-checked scene with ``count`` robots.
 
     Args:
         map_type: "A" (boxes), "B" (cylinders) or "C" (mix).
         task: "I" (random starts and goals) or "II" (a column crossing the map).
         seed: the scene seed.
-        cfg: a composed config to read defaults from (the repository's when None).
+        cfg: the composed config (``world``, ``robot``, ``task``).
         **overrides: any :class:`SceneParams` field, e.g. ``count=3``.
     """
     if map_type not in ("A", "B", "C"):

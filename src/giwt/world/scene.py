@@ -18,6 +18,9 @@ import numpy as np
 from giwt.utils import atomic_path
 
 FORMAT = "giwt-scene/1"
+#: conf/world/default.yaml's wall_thickness, for Scene.geometry callers that do not pass
+#: it yet (planner, sim, sensing; issue 8 wires them at the merge, then this goes).
+_UNWIRED_WALL_THICKNESS = 0.2
 
 
 class SceneFormatError(ValueError):
@@ -104,8 +107,9 @@ class Scene:
     robots: list[Robot] = field(default_factory=list)
 
     # ------------------------------------------------------------------ geometry
-    def wall_boxes(self, thickness: float = 0.2) -> list[Box]:
-        """The four boundary walls, their inner faces on the map edges (SPEC 1)."""
+    def wall_boxes(self, thickness: float) -> list[Box]:
+        """The four boundary walls, ``thickness`` [m] (``world.wall_thickness``) thick,
+        their inner faces on the map edges (SPEC 1)."""
         w, h, t = self.size[0], self.size[1], thickness
         return [
             Box((w / 2, -t / 2), (w + 2 * t, t)),
@@ -114,10 +118,20 @@ class Scene:
             Box((w + t / 2, h / 2), (t, h + 2 * t)),
         ]
 
-    def geometry(self, walls: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    def geometry(self, walls: bool = True, wall_thickness: float | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """Obstacles as arrays for the casters: boxes (N, 5) [cx, cy, sx, sy, yaw] and
-        circles (M, 3) [cx, cy, r], walls included as boxes by default."""
-        items = list(self.obstacles) + (self.wall_boxes() if walls else [])
+        circles (M, 3) [cx, cy, r], walls included as boxes by default.
+
+        Args:
+            walls: add the four boundary walls.
+            wall_thickness: their thickness [m], ``world.wall_thickness``. None is kept only
+                for the callers in planner, sim and sensing that do not pass it yet
+                (issue 8); it stands for the conf value, 0.2 m.
+        """
+        if wall_thickness is None:
+            wall_thickness = _UNWIRED_WALL_THICKNESS
+        items = list(self.obstacles) + (self.wall_boxes(wall_thickness) if walls else [])
         boxes = [(*o.center, *o.size, o.yaw) for o in items if isinstance(o, Box)]
         circles = [(*o.center, o.radius) for o in items if isinstance(o, Cylinder)]
         return (np.array(boxes, dtype=np.float64).reshape(-1, 5),
