@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from giwt.config import default_cfg
 from giwt.sensing import local_map, local_maps, make_lidar, random_free_poses
 from giwt.world import Box, Scene, generate_scene
 
@@ -72,7 +73,7 @@ class TestFrames:
     @pytest.mark.parametrize("frame_yaw", [0.0, 0.8])
     def test_heading_does_not_matter(self, m, frame_yaw):
         """The same world scan taken at another heading gives the same image."""
-        scene = generate_scene("C", "I", 4)
+        scene = generate_scene("C", "I", 4, default_cfg())
         (x, y, _), = random_free_poses(scene, 1, 3, 0.2)
         inc = 2 * math.pi / 360
         with make_lidar(scene, "fast", 360, 2.5, 0.2) as lidar:
@@ -106,7 +107,7 @@ class TestBatched:
 
     def test_batch(self):
         """Several robots, one shared goal frame, and per-map frames."""
-        scene = generate_scene("A", "II", 2)
+        scene = generate_scene("A", "II", 2, default_cfg())
         poses = random_free_poses(scene, 4, 0, 0.2)
         with make_lidar(scene, "fast", 360, 2.5, 0.2) as lidar:
             scans = lidar.scan_many(poses)

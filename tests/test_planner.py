@@ -398,7 +398,7 @@ class TestModelPolicy:
         from giwt.sensing import comm_neighbours, lidar_from_cfg
         from giwt.world import generate_scene
 
-        scene = generate_scene("C", "I", 5)
+        scene = generate_scene("C", "I", 5, cfg)
         pol = make_policy("giwt", scene, checkpoints["giwt"], cfg=cfg)
         poses = np.array([[*r.start, r.yaw] for r in scene.robots])
         scans = lidar_from_cfg(scene, cfg, backend="fast").scan_many(poses)

@@ -231,7 +231,7 @@ class TestBadInput:
         from giwt.ros.core import build_turn
 
         ckpt = tiny_checkpoint(tmp_path / "r2.pt", ["sensor.r_fov=2.0"])
-        with pytest.raises(PolicyError, match="r_fov=2.0 but the lidar has sensor.r_fov=2.5"):
+        with pytest.raises(PolicyError, match="map_size=81 but the lidar has sensor.map_size=101"):
             build_turn(cfg, None, ckpt)
         with pytest.raises(PolicyError, match="astar.*--scene"):
             build_turn(cfg, "astar")

@@ -11,6 +11,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from giwt.config import default_cfg
 from giwt.sensing import (
     BACKENDS,
     beam_offsets,
@@ -177,7 +178,7 @@ class TestBatching:
 
     def test_scan_many_matches_scan(self, backend):
         """Row i of scan_many is scan(pose i)."""
-        scene = generate_scene("C", "I", 3)
+        scene = generate_scene("C", "I", 3, default_cfg())
         poses = random_free_poses(scene, 5, 1, 0.2)
         with make_lidar(scene, backend, 64, 2.5, 0.2) as lidar:
             many = lidar.scan_many(poses)
@@ -218,7 +219,7 @@ class TestBackendsAgree:
     @pytest.mark.parametrize("map_type", ["A", "B", "C"])
     def test_random_scenes(self, map_type):
         """Random free poses on generated scenes of each map type."""
-        scene = generate_scene(map_type, "I", 11)
+        scene = generate_scene(map_type, "I", 11, default_cfg())
         poses = random_free_poses(scene, 60, 2, 0.2)
         with make_lidar(scene, "fast", 360, 2.5, 0.2) as f, \
                 make_lidar(scene, "pybullet", 360, 2.5, 0.2) as b:
@@ -326,7 +327,7 @@ class TestCommNeighbours:
 
     def test_properties_random(self):
         """Over random robots: symmetric, no self loops, links only below r_com and in sight."""
-        scene = generate_scene("C", "II", 5)
+        scene = generate_scene("C", "II", 5, default_cfg())
         pos = np.array([r.start for r in scene.robots])
         geometry = scene.geometry()
         for r_com in (1.5, 2.5, 4.0):

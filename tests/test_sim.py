@@ -105,7 +105,7 @@ class TestEpisode:
 
     def test_task_one_moves_only_the_observed(self, cfg):
         """moving=observed: the other robots stand still (mode I) and serve as teammates."""
-        scene = generate_scene("B", "I", 3)
+        scene = generate_scene("B", "I", 3, cfg)
         res = run_episode(scene, "right", moving="observed", observed=4, max_time=40.0, cfg=cfg)
         for r in res.robots:
             if r.index == 4:
@@ -116,7 +116,7 @@ class TestEpisode:
 
     def test_deterministic(self, cfg):
         """Same scene, seed and policy: identical results."""
-        scene = generate_scene("C", "II", 11)
+        scene = generate_scene("C", "II", 11, cfg)
         a = run_episode(scene, "random", moving="all", max_time=40.0, seed=3, cfg=cfg).to_dict()
         b = run_episode(scene, "random", moving="all", max_time=40.0, seed=3, cfg=cfg).to_dict()
         a.pop("wall_time"), b.pop("wall_time")
@@ -166,7 +166,7 @@ class TestCollisionAvoidance:
     @pytest.mark.parametrize("seed", [0, 1])
     def test_random_task2_fast(self, cfg, seed):
         """A minute of two random Task II maps: no overlap, no obstacle contact."""
-        res = run_episode(generate_scene("ABC"[seed], "II", 500 + seed), "left", moving="all",
+        res = run_episode(generate_scene("ABC"[seed], "II", 500 + seed, cfg), "left", moving="all",
                           max_time=60.0, cfg=cfg)
         assert res.collisions == 0, res.collision_events
 
@@ -177,7 +177,7 @@ class TestCollisionAvoidance:
         time out on a long detour)."""
         reached = total = 0
         for seed in range(24):
-            scene = generate_scene("ABC"[seed % 3], "II", 600 + seed)
+            scene = generate_scene("ABC"[seed % 3], "II", 600 + seed, cfg)
             res = run_episode(scene, ("right", "left", "random")[seed % 3], moving="all",
                               seed=seed, cfg=cfg)
             assert res.collisions == 0, (seed, res.collision_events)

@@ -18,8 +18,7 @@ from torch_geometric.data import Batch
 
 from giwt.models.build import build_model
 from giwt.models.synthetic_graphs import star_graph
-
-MODELS = ("cnn", "sage", "gat", "giwt")
+from giwt.registry import model_policies
 
 
 def demo_batch(map_size: int = 21, r_fov: float = 2.5) -> Batch:
@@ -44,7 +43,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     torch.set_num_threads(args.threads)
     overrides = {} if args.widths is None else {"encoder_channels": args.widths}
     results: dict[str, Any] = {}
-    for name in MODELS:
+    for name in model_policies():  # every model, in display order
         if args.bench:
             from giwt.bench.train import benchmark_throughput
 

@@ -25,12 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from giwt.registry import model_policies, policy_names
+
 log = logging.getLogger(__name__)
 
 #: Every policy name run_episode accepts.
-POLICIES = ("left", "right", "random", "astar", "cnn", "sage", "gat", "giwt")
+POLICIES = policy_names()
 #: The policies that need a trained checkpoint.
-MODEL_POLICIES = ("cnn", "sage", "gat", "giwt")
+MODEL_POLICIES = model_policies()
 
 
 class PolicyError(ValueError):

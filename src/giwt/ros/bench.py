@@ -45,7 +45,7 @@ def benchmark_ros(out, sim_seconds: float = 20.0) -> dict:
     mc = OmegaConf.to_container(compose_cfg([]).model, resolve=True)
     torch.manual_seed(0)
     save_checkpoint(out / "model.pt", build_model_from_cfg(mc), mc, {"note": "random weights"})
-    team = generate_scene("C", "II", 0)
+    team = generate_scene("C", "II", 0, compose_cfg([]))
     team.save(out / "team15.json")
     res = {
         "one_robot_policy_right": summary(run_team(out / "one.json", out / "right",

@@ -18,13 +18,15 @@ import pandas as pd
 from omegaconf import DictConfig
 from tqdm import tqdm
 
+from giwt.config import reads
+from giwt.registry import model_policies
 from giwt.utils import atomic_dir, write_text
 from giwt.world import Scene, generate_scene
 
 log = logging.getLogger(__name__)
 
 TASK_NUMBER = {"I": 1, "II": 2}
-MODEL_POLICIES = ("cnn", "sage", "gat", "giwt")
+MODEL_POLICIES = model_policies()
 
 
 def eval_scene_seed(cfg: DictConfig, task: str, index: int) -> int:
@@ -49,6 +51,8 @@ def generate_eval_scenes(cfg: DictConfig, task: str, out_dir: str | Path) -> lis
     return paths
 
 
+# evaluation maps: generate_scene per map (world, robot, task) and the eval seeds
+@reads("world", "robot", "task", "eval.maps_per_task", "eval.seed")
 def generate_eval_scenes_atomic(cfg: DictConfig, task: str, out_dir: str | Path) -> int:
     """:func:`generate_eval_scenes` into a temporary directory renamed at the end."""
     with atomic_dir(out_dir) as tmp:
@@ -155,6 +159,10 @@ def policy_metrics(df: pd.DataFrame, n_boot: int = 1000, seed: int = 0) -> pd.Da
     return pd.DataFrame(rows)
 
 
+# every decision is labelled through the expert (expert.label_dist, world.resolution);
+# policies, bootstrap and table sizes are not read by an episode
+@reads("planner", "sim", "sensor", "comm", "robot", "world", "expert", "trainer.device",
+       "eval.shards", "eval.trajectories")
 def run_shard_tracked(cfg: DictConfig, task: str, policy: str, shard: int,
                       scenes_dir: str | Path, episodes_path: str | Path,
                       trajectories_path: str | Path, checkpoint: str | None = None) -> dict:

@@ -13,7 +13,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from giwt.config import seed_everything
+from giwt.config import reads, seed_everything
 from giwt.data.dataset import GraphBatcher, load_split
 from giwt.data.store import GraphStore
 from giwt.tracking import mlflow_run
@@ -110,6 +110,10 @@ def _confusion_figure(cm, path: Path, title: str) -> None:
     plt.close(fig)
 
 
+# the model, the optimiser, the loader batch size and the runtime (precision, layout, device)
+@reads("model", "trainer.max_epochs", "trainer.patience", "trainer.lr", "trainer.weight_decay",
+       "trainer.precision", "trainer.channels_last", "trainer.cuda_batch_size",
+       "trainer.device", "trainer.threads", "data.batch_size")
 def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
           ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Train ``cfg.model`` on ``cfg.data.datasets``; returns (metrics, objects).
@@ -128,7 +132,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
         tune_cpu_allocator()
     seed_everything(int(cfg.seed))
     model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
-    expected = {"r_fov": cfg.model.r_fov, "map_size": cfg.model.map_size}
+    expected = {"r_fov": cfg.model.get("r_fov", cfg.sensor.r_fov), "map_size": cfg.model.map_size}
     # SPEC D8 splits; every split must exist, be non-empty and match the model config
     splits = {name: GraphBatcher(load_split(cfg, name, expected).store, rt.pin_memory)
               for name in ("train", "val", "test")}

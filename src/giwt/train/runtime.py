@@ -10,12 +10,12 @@ from dataclasses import dataclass
 import torch
 from omegaconf import DictConfig
 
+from giwt.config import TRAIN_DEVICES as DEVICES
+from giwt.config import TRAIN_PRECISIONS as PRECISIONS
 from giwt.config import ConfigError
 
 log = logging.getLogger(__name__)
 
-DEVICES = ("auto", "cpu", "cuda")
-PRECISIONS = ("fp32", "bf16")
 
 
 def pick_device(name: str = "auto") -> torch.device:
