@@ -183,12 +183,13 @@ class TestBuildModel:
         model = build_model("giwt", encoder_channels=[4, 8, 16], beta="none",
                             pos_embedding=False)
         assert model.encoder.channels == [4, 8, 16]
-        assert str(model.conv) == "GIWTConv(128, 128, beta='none', pos_embedding=False)"
+        assert str(model.conv) == ("GIWTConv(128, 128, beta='none', pos_embedding=False, "
+                                   "self_term='paper')")
         assert build_model("gat", heads=2).conv.heads == 2
 
     def test_unknown_name(self):
         """An unknown name lists the valid ones."""
-        with pytest.raises(ValueError, match="cnn, gat, giwt, sage"):
+        with pytest.raises(ValueError, match="cnn, gat, giwt, giwt_root, giwt_skip, sage"):
             build_model("transformer")
 
     def test_unknown_override(self):

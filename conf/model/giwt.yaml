@@ -9,8 +9,10 @@ r_fov: ${sensor.r_fov}
 encoder_channels: [8, 16, 32]   # mini-VGG widths of the three blocks
 feature_dim: 128                # F
 mapper_hidden: 16
-beta: paper                     # SPEC D9: paper|taylor|geometric|none
+beta: paper                     # SPEC D9: paper|taylor|geometric|none; D11: learned
+                                # (the paper's beta times a learnable scalar, init 1)
 pos_embedding: true
+self_term: paper                # SPEC D11: paper (literal equations)|skip|root
 act: elu                        # sigma after the graph layer (the paper leaves it open)
 negative_slope: 0.2             # LeakyReLU of the attention (GAT's value)
 attn_dropout: 0.0               # dropout of the attention coefficients

@@ -127,9 +127,9 @@ def validate_cfg(cfg: DictConfig) -> None:
     for key in ("scenes", "snapshots_per_scene", "shards", "batch_size"):
         _check(d[key] >= 1, f"data.{key}", d[key], "must be >= 1")
     _check(d.scenes >= 5, "data.scenes", d.scenes, "must be >= 5 to split 3:1:1 by map")
-    if "model" in cfg:
-        _check(cfg.model.beta in BETA_VARIANTS, "model.beta", cfg.model.beta,
-               f"must be one of {BETA_VARIANTS} (SPEC D9)")
+    if "model" in cfg:  # SPEC D9, D11: self_term, beta, pos_embedding
+        from giwt.model_options import validate_model_cfg
+        validate_model_cfg(cfg.model)
     if "profile" in cfg:
         _check(cfg.profile in PROFILES, "profile", cfg.profile, f"must be one of {PROFILES}")
 

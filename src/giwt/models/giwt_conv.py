@@ -1,4 +1,4 @@
-"""The GIWT message-passing layer (SPEC 5, STYLE 11)."""
+"""The GIWT message-passing layer and its self-term variants (SPEC 5, D11, STYLE 11)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,8 @@ from torch_geometric.nn.resolver import activation_resolver
 from torch_geometric.typing import Adj, OptTensor
 from torch_geometric.utils import add_self_loops, remove_self_loops, softmax
 
-from giwt.models.info_gain import VARIANTS, info_gain_weight
+from giwt.model_options import GIWT_BETAS, SELF_TERMS
+from giwt.models.info_gain import info_gain_weight
 
 
 class GIWTConv(MessagePassing):
@@ -48,14 +49,39 @@ class GIWTConv(MessagePassing):
         \beta(i,j) = 1 - \frac{2 \arccos(q)}{\pi} + \frac{2 q \sqrt{1 - q^2}}{\pi},
         \qquad \beta(i,i) = 0,
 
-    and the output aggregates the positional features with both weights:
+    and the output aggregates the positional features with both weights. How node
+    :math:`i`'s own feature enters is SPEC D11's :obj:`self_term`. With
+    :obj:`"paper"` (the literal equations, "GIWT (as published)"):
 
     .. math::
         h_i = \sigma\left(\sum_{k \in \{i\} \cup \mathcal{N}(i)}
         \left(\alpha(i,k) + \beta(i,k)\right) \mathbf{W}_2 PF(k) + \mathbf{b}\right),
 
-    where :math:`\sigma` is ELU by default. Self loops are added inside the layer
-    (existing ones are removed first), so :math:`\beta(i,i) = 0` holds exactly.
+    where :math:`\sigma` is ELU by default. Since :math:`\beta(i,i) = 0` while every
+    neighbour gets :math:`\alpha + \beta`, node :math:`i` keeps at most
+    :math:`1 / (1 + \sum_j \beta(i,j))` of its own term. :obj:`"skip"` adds a learned
+    linear map of the node's own input feature to that output (a residual):
+
+    .. math::
+        h_i^{\mathrm{skip}} = h_i + \mathbf{W}_s f_i.
+
+    :obj:`"root"` gives the node itself a separate weight, as ``SAGEConv``'s
+    ``lin_root``, and aggregates only the neighbours with :math:`\mathbf{W}_2`:
+
+    .. math::
+        h_i^{\mathrm{root}} = \sigma\left(\mathbf{W}_r PF(i) + \sum_{j \in
+        \mathcal{N}(i)} \left(\alpha(i,j) + \beta(i,j)\right) \mathbf{W}_2 PF(j)
+        + \mathbf{b}\right),
+
+    with :math:`\alpha` still normalised over :math:`\{i\} \cup \mathcal{N}(i)`: the
+    self score :math:`\alpha(i,i)` no longer carries a message but lets the node
+    discount its neighbours (an attention sink), and the attention is the same as in
+    :obj:`"paper"`. :obj:`beta="learned"` scales the paper's weight (:math:`q = r_{ij} /
+    R_{FOV}`) by a learnable scalar :math:`s`, initialised at 1:
+    :math:`\beta_s(i,j) = s \, \beta(i,j)`.
+
+    Self loops are added inside the layer (existing ones are removed first), so
+    :math:`\beta(i,i) = 0` holds exactly.
 
     Args:
         in_channels (int): Size F of each input feature :math:`f_i`.
@@ -63,11 +89,16 @@ class GIWTConv(MessagePassing):
         r_fov (float, optional): Perception radius :math:`R_{FOV}` [m] that scales
             the distances in :math:`\beta`. (default: :obj:`2.5`)
         beta (str, optional): Information gain variant, one of :obj:`"paper"`,
-            :obj:`"taylor"`, :obj:`"geometric"` or :obj:`"none"` (SPEC D9); with
-            :obj:`"none"` the layer is plain positional attention.
-            (default: :obj:`"paper"`)
+            :obj:`"taylor"`, :obj:`"geometric"` or :obj:`"none"` (SPEC D9; with
+            :obj:`"none"` the layer is plain positional attention), or
+            :obj:`"learned"`, the paper's formula times a learnable scalar
+            (SPEC D11). (default: :obj:`"paper"`)
         pos_embedding (bool, optional): If set to :obj:`False`, the layer uses
             :math:`PF(i) = \mathbf{W} f_i` (an ablation). (default: :obj:`True`)
+        self_term (str, optional): How node :math:`i`'s own feature enters
+            :math:`h_i` (SPEC D11): :obj:`"paper"` (the literal equations),
+            :obj:`"skip"` (plus :math:`\mathbf{W}_s f_i`) or :obj:`"root"` (a
+            separate weight :math:`\mathbf{W}_r`). (default: :obj:`"paper"`)
         num_cells (int, optional): Number of grid cells embedded by :math:`PE`.
             (default: :obj:`49`)
         negative_slope (float, optional): LeakyReLU angle of the negative slope.
@@ -101,6 +132,7 @@ class GIWTConv(MessagePassing):
         r_fov: float = 2.5,
         beta: str = "paper",
         pos_embedding: bool = True,
+        self_term: str = "paper",
         num_cells: int = 49,
         negative_slope: float = 0.2,
         dropout: float = 0.0,
@@ -110,8 +142,12 @@ class GIWTConv(MessagePassing):
     ):
         kwargs.setdefault("aggr", "add")
         super().__init__(node_dim=0, **kwargs)
-        if beta not in VARIANTS:
-            raise ValueError(f"unknown beta variant {beta!r}: choose one of {', '.join(VARIANTS)}")
+        if beta not in GIWT_BETAS:
+            raise ValueError(f"unknown beta variant {beta!r}: choose one of "
+                             f"{', '.join(GIWT_BETAS)}")
+        if self_term not in SELF_TERMS:
+            raise ValueError(f"unknown self_term {self_term!r}: choose one of "
+                             f"{', '.join(SELF_TERMS)}")
         if not r_fov > 0:
             raise ValueError(f"r_fov must be > 0, got {r_fov!r}")
 
@@ -119,6 +155,8 @@ class GIWTConv(MessagePassing):
         self.out_channels = out_channels
         self.r_fov = float(r_fov)
         self.beta = beta
+        self.beta_formula = "paper" if beta == "learned" else beta  # SPEC D11: paper's q
+        self.self_term = self_term
         self.pos_embedding = bool(pos_embedding)
         self.num_cells = num_cells
         self.negative_slope = negative_slope
@@ -136,6 +174,18 @@ class GIWTConv(MessagePassing):
         else:
             self.register_parameter("bias", None)
         self.act = activation_resolver(act)
+        # SPEC D11 extras, built after the paper's weights so that "paper" draws the
+        # same initial values as before they existed
+        self.lin_skip = (Linear(in_channels, out_channels, bias=False,
+                                weight_initializer="glorot")
+                         if self_term == "skip" else None)
+        self.lin_root = (Linear(out_channels, out_channels, bias=False,
+                                weight_initializer="glorot")
+                         if self_term == "root" else None)
+        if beta == "learned":
+            self.beta_scale = Parameter(torch.empty(1))
+        else:
+            self.register_parameter("beta_scale", None)
 
         self.reset_parameters()
 
@@ -148,6 +198,11 @@ class GIWTConv(MessagePassing):
         glorot(self.att_src)
         self.lin2.reset_parameters()
         zeros(self.bias)
+        for lin in (self.lin_skip, self.lin_root):
+            if lin is not None:
+                lin.reset_parameters()
+        if self.beta_scale is not None:
+            torch.nn.init.ones_(self.beta_scale)
 
     def forward(
         self,
@@ -184,19 +239,28 @@ class GIWTConv(MessagePassing):
             dist = x.new_zeros(edge_index.size(1))
         edge_index, dist = remove_self_loops(edge_index, dist)
         edge_index, _ = add_self_loops(edge_index, num_nodes=num_nodes)
-        beta = torch.cat([  # beta(i, i) = 0 on the self loops, which come last
-            info_gain_weight(dist, self.r_fov, self.beta).to(pf.dtype),
-            pf.new_zeros(num_nodes),
-        ])
+        beta = info_gain_weight(dist, self.r_fov, self.beta_formula).to(pf.dtype)
+        if self.beta_scale is not None:
+            beta = beta * self.beta_scale
+        # beta(i, i) = 0 on the self loops, which come last
+        beta = torch.cat([beta, pf.new_zeros(num_nodes)])
 
         alpha_dst = (pf * self.att_dst).sum(dim=-1)
         alpha_src = (pf * self.att_src).sum(dim=-1)
         alpha = self.edge_updater(edge_index, alpha=(alpha_src, alpha_dst))
 
-        out = self.propagate(edge_index, x=self.lin2(pf), coef=alpha + beta)
+        if self.lin_root is None:
+            out = self.propagate(edge_index, x=self.lin2(pf), coef=alpha + beta)
+        else:  # SPEC D11 root: the neighbours through W2, node i itself through W_r
+            num_edges = edge_index.size(1) - num_nodes
+            out = self.propagate(edge_index[:, :num_edges], x=self.lin2(pf),
+                                 coef=(alpha + beta)[:num_edges])
+            out = out + self.lin_root(pf)
         if self.bias is not None:
             out = out + self.bias
         out = self.act(out)
+        if self.lin_skip is not None:  # SPEC D11 skip: a residual of f_i
+            out = out + self.lin_skip(x)
 
         if return_attention_weights:
             return out, (edge_index, alpha)
@@ -213,4 +277,5 @@ class GIWTConv(MessagePassing):
 
     def __repr__(self) -> str:
         return (f"{self.__class__.__name__}({self.in_channels}, {self.out_channels}, "
-                f"beta={self.beta!r}, pos_embedding={self.pos_embedding})")
+                f"beta={self.beta!r}, pos_embedding={self.pos_embedding}, "
+                f"self_term={self.self_term!r})")

@@ -169,8 +169,10 @@ class GIWTNet(TurnNet):
 
     Args:
         r_fov: perception radius R_FOV [m] of the information gain weight.
-        beta: information gain variant, ``paper|taylor|geometric|none`` (SPEC D9).
+        beta: information gain variant, ``paper|taylor|geometric|none`` (SPEC D9) or
+            ``learned`` (the paper's times a learnable scalar, SPEC D11).
         pos_embedding: learnable embedding of the 7 x 7 cell index (ablation: false).
+        self_term: how node 0 keeps its own view, ``paper|skip|root`` (SPEC D11).
         attn_dropout: dropout of the attention coefficients.
         negative_slope: LeakyReLU slope of the attention.
         act: the layer's sigma (``elu``).
@@ -183,6 +185,7 @@ class GIWTNet(TurnNet):
         r_fov: float,
         beta: str = "paper",
         pos_embedding: bool = True,
+        self_term: str = "paper",
         attn_dropout: float = 0.0,
         negative_slope: float = 0.2,
         act: str = "elu",
@@ -190,7 +193,8 @@ class GIWTNet(TurnNet):
     ) -> None:
         super().__init__(**kwargs)
         self.conv = GIWTConv(self.feature_dim, self.feature_dim, r_fov=r_fov, beta=beta,
-                             pos_embedding=pos_embedding, negative_slope=negative_slope,
+                             pos_embedding=pos_embedding, self_term=self_term,
+                             negative_slope=negative_slope,
                              dropout=attn_dropout, act=act)
 
     def graph(self, features: Tensor, batch: Data) -> Tensor:
