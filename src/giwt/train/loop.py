@@ -19,6 +19,7 @@ from giwt.data.dataset import load_split
 from giwt.data.store import GraphStore
 from giwt.tracking import mlflow_run
 from giwt.train.checkpoint import save_checkpoint
+from giwt.train.predictions import save_test_predictions
 from giwt.utils import write_json, write_text
 
 log = logging.getLogger(__name__)
@@ -156,6 +157,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
         meta["data_attrs"] = splits["train"].attrs
         run_dir.mkdir(parents=True, exist_ok=True)
         save_checkpoint(run_dir / "checkpoint.pt", model, model_cfg, meta)
+        save_test_predictions(model, splits["test"], bs, device, run_dir)  # for bootstraps
         write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
         _confusion_figure(te["confusion"], run_dir / "confusion.png",
                           f"{run_name} test acc {te['acc']:.3f}")

@@ -1,0 +1,113 @@
+"""Per-graph test predictions written beside ``metrics.json`` (SPEC 7, issue 10).
+
+The tables bootstrap over test graphs (:mod:`giwt.report.stats`), so each training run
+keeps, for every graph of its test split in split order: its index, the expert label,
+the predicted label, whether they agree, and the seed of its map (for a bootstrap over
+maps). The file is a plain ``.npz`` of integer arrays, read back without pickle.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from giwt.utils import atomic_path
+
+if TYPE_CHECKING:
+    import torch
+
+    from giwt.data.store import GraphStore
+
+#: The arrays of a predictions file and their dtypes (labels: 0 = left, 1 = right).
+FIELDS = {
+    "index": np.int64,       # graph index within the (pooled) test split
+    "label": np.uint8,       # the A* expert label
+    "predicted": np.uint8,   # argmax of the model's logits
+    "correct": np.uint8,     # predicted == label
+    "scene_seed": np.int64,  # the map the graph comes from
+}
+FILE_NAME = "test_predictions.npz"
+
+
+def predict(model: torch.nn.Module, store: GraphStore, batch_size: int,
+            device: torch.device) -> dict[str, np.ndarray]:
+    """The model's predicted label for every graph of ``store``, in store order.
+
+    Args:
+        model: a turn network (put in eval mode here).
+        store: the split to predict.
+        batch_size: graphs per forward pass.
+        device: where the model runs.
+
+    Returns:
+        The :data:`FIELDS` arrays, one entry per graph.
+    """
+    import torch
+
+    model.eval()
+    predicted = np.empty(len(store), dtype=np.uint8)
+    with torch.no_grad():
+        for start in range(0, len(store), batch_size):
+            graphs = np.arange(start, min(start + batch_size, len(store)))
+            logits = model(store.batch(graphs).to(device))
+            predicted[graphs] = logits.argmax(1).cpu().numpy()
+    label = np.asarray(store.meta["y"]).astype(np.uint8)
+    return {"index": np.arange(len(store), dtype=np.int64), "label": label,
+            "predicted": predicted, "correct": (predicted == label).astype(np.uint8),
+            "scene_seed": np.asarray(store.meta["scene_seed"]).astype(np.int64)}
+
+
+def write_predictions(path: str | os.PathLike, preds: dict[str, np.ndarray]) -> None:
+    """Write the prediction arrays to ``path`` (.npz) atomically, checking their fields.
+
+    Raises:
+        ValueError: a field is missing or the arrays differ in length.
+    """
+    _check(preds, path)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **{k: np.asarray(preds[k], dtype=t)
+                                       for k, t in FIELDS.items()})
+
+
+def read_predictions(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read a file written by :func:`write_predictions` (no pickle).
+
+    Raises:
+        FileNotFoundError: no such file.
+        ValueError: not a predictions file (the message names the file and the reason).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such predictions file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            preds = {k: z[k] for k in FIELDS}
+    except (KeyError, ValueError, OSError) as err:
+        raise ValueError(f"{path}: not a test predictions file ({err})") from err
+    _check(preds, path)
+    return preds
+
+
+def save_test_predictions(model: torch.nn.Module, store: GraphStore, batch_size: int,
+                          device: torch.device, run_dir: str | os.PathLike
+                          ) -> dict[str, np.ndarray]:
+    """Predict the test split and write ``run_dir/test_predictions.npz``; returns the arrays."""
+    preds = predict(model, store, batch_size, device)
+    write_predictions(Path(run_dir) / FILE_NAME, preds)
+    return preds
+
+
+def _check(preds: dict[str, np.ndarray], where) -> None:
+    missing = sorted(set(FIELDS) - set(preds))
+    if missing:
+        raise ValueError(f"{where}: predictions lack the field(s) {', '.join(missing)}")
+    lengths = {k: len(preds[k]) for k in FIELDS}
+    if len(set(lengths.values())) != 1:
+        raise ValueError(f"{where}: prediction arrays differ in length {lengths}")
+    correct = np.asarray(preds["predicted"]) == np.asarray(preds["label"])
+    if not np.array_equal(correct.astype(np.uint8), np.asarray(preds["correct"], np.uint8)):
+        raise ValueError(f"{where}: field 'correct' disagrees with predicted == label")
