@@ -325,3 +325,32 @@ class TestGIWTVariantConfigs:
         cfg = compose_cfg(["profile=tiny", "model=giwt_root", "model.beta=learned"])
         assert (cfg.model.name, cfg.model.self_term, cfg.model.beta) == (
             "giwt_root", "root", "learned")
+
+    def test_ablation_sweep_covers_every_combination(self):
+        """+experiment=giwt_ablation expands (with Hydra's own basic sweeper) to the 3 x 5 x
+        2 = 30 jobs self_term x beta x pos_embedding, each one valid."""
+        import itertools
+
+        from hydra import compose, initialize_config_dir
+        from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+        from hydra.core.global_hydra import GlobalHydra
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        from giwt.config import CONF_DIR
+        from giwt.model_options import GIWT_BETAS, SELF_TERMS as TERMS, validate_model_cfg
+
+        GlobalHydra.instance().clear()
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            cfg = compose(config_name="config", overrides=["+experiment=giwt_ablation"],
+                          return_hydra_config=True)
+        GlobalHydra.instance().clear()
+        params = [f"{k}={v}" for k, v in cfg.hydra.sweeper.params.items()]
+        jobs = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(params),
+                                            None)[0]
+        combos = {tuple(o.split("=", 1)[1].lower() for o in job) for job in jobs}
+        assert len(jobs) == len(combos) == 30
+        assert combos == {(t, b, p) for t, b, p in itertools.product(
+            TERMS, GIWT_BETAS, ("true", "false"))}
+        for term, beta, pos in combos:
+            validate_model_cfg({"self_term": term, "beta": beta, "pos_embedding": pos == "true"})
+        assert cfg.trainer.group == "giwt_ablation" and cfg.model.name == "giwt"

@@ -13,6 +13,7 @@ from omegaconf import OmegaConf, open_dict
 from giwt.data.dataset import DatasetMismatchError, dataset_dir
 from giwt.data.generate import generate_scenes, generate_shard, merge_shards
 from giwt.train import CheckpointError, load_checkpoint, train
+from giwt.train.predictions import read_predictions
 
 
 @pytest.fixture(scope="module")
@@ -54,6 +55,9 @@ class TestTrainLoop:
         saved = json.loads((tmp_path / "a" / "metrics.json").read_text())
         assert saved["test_acc"] == m1["test_acc"] and 0.0 <= saved["test_acc"] <= 1.0
         assert (tmp_path / "a" / "confusion.png").stat().st_size > 0
+        preds = read_predictions(tmp_path / "a" / "test_predictions.npz")  # issue 10
+        assert len(preds["correct"]) == saved["test_graphs"]
+        assert preds["correct"].mean() == pytest.approx(saved["test_acc"])
 
     def test_checkpoint_roundtrip_and_mismatch(self, tcfg, tmp_path):
         """A checkpoint reloads to the same outputs; a mismatched config names both."""
@@ -135,8 +139,9 @@ class TestHydraCLI:
 
     def test_multirun_ablation(self, tiny_root, repo_env):
         """The documented ablation multirun runs every variant, grouped by one tag."""
-        out = self._run(["-m", "+experiment=giwt_ablation", "model.beta=paper,none",
-                         "model.pos_embedding=true,false", "logger.enabled=false"],
+        out = self._run(["-m", "+experiment=giwt_ablation", "model.self_term=paper,root",
+                         "model.beta=paper,learned", "model.pos_embedding=true",
+                         "logger.enabled=false"],
                         tiny_root, repo_env)
         assert out.returncode == 0, out.stderr[-3000:]
         metrics = list((tiny_root / "results" / "runs" / "multirun").rglob("metrics.json"))
