@@ -60,7 +60,9 @@ class GIWTConv(MessagePassing):
     where :math:`\sigma` is ELU by default. Since :math:`\beta(i,i) = 0` while every
     neighbour gets :math:`\alpha + \beta`, node :math:`i` keeps at most
     :math:`1 / (1 + \sum_j \beta(i,j))` of its own term. :obj:`"skip"` adds a learned
-    linear map of the node's own input feature to that output (a residual):
+    linear map of the node's own input feature to that output (a residual, outside
+    :math:`\sigma`, so the node's own view reaches the mapper whatever weight its
+    neighbours get):
 
     .. math::
         h_i^{\mathrm{skip}} = h_i + \mathbf{W}_s f_i.
@@ -81,7 +83,9 @@ class GIWTConv(MessagePassing):
     :math:`\beta_s(i,j) = s \, \beta(i,j)`.
 
     Self loops are added inside the layer (existing ones are removed first), so
-    :math:`\beta(i,i) = 0` holds exactly.
+    :math:`\beta(i,i) = 0` holds exactly. The extra weights of :obj:`"skip"`,
+    :obj:`"root"` and :obj:`"learned"` exist only in those variants, so the default
+    layer has the parameters, initial values and outputs of the literal equations.
 
     Args:
         in_channels (int): Size F of each input feature :math:`f_i`.

@@ -196,8 +196,7 @@ def gap_closed_interval(policy: np.ndarray, left: np.ndarray, astar: np.ndarray,
 
 
 def _per_map_sums(arrays: list[np.ndarray], who: str) -> tuple[np.ndarray, np.ndarray]:
-    """Per-map sums of path lengths (K, M) over the episodes solved by every policy, and
-    their counts (M,)."""
+    """Per-map path-length sums (K, M) and counts (M,) of the episodes all K solved."""
     arrays = [np.asarray(a, dtype=np.float64) for a in arrays]
     shape = arrays[0].shape
     if any(a.shape != shape for a in arrays) or len(shape) not in (1, 2) or shape[0] == 0:
