@@ -183,12 +183,13 @@ class TestBuildModel:
         model = build_model("giwt", encoder_channels=[4, 8, 16], beta="none",
                             pos_embedding=False)
         assert model.encoder.channels == [4, 8, 16]
-        assert str(model.conv) == "GIWTConv(128, 128, beta='none', pos_embedding=False)"
+        assert str(model.conv) == ("GIWTConv(128, 128, beta='none', pos_embedding=False, "
+                                   "self_term='paper')")
         assert build_model("gat", heads=2).conv.heads == 2
 
     def test_unknown_name(self):
         """An unknown name lists the valid ones."""
-        with pytest.raises(ValueError, match="cnn, gat, giwt, sage"):
+        with pytest.raises(ValueError, match="cnn, gat, giwt, giwt_root, giwt_skip, sage"):
             build_model("transformer")
 
     def test_unknown_override(self):
@@ -422,6 +423,10 @@ class TestDemo:
         from giwt.models.__main__ import main
 
         out = main(["--widths", "4", "8", "8"])
-        assert set(out) == set(MODELS) and len(capsys.readouterr().out.splitlines()) == 4
+        from giwt.registry import model_policies
+
+        models = model_policies()  # every registered model, the D11 variants included
+        assert set(out) == set(models)
+        assert len(capsys.readouterr().out.splitlines()) == len(models)
         for probs in out.values():
             np.testing.assert_allclose(np.add(probs["p_left"], probs["p_right"]), 1.0, rtol=1e-6)

@@ -13,6 +13,7 @@ from omegaconf import OmegaConf, open_dict
 from giwt.data.dataset import DatasetMismatchError, dataset_dir
 from giwt.data.generate import generate_scenes, generate_shard, merge_shards
 from giwt.train import CheckpointError, load_checkpoint, train
+from giwt.train.predictions import read_predictions
 
 
 @pytest.fixture(scope="module")
@@ -54,6 +55,9 @@ class TestTrainLoop:
         saved = json.loads((tmp_path / "a" / "metrics.json").read_text())
         assert saved["test_acc"] == m1["test_acc"] and 0.0 <= saved["test_acc"] <= 1.0
         assert (tmp_path / "a" / "confusion.png").stat().st_size > 0
+        preds = read_predictions(tmp_path / "a" / "test_predictions.npz")  # issue 10
+        assert len(preds["correct"]) == saved["test_graphs"]
+        assert preds["correct"].mean() == pytest.approx(saved["test_acc"])
 
     def test_checkpoint_roundtrip_and_mismatch(self, tcfg, tmp_path):
         """A checkpoint reloads to the same outputs; a mismatched config names both."""
@@ -139,9 +143,10 @@ class TestHydraCLI:
         """The documented ablation multirun runs every variant, grouped by one tag (in its
         own sweep directory, so no other test's runs are counted)."""
         sweep = tmp_path / "sweep"
-        out = self._run(["-m", "+experiment=giwt_ablation", "model.beta=paper,none",
-                         "model.pos_embedding=true,false", "logger.enabled=false",
-                         f"hydra.sweep.dir={sweep}"], tiny_root, repo_env)
+        out = self._run(["-m", "+experiment=giwt_ablation", "model.self_term=paper,root",
+                         "model.beta=paper,learned", "model.pos_embedding=true",
+                         "logger.enabled=false", f"hydra.sweep.dir={sweep}"],
+                        tiny_root, repo_env)
         assert out.returncode == 0, out.stderr[-3000:]
         metrics = list(sweep.rglob("metrics.json"))
         assert len(metrics) == 4

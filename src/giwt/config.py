@@ -231,9 +231,9 @@ def _check_data(cfg: DictConfig) -> None:
 
 @section_check("model")
 def _check_model(cfg: DictConfig) -> None:
-    if "beta" in cfg.model:
-        _check(cfg.model.beta in BETA_VARIANTS, "model.beta", cfg.model.beta,
-               f"must be one of {BETA_VARIANTS} (SPEC D9)")
+    from giwt.model_options import validate_model_cfg  # SPEC D9, D11: self_term, beta
+
+    validate_model_cfg(cfg.model)
 
 
 @section_check("trainer")

@@ -33,7 +33,9 @@ POLICY_TABLE: tuple[Policy, ...] = (
     Policy("sage", "GraphSAGE", "#029e73", "model"),     # green
     Policy("gat", "GAT", "#ca9161", "model"),            # brown
     Policy("astar", "A*", "#222222", "oracle"),          # black: the oracle
-    Policy("giwt", "GIWT", "#7b3294", "model"),          # purple: the proposed method
+    Policy("giwt_skip", "GIWT (skip, D11)", "#c2a5cf", "model"),  # light purple: variants
+    Policy("giwt_root", "GIWT (root, D11)", "#a6dba0", "model"),  # light green
+    Policy("giwt", "GIWT (as published)", "#7b3294", "model"),    # purple: the paper's method
 )
 
 

@@ -19,6 +19,8 @@ from giwt.data.store import GraphStore
 from giwt.tracking import mlflow_run
 from giwt.train.allocator import release_cpu_memory, tune_cpu_allocator
 from giwt.train.checkpoint import save_checkpoint
+from giwt.train.predictions import FILE_NAME as PREDICTIONS_FILE
+from giwt.train.predictions import test_predictions, write_predictions
 from giwt.train.runtime import Runtime, resolve_runtime
 from giwt.utils import write_json, write_text
 
@@ -41,10 +43,12 @@ def _as_batcher(store: GraphStore | GraphBatcher, device: torch.device) -> Graph
 @torch.no_grad()
 def evaluate(model: torch.nn.Module, store: GraphStore | GraphBatcher, batch_size: int,
              device: torch.device) -> dict[str, Any]:
-    """Loss, accuracy and the 2 x 2 confusion matrix (rows true, cols predicted), in fp32."""
+    """Loss, accuracy, the 2 x 2 confusion matrix (rows true, cols predicted) and every
+    graph's predicted label in store order, in fp32."""
     model.eval()
     batcher = _as_batcher(store, device)
     loss, correct, cm = 0.0, 0, np.zeros((2, 2), dtype=np.int64)
+    predicted = []
     with torch.autocast(device.type, enabled=False):  # evaluation stays fp32
         for batch in iterate(batcher, batch_size):
             batch = batch.to(device, non_blocking=True)
@@ -53,8 +57,10 @@ def evaluate(model: torch.nn.Module, store: GraphStore | GraphBatcher, batch_siz
             pred = logits.argmax(1)
             correct += int((pred == batch.y).sum())
             np.add.at(cm, (batch.y.cpu().numpy(), pred.cpu().numpy()), 1)
+            predicted.append(pred.cpu().numpy())
     n = max(len(batcher), 1)
-    return {"loss": loss / n, "acc": correct / n, "confusion": cm.tolist()}
+    return {"loss": loss / n, "acc": correct / n, "confusion": cm.tolist(),
+            "predicted": np.concatenate(predicted) if predicted else np.zeros(0, np.int64)}
 
 
 def train_step(model: torch.nn.Module, opt: torch.optim.Optimizer, batch, rt: Runtime
@@ -180,6 +186,8 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
         meta["data_attrs"] = splits["train"].store.attrs
         run_dir.mkdir(parents=True, exist_ok=True)
         save_checkpoint(run_dir / "checkpoint.pt", model, model_cfg, meta)
+        write_predictions(run_dir / PREDICTIONS_FILE,  # per-graph, for the bootstraps
+                          test_predictions(te["predicted"], splits["test"].store))
         write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
         _confusion_figure(te["confusion"], run_dir / "confusion.png",
                           f"{run_name} test acc {te['acc']:.3f}")
