@@ -6,3 +6,27 @@ experiments:               # one experiment per stage
   train: giwt-train
   eval: giwt-eval
   fov: giwt-fov
+# What `mlflow ui` shows (README "Comparing runs in MLflow"); giwt.tracking.init_store writes
+# these as experiment tags.
+ui:
+  # experiment tag mlflow.experimentKind: MLflow 3.18's name for model training (its JS bundle,
+  # ExperimentKind.CUSTOM_MODEL_DEVELOPMENT); the other kind is genai_development
+  experiment_kind: custom_model_development
+  # model keys that make a variant: runs equal in dataset, model, these keys and r_fov, and
+  # different only in seed, share one `cell` tag (one Table I cell)
+  variant_keys: [self_term, beta, pos_embedding]
+  # a saved runs-table view per stage (listed under "Views", opened by ?viewStateShareKey=<key>):
+  # runs grouped by these tags with the mean of each metric, these tag and metric columns
+  views:
+    train:
+      name: Table I cells (mean over seeds)
+      group_by: [cell]
+      tags: [dataset, model, variant, seed]
+      metrics: [test_acc, best_val_acc]
+      order_by: test_acc
+    fov:
+      name: FOV sweep cells (mean over seeds)
+      group_by: [cell]
+      tags: [dataset, model, variant, r_fov, seed]
+      metrics: [test_acc, best_val_acc]
+      order_by: test_acc

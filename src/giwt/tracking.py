@@ -1,15 +1,21 @@
 """MLflow helpers every stage uses (SPEC 7, 10): one local SQLite store, an experiment per stage.
 
 The store is created once by :func:`init_store` (Snakemake's ``mlflow_init`` rule) before
-parallel jobs start, because several processes creating a fresh SQLite store race.
+parallel jobs start, because several processes creating a fresh SQLite store race. The
+experiments carry the tags that make ``mlflow ui`` open them as model training with a saved
+runs-table view (``logger.ui``); training runs log their splits as dataset inputs.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import os
 import subprocess
+import time
+import warnings
+import zipfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -17,6 +23,13 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 log = logging.getLogger(__name__)
+
+#: Experiment tag the MLflow UI reads for an experiment's kind (value: ``logger.ui.experiment_kind``).
+KIND_TAG = "mlflow.experimentKind"
+#: Prefix of the experiment tags holding saved runs-table views (MLflow 3.18 JS bundle).
+VIEW_TAG_PREFIX = "mlflow.sharedViewState."
+#: The split files every training run logs as dataset inputs, by MLflow input context.
+SPLIT_CONTEXTS = ("train", "val", "test")
 
 
 def _mlflow():
@@ -40,21 +53,152 @@ def artifact_root(cfg: DictConfig) -> str:
 
 
 def init_store(cfg: DictConfig) -> list[str]:
-    """Create the store and one experiment per stage; idempotent. Returns experiment ids."""
+    """Create the store and one experiment per stage with its UI tags; idempotent (an
+    existing experiment gets missing or changed UI tags). Returns experiment ids."""
     mlflow = _mlflow()
     store_path(cfg).parent.mkdir(parents=True, exist_ok=True)
     mlflow.set_tracking_uri(cfg.logger.tracking_uri)
     client = mlflow.MlflowClient()
     ids = []
     for stage, name in cfg.logger.experiments.items():
+        tags = experiment_tags(cfg, stage)
         exp = client.get_experiment_by_name(name)
         if exp is None:
             ids.append(client.create_experiment(
-                name, artifact_location=f"{artifact_root(cfg)}/{stage}",
-                tags={"stage": stage}))
-        else:
-            ids.append(exp.experiment_id)
+                name, artifact_location=f"{artifact_root(cfg)}/{stage}", tags=tags))
+            continue
+        ids.append(exp.experiment_id)
+        for key, value in tags.items():
+            if not _same_tag(exp.tags.get(key), value):
+                client.set_experiment_tag(exp.experiment_id, key, value)
     return ids
+
+
+def experiment_tags(cfg: DictConfig, stage: str) -> dict[str, str]:
+    """Tags of a stage's experiment: the stage, the UI's experiment kind (model training, so
+    ``mlflow ui`` opens the runs table, not the GenAI trace page) and the stage's saved view."""
+    ui = cfg.logger.ui
+    tags = {"stage": stage, KIND_TAG: str(ui.experiment_kind)}
+    if stage in ui.views:
+        tags[VIEW_TAG_PREFIX + view_key(stage)] = json.dumps({
+            "name": str(ui.views[stage].name), "createdAt": int(time.time() * 1000),
+            "state": json.dumps(view_state(ui.views[stage]), sort_keys=True)})
+    return tags
+
+
+def view_key(stage: str) -> str:
+    """Key of a stage's saved view (``?viewStateShareKey=<key>`` in a UI link)."""
+    return f"giwt-{stage}"
+
+
+def view_state(view: Mapping | DictConfig) -> dict[str, Any]:
+    """Runs-table state of a saved view, as MLflow 3.18's UI stores it: columns
+    (``<type>.`<key>```), the sort, and grouping by tags with the mean of each metric."""
+    unknown = set(view) - {"name", "group_by", "tags", "metrics", "order_by"}
+    if unknown:
+        raise ValueError(f"logger.ui.views: unknown field(s) {sorted(unknown)}")
+    columns = ["attributes.`Dataset`"] + [f"tags.`{t}`" for t in view.tags] + [
+        f"metrics.`{m}`" for m in view.metrics]
+    return {
+        "selectedColumns": columns,
+        "orderByKey": f"metrics.`{view.order_by}`",
+        "orderByAsc": False,
+        "groupBy": {"aggregateFunction": "average",
+                    "groupByKeys": [{"mode": "tag", "groupByData": str(t)} for t in view.group_by]},
+    }
+
+
+def _same_tag(old: str | None, new: str) -> bool:
+    """Equal tag values; a saved view compares by name and state, not by its timestamp."""
+    if old is None or not new.startswith("{"):
+        return old == new
+    try:
+        a, b = json.loads(old), json.loads(new)
+    except ValueError:
+        return False
+    return isinstance(a, dict) and all(a.get(k) == b.get(k) for k in ("name", "state"))
+
+
+def runs_url(base_url: str, experiment_id: str, stage: str, cfg: DictConfig) -> str:
+    """A UI link to an experiment's runs table in the model-training workflow, with the
+    stage's saved view when it has one. MLflow 3.18 picks the GenAI or model-training
+    navigation from the browser's ``workflowType`` (URL, else local storage, else GenAI)."""
+    url = f"{base_url.rstrip('/')}/#/experiments/{experiment_id}/runs?workflowType=machine_learning"
+    if stage in cfg.logger.ui.views:
+        url += f"&viewStateShareKey={view_key(stage)}"
+    return url
+
+
+def cell_tags(cfg: DictConfig) -> dict[str, str]:
+    """``variant`` and ``cell`` tags of a training run: the seeds of one (dataset, model,
+    variant, r_fov) share ``cell``, so the UI's Group by cell gives Table I's means.
+
+    The variant lists the ``logger.ui.variant_keys`` that the model's network takes
+    (``default`` for none, e.g. the CNN, which ignores GIWT's keys)."""
+    from hydra.utils import get_class
+
+    from giwt.config import fov_tag
+    from giwt.models.build import _constructor_params
+
+    accepted = _constructor_params(get_class(cfg.model._target_))
+    parts = []
+    for key in cfg.logger.ui.variant_keys:
+        if key in accepted and key in cfg.model:
+            value = cfg.model[key]
+            parts.append(f"{key}={str(value).lower() if isinstance(value, bool) else value}")
+    variant = ",".join(parts) or "default"
+    cell = f"{cfg.data.name}/{cfg.model.name}/{variant}/{fov_tag(cfg.sensor.r_fov)}"
+    return {"variant": variant, "cell": cell}
+
+
+def split_files(cfg: DictConfig) -> dict[str, list[Path]]:
+    """The store files of each split of the pooled datasets ``cfg.data.datasets``."""
+    from giwt.data.dataset import dataset_dir
+
+    return {split: [dataset_dir(cfg, name) / f"{split}.npz" for name in cfg.data.datasets]
+            for split in SPLIT_CONTEXTS}
+
+
+def split_dataset(path: str | os.PathLike, name: str) -> Any:
+    """An MLflow dataset for one split file, from its metadata only: the digest hashes the
+    zip members' CRC-32s and sizes (np.savez stores them), the profile counts graphs and
+    nodes from ``node_ptr``; the maps are never read."""
+    import hashlib
+
+    import numpy as np
+    from mlflow.data.dataset_source_registry import resolve_dataset_source
+    from mlflow.data.meta_dataset import MetaDataset
+
+    path = Path(path).resolve()
+    with zipfile.ZipFile(path) as zf:
+        members = sorted((i.filename, i.CRC, i.file_size) for i in zf.infolist())
+    digest = hashlib.sha256(json.dumps(members).encode()).hexdigest()[:16]
+    with np.load(path) as z:
+        ptr = z["node_ptr"]
+    profile = {"graphs": int(len(ptr) - 1), "nodes": int(ptr[-1]) if len(ptr) else 0}
+    with warnings.catch_warnings():  # 3.18 registers the local source twice and warns
+        warnings.simplefilter("ignore", UserWarning)
+        source = resolve_dataset_source(str(path))
+
+    class SplitDataset(MetaDataset):
+        @property
+        def profile(self) -> dict:
+            return profile
+
+        def to_dict(self) -> dict[str, str]:
+            return {**super().to_dict(), "profile": json.dumps(profile)}
+
+    return SplitDataset(source, name=name, digest=digest)
+
+
+def log_split_inputs(mlflow: Any, cfg: DictConfig) -> None:
+    """Log every split file of the run's datasets as an input with context train/val/test."""
+    from giwt.config import fov_tag
+
+    for split, files in split_files(cfg).items():
+        for name, path in zip(cfg.data.datasets, files):
+            ds = split_dataset(path, f"{name}/{fov_tag(cfg.sensor.r_fov)}/{split}")
+            mlflow.log_input(ds, context=split)
 
 
 def flatten(d: Mapping | DictConfig, prefix: str = "") -> dict[str, Any]:

@@ -17,7 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 from giwt.config import ConfigError, seed_everything
 from giwt.data.dataset import load_split
 from giwt.data.store import GraphStore
-from giwt.tracking import mlflow_run
+from giwt.tracking import cell_tags, log_split_inputs, mlflow_run
 from giwt.train.checkpoint import save_checkpoint
 from giwt.utils import write_json, write_text
 
@@ -125,7 +125,10 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
     history, best, best_state, best_epoch, stale = [], -1.0, None, -1, 0
     stage = str(cfg.trainer.get("experiment", "train"))
     tags["r_fov"] = float(cfg.sensor.r_fov)
+    tags.update(cell_tags(cfg))  # seeds of one Table I cell share `cell` (UI Group by)
     with mlflow_run(cfg, stage, run_name, params=cfg, tags=tags) as mlflow:
+        if mlflow is not None:
+            log_split_inputs(mlflow, cfg)
         for epoch in range(int(cfg.trainer.max_epochs)):
             tr = _train_epoch(model, splits["train"], opt, bs, device, rng)
             va = evaluate(model, splits["val"], bs, device)
