@@ -216,3 +216,22 @@ def test_ui_opens_runs_view(trained, tmp_path):
     assert "Send your first trace" not in page
     assert "ds4/giwt/" in page and "test_acc" in page
     assert (tmp_path / "project.png").stat().st_size > 10_000
+
+
+def test_launcher_links(tmp_path, capsys):
+    """`python -m giwt.tracking_ui --links` prints, per experiment, the link to its runs table
+    in the model-training view (the train one with its saved view); the server binds locally."""
+    from giwt.tracking_ui import main, server_command
+
+    over = ["profile=tiny", f"paths.root_dir={tmp_path}"]
+    assert main(["--links", *over]) == 0
+    lines = dict(line.split() for line in capsys.readouterr().out.splitlines())
+    cfg = compose_cfg(over)
+    exp = _client(cfg).get_experiment_by_name("giwt-train")
+    assert lines["giwt-train"] == (
+        f"http://127.0.0.1:5000/#/experiments/{exp.experiment_id}/runs"
+        "?workflowType=machine_learning&viewStateShareKey=giwt-train")
+    assert set(lines) == set(cfg.logger.experiments.values())
+    cmd = server_command(cfg)
+    assert cmd[cmd.index("--host") + 1] == "127.0.0.1"
+    assert main(["--links", "profile=nope"]) == 2

@@ -9,6 +9,8 @@ experiments:               # one experiment per stage
 # What `mlflow ui` shows (README "Comparing runs in MLflow"); giwt.tracking.init_store writes
 # these as experiment tags.
 ui:
+  host: 127.0.0.1          # python -m giwt.tracking_ui serves the store here (local only)
+  port: 5000
   # experiment tag mlflow.experimentKind: MLflow 3.18's name for model training (its JS bundle,
   # ExperimentKind.CUSTOM_MODEL_DEVELOPMENT); the other kind is genai_development
   experiment_kind: custom_model_development
