@@ -192,12 +192,24 @@ class TestTrainingRun:
         mean = statistics.fmean(r.data.metrics["test_acc"] for r in found)
         assert mean == pytest.approx(statistics.fmean(runs[k]["test_acc"] for k in ("s0", "s1")))
 
-    def test_models_without_variant_keys(self):
-        """The CNN ignores GIWT's keys, so its variant is `default`; the radius is in the cell."""
+    def test_variant_keys(self):
+        """Model keys count only where the network takes them (the CNN and SAGE ignore GIWT's);
+        other listed keys count where the config has them; the radius is in the cell."""
+        giwt_keys = {"self_term", "beta", "pos_embedding"}
         cfg = compose_cfg(["profile=tiny", "model=cnn", "data=ds2", "sensor.r_fov=1.5"])
-        assert cell_tags(cfg) == {"variant": "default", "cell": "ds2/cnn/default/r1.5"}
+        tags = cell_tags(cfg)
+        assert tags["cell"] == f"ds2/cnn/{tags['variant']}/r1.5"
         sage = cell_tags(compose_cfg(["profile=tiny", "model=sage", "model.beta=none"]))
-        assert sage["variant"] == "default"
+        for variant in (tags["variant"], sage["variant"]):
+            assert variant == "default" or not giwt_keys & {
+                p.split("=")[0] for p in variant.split(",")}
+        with open_dict(cfg):
+            cfg.logger.ui.variant_keys = ["model.beta", "data.extra"]
+            cfg.data.extra = "x"
+        assert cell_tags(cfg)["variant"] == "extra=x"
+        with open_dict(cfg):
+            del cfg.data.extra
+        assert cell_tags(cfg)["variant"] == "default"
 
 
 @pytest.mark.slow

@@ -14,9 +14,11 @@ ui:
   # experiment tag mlflow.experimentKind: MLflow 3.18's name for model training (its JS bundle,
   # ExperimentKind.CUSTOM_MODEL_DEVELOPMENT); the other kind is genai_development
   experiment_kind: custom_model_development
-  # model keys that make a variant: runs equal in dataset, model, these keys and r_fov, and
+  # config keys that make a variant (model.* ones only where the network takes them; keys
+  # a config lacks are skipped): runs equal in dataset, model, these values and r_fov, and
   # different only in seed, share one `cell` tag (one Table I cell)
-  variant_keys: [self_term, beta, pos_embedding]
+  variant_keys: [model.self_term, model.beta, model.pos_embedding, data.keypoints,
+                 data.dagger_rounds]
   # a saved runs-table view per stage (listed under "Views", opened by ?viewStateShareKey=<key>):
   # runs grouped by these tags with the mean of each metric, these tag and metric columns
   views:

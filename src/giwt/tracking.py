@@ -133,8 +133,9 @@ def cell_tags(cfg: DictConfig) -> dict[str, str]:
     """``variant`` and ``cell`` tags of a training run: the seeds of one (dataset, model,
     variant, r_fov) share ``cell``, so the UI's Group by cell gives Table I's means.
 
-    The variant lists the ``logger.ui.variant_keys`` that the model's network takes
-    (``default`` for none, e.g. the CNN, which ignores GIWT's keys)."""
+    The variant lists the values of ``logger.ui.variant_keys`` (dotted config keys) that the
+    config has, leaving out ``model.*`` keys the network does not take (the CNN ignores
+    GIWT's); ``default`` when none is left."""
     from hydra.utils import get_class
 
     from giwt.config import fov_tag
@@ -143,9 +144,11 @@ def cell_tags(cfg: DictConfig) -> dict[str, str]:
     accepted = _constructor_params(get_class(cfg.model._target_))
     parts = []
     for key in cfg.logger.ui.variant_keys:
-        if key in accepted and key in cfg.model:
-            value = cfg.model[key]
-            parts.append(f"{key}={str(value).lower() if isinstance(value, bool) else value}")
+        section, _, name = str(key).rpartition(".")
+        value = OmegaConf.select(cfg, str(key))
+        if value is None or (section == "model" and name not in accepted):
+            continue
+        parts.append(f"{name}={str(value).lower() if isinstance(value, bool) else value}")
     variant = ",".join(parts) or "default"
     cell = f"{cfg.data.name}/{cfg.model.name}/{variant}/{fov_tag(cfg.sensor.r_fov)}"
     return {"variant": variant, "cell": cell}
