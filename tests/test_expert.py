@@ -80,7 +80,7 @@ def random_grid(rng, h, w, density, blocks=0):
 
 def cast(scene: Scene, x, y, yaw, beams=360, r_max=2.5):
     """Exact analytic lidar for the tests: ray/box slabs and ray/circle roots, walls in."""
-    boxes, circles = scene.geometry()
+    boxes, circles = scene.geometry(wall_thickness=float(CFG.world.wall_thickness))
     ang = yaw - math.pi + 2 * math.pi * np.arange(beams) / beams
     out = np.full(beams, np.inf)
     for k, a in enumerate(ang):

@@ -13,13 +13,14 @@ from giwt.world import Box, Scene, generate_scene
 
 ROBOT = (10.0, 10.0)  # [m]
 HALF = 50  # centre pixel of a 101 x 101 map
+WALLS = float(default_cfg().world.wall_thickness)  # [m] world.wall_thickness
 #: A wall 1 m east of the robot: its west face is the line x = 11.0.
 WALL = Scene(obstacles=[Box((11.1, 10.0), (0.2, 10.0), 0.0)])
 
 
 def wall_scan(yaw: float = 0.0) -> np.ndarray:
     """The fast lidar's scan of WALL from ROBOT at heading yaw."""
-    with make_lidar(WALL, "fast", 360, 2.5, 0.2) as lidar:
+    with make_lidar(WALL, "fast", 360, 2.5, 0.2, wall_thickness=WALLS) as lidar:
         return lidar.scan(*ROBOT, yaw)
 
 
@@ -76,7 +77,7 @@ class TestFrames:
         scene = generate_scene("C", "I", 4, default_cfg())
         (x, y, _), = random_free_poses(scene, 1, 3, 0.2)
         inc = 2 * math.pi / 360
-        with make_lidar(scene, "fast", 360, 2.5, 0.2) as lidar:
+        with make_lidar(scene, "fast", 360, 2.5, 0.2, wall_thickness=WALLS) as lidar:
             r0, r1 = lidar.scan(x, y, 0.0), lidar.scan(x, y, m * inc)
         np.testing.assert_allclose(r1, np.roll(r0, -m), atol=1e-9)  # the same world rays
         a = local_map(r0, 0.0, frame_yaw, 2.5, 101, 0.05)
@@ -109,7 +110,7 @@ class TestBatched:
         """Several robots, one shared goal frame, and per-map frames."""
         scene = generate_scene("A", "II", 2, default_cfg())
         poses = random_free_poses(scene, 4, 0, 0.2)
-        with make_lidar(scene, "fast", 360, 2.5, 0.2) as lidar:
+        with make_lidar(scene, "fast", 360, 2.5, 0.2, wall_thickness=WALLS) as lidar:
             scans = lidar.scan_many(poses)
         batch = local_maps(scans, poses[:, 2], 0.3, 2.5, 101, 0.05)
         assert batch.shape == (4, 2, 101, 101) and batch.dtype == np.uint8

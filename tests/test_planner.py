@@ -402,7 +402,8 @@ class TestModelPolicy:
         pol = make_policy("giwt", scene, checkpoints["giwt"], cfg=cfg)
         poses = np.array([[*r.start, r.yaw] for r in scene.robots])
         scans = lidar_from_cfg(scene, cfg, backend="fast").scan_many(poses)
-        adj = comm_neighbours(poses[:, :2], scene.geometry(), cfg.comm.r_com)
+        geometry = scene.geometry(wall_thickness=float(cfg.world.wall_thickness))
+        adj = comm_neighbours(poses[:, :2], geometry, cfg.comm.r_com)
         goals = np.array([r.goal for r in scene.robots])
         world = WorldSnapshot(poses[:, :2], poses[:, 2], scans, adj, goals)
         ctxs = [DecisionContext(i, 0.0, poses[i], scans[i], 0.0, None,

@@ -38,6 +38,7 @@ from giwt.world import Box, Cylinder, Scene, generate_scene
 TOL = {"fast": 1e-9, "pybullet": 1e-3}
 TOL_CIRCLE = {"fast": 1e-9, "pybullet": 1e-2}
 ROBOT = (10.0, 10.0)  # [m] far (> r_fov) from the boundary walls
+WALLS = float(default_cfg().world.wall_thickness)  # [m] world.wall_thickness
 
 
 def world_angles(yaw: float, beams: int) -> np.ndarray:
@@ -100,7 +101,8 @@ class TestExactCasts:
     def test_shape_ranges(self, backend, shape, yaw):
         """Every beam of a scan matches the analytic range, +inf where it misses."""
         obstacle, expected = SHAPES[shape]
-        with make_lidar(Scene(obstacles=[obstacle]), backend, 360, 2.5, 0.2) as lidar:
+        with make_lidar(Scene(obstacles=[obstacle]), backend, 360, 2.5, 0.2,
+                        wall_thickness=WALLS) as lidar:
             got = lidar.scan(*ROBOT, yaw)
         want = expected(world_angles(yaw, 360))
         assert np.isfinite(want).sum() > 10 and np.isinf(want).sum() > 200
@@ -109,14 +111,14 @@ class TestExactCasts:
     def test_range_limit(self, backend):
         """A face 2.6 m away is out of a 2.5 m lidar's range and in a 3 m one's."""
         scene = Scene(obstacles=[Box((13.1, 10.0), (1.0, 2.0), 0.0)])
-        with make_lidar(scene, backend, 360, 2.5, 0.2) as short:
+        with make_lidar(scene, backend, 360, 2.5, 0.2, wall_thickness=WALLS) as short:
             assert np.isinf(short.scan(*ROBOT, 0.0)).all()
-        with make_lidar(scene, backend, 360, 3.0, 0.2) as long:
+        with make_lidar(scene, backend, 360, 3.0, 0.2, wall_thickness=WALLS) as long:
             assert long.scan(*ROBOT, math.pi)[0] == pytest.approx(2.6, abs=TOL[backend])
 
     def test_walls(self, backend):
         """The boundary walls' inner faces lie on the map edges (SPEC 1)."""
-        with make_lidar(Scene(), backend, 360, 2.5, 0.2) as lidar:
+        with make_lidar(Scene(), backend, 360, 2.5, 0.2, wall_thickness=WALLS) as lidar:
             ranges = lidar.scan(1.0, 0.5, 0.0)  # beam 90 points at -pi/2, beam 180 at 0
         assert ranges[90] == pytest.approx(0.5, abs=TOL[backend])
         assert ranges[0] == pytest.approx(1.0, abs=TOL[backend])  # beam 0 points at -pi
@@ -124,7 +126,8 @@ class TestExactCasts:
 
     def test_cast_rays(self):
         """cast_rays: per-ray origins and angles, optional maximum range."""
-        geometry = Scene(obstacles=[SHAPES["circle"][0]]).geometry(walls=False)
+        geometry = Scene(obstacles=[SHAPES["circle"][0]]).geometry(walls=False,
+                                                                   wall_thickness=WALLS)
         a = np.linspace(-0.3, 0.3, 61)
         got = cast_rays(geometry, np.tile(ROBOT, (61, 1)), a)
         close_match(got, expected_circle(a), 1e-12)
@@ -143,7 +146,7 @@ class TestBeamConvention:
 
     def test_attributes(self):
         """angle_min, angle_increment, range_max as in sensor_msgs/LaserScan."""
-        with make_lidar(Scene(), "fast", 90, 2.0, 0.2) as lidar:
+        with make_lidar(Scene(), "fast", 90, 2.0, 0.2, wall_thickness=WALLS) as lidar:
             assert lidar.beams == 90 and lidar.r_fov == 2.0 and lidar.range_max == 2.0
             assert lidar.angle_min == -math.pi
             assert lidar.angle_increment == pytest.approx(2 * math.pi / 90)
@@ -154,7 +157,8 @@ class TestBeamConvention:
         yaw, beams, d, r = 0.7, 360, 1.5, 0.005
         a = yaw - math.pi + 2 * math.pi * k / beams
         disc = Cylinder((ROBOT[0] + d * math.cos(a), ROBOT[1] + d * math.sin(a)), r)
-        with make_lidar(Scene(obstacles=[disc]), backend, beams, 2.5, 0.2) as lidar:
+        with make_lidar(Scene(obstacles=[disc]), backend, beams, 2.5, 0.2,
+                        wall_thickness=WALLS) as lidar:
             ranges = lidar.scan(*ROBOT, yaw)
         assert np.flatnonzero(np.isfinite(ranges)).tolist() == [k]
         assert ranges[k] == pytest.approx(d - r, abs=TOL_CIRCLE[backend])
@@ -170,7 +174,7 @@ class TestBatching:
         poses = np.tile([*ROBOT, 0.0], (n, 1))
         want = expected_axis_box(world_angles(0.0, 360))
         scene = Scene(obstacles=[SHAPES["axis_box"][0]])
-        with make_lidar(scene, "pybullet", 360, 2.5, 0.2) as lidar:
+        with make_lidar(scene, "pybullet", 360, 2.5, 0.2, wall_thickness=WALLS) as lidar:
             got = lidar.scan_many(poses)
         assert got.shape == (n, 360)
         for row in got:
@@ -180,14 +184,14 @@ class TestBatching:
         """Row i of scan_many is scan(pose i)."""
         scene = generate_scene("C", "I", 3, default_cfg())
         poses = random_free_poses(scene, 5, 1, 0.2)
-        with make_lidar(scene, backend, 64, 2.5, 0.2) as lidar:
+        with make_lidar(scene, backend, 64, 2.5, 0.2, wall_thickness=WALLS) as lidar:
             many = lidar.scan_many(poses)
             for pose, row in zip(poses, many):
                 np.testing.assert_array_equal(lidar.scan(*pose), row)
 
     def test_extra_circles(self, backend):
         """Extra discs are drawn for one call; a disc holding the pose is ignored."""
-        with make_lidar(Scene(), backend, 360, 2.5, 0.2) as lidar:
+        with make_lidar(Scene(), backend, 360, 2.5, 0.2, wall_thickness=WALLS) as lidar:
             extra = [[*ROBOT, 0.2], [11.0, 10.0, 0.2]]  # the robot itself, one teammate
             ranges = lidar.scan_many([[*ROBOT, 0.0]], extra_circles=extra)[0]
             assert ranges[180] == pytest.approx(0.8, abs=TOL_CIRCLE[backend])
@@ -197,7 +201,7 @@ class TestBatching:
     def test_scan_team_d4(self, cfg, backend):
         """SPEC D4: teammates appear in the scans only with robots_in_scan."""
         poses = np.array([[*ROBOT, 0.0], [11.0, 10.0, math.pi]])
-        with make_lidar(Scene(), backend, 360, 2.5, 0.2) as lidar:
+        with make_lidar(Scene(), backend, 360, 2.5, 0.2, wall_thickness=WALLS) as lidar:
             hidden = scan_team(lidar, poses, 0.2, robots_in_scan=False)
             shown = scan_team(lidar, poses, 0.2, robots_in_scan=True)
             default = scan_team(lidar, poses, cfg.robot.radius, cfg.sensor.robots_in_scan)
@@ -208,7 +212,7 @@ class TestBatching:
 
     def test_bad_poses(self):
         """Poses of the wrong shape are refused."""
-        with make_lidar(Scene(), "fast", 8, 2.5, 0.2) as lidar:
+        with make_lidar(Scene(), "fast", 8, 2.5, 0.2, wall_thickness=WALLS) as lidar:
             with pytest.raises(ValueError, match="poses"):
                 lidar.scan_many(np.zeros((3, 2)))
 
@@ -221,8 +225,8 @@ class TestBackendsAgree:
         """Random free poses on generated scenes of each map type."""
         scene = generate_scene(map_type, "I", 11, default_cfg())
         poses = random_free_poses(scene, 60, 2, 0.2)
-        with make_lidar(scene, "fast", 360, 2.5, 0.2) as f, \
-                make_lidar(scene, "pybullet", 360, 2.5, 0.2) as b:
+        with make_lidar(scene, "fast", 360, 2.5, 0.2, wall_thickness=WALLS) as f, \
+                make_lidar(scene, "pybullet", 360, 2.5, 0.2, wall_thickness=WALLS) as b:
             rf, rb = f.scan_many(poses), b.scan_many(poses)
         both_inf = np.isinf(rf) & np.isinf(rb)
         both_hit = np.isfinite(rf) & np.isfinite(rb)
@@ -241,10 +245,13 @@ class TestFactory:
         ({"r_fov": 0.0}, "r_fov=0.0"),
         ({"r_fov": -1.0}, "r_fov=-1.0"),
         ({"height": 1.5}, "height=1.5"),
+        ({"wall_thickness": 0.0}, "wall_thickness=0.0"),
+        ({"wall_thickness": None}, "needs wall_thickness"),
     ])
     def test_bad_arguments(self, kwargs, field):
         """Bad values raise ValueError naming the field and value."""
-        good = {"backend": "fast", "beams": 360, "r_fov": 2.5, "height": 0.2}
+        good = {"backend": "fast", "beams": 360, "r_fov": 2.5, "height": 0.2,
+                "wall_thickness": WALLS}
         with pytest.raises(ValueError, match=field):
             make_lidar(Scene(), **{**good, **kwargs})
 
@@ -256,6 +263,26 @@ class TestFactory:
         with lidar_from_cfg(Scene(), cfg, backend="pybullet") as lidar:
             assert type(lidar) is BACKENDS["pybullet"] and lidar.beams == cfg.sensor.beams
 
+    @pytest.mark.parametrize("t", [0.2, 0.5])
+    def test_from_config_wall_thickness(self, cfg, backend, t):
+        """world.wall_thickness is live: the outer west wall face x = -t is 1 - t m ahead.
+
+        The pose is 1 m west of the map facing east; beam beams/2 points straight ahead.
+        """
+        cfg.world.wall_thickness = t
+        with lidar_from_cfg(Scene(), cfg, backend=backend) as lidar:
+            assert lidar.scan(-1.0, 10.0, 0.0)[lidar.beams // 2] == pytest.approx(
+                1.0 - t, abs=TOL[backend])
+
+    def test_tuple_takes_no_thickness(self):
+        """A geometry tuple has its walls built: a wall_thickness beside it is refused."""
+        geometry = Scene().geometry(wall_thickness=WALLS)
+        with pytest.raises(ValueError, match="wall_thickness=0.5"):
+            make_lidar(geometry, "fast", 360, 2.5, 0.2, wall_thickness=0.5)
+        with make_lidar(geometry, "fast", 360, 2.5, 0.2) as a, \
+                make_lidar(Scene(), "fast", 360, 2.5, 0.2, wall_thickness=WALLS) as b:
+            np.testing.assert_array_equal(a.scan(-1.0, 10.0, 0.0), b.scan(-1.0, 10.0, 0.0))
+
     def test_registry_names_the_backends(self):
         """Every registered class reports its own registry name."""
         assert {name: cls.backend for name, cls in BACKENDS.items()} == {
@@ -263,8 +290,9 @@ class TestFactory:
 
     def test_two_clients_and_close(self):
         """Two pybullet lidars keep their own scenes; close() and GC disconnect them."""
-        a = make_lidar(Scene(obstacles=[SHAPES["axis_box"][0]]), "pybullet", 360, 2.5, 0.2)
-        b = make_lidar(Scene(), "pybullet", 360, 2.5, 0.2)
+        a = make_lidar(Scene(obstacles=[SHAPES["axis_box"][0]]), "pybullet", 360, 2.5, 0.2,
+                       wall_thickness=WALLS)
+        b = make_lidar(Scene(), "pybullet", 360, 2.5, 0.2, wall_thickness=WALLS)
         assert a.client != b.client
         assert a.scan(*ROBOT, 0.0)[180] == pytest.approx(1.5, abs=1e-6)
         assert np.isinf(b.scan(*ROBOT, 0.0)).all()
@@ -282,7 +310,8 @@ class TestLineOfSight:
     """Segments blocked or not by obstacles and walls."""
 
     GEOMETRY = Scene(obstacles=[Box((10.0, 10.0), (1.0, 1.0), 0.0),
-                                Cylinder((14.0, 10.0), 0.5)]).geometry()
+                                Cylinder((14.0, 10.0), 0.5)]).geometry(
+                                    wall_thickness=WALLS)
 
     @pytest.mark.parametrize("p_, q, visible", [
         ((8.0, 10.0), (12.0, 10.0), False),  # through the box
@@ -329,7 +358,7 @@ class TestCommNeighbours:
         """Over random robots: symmetric, no self loops, links only below r_com and in sight."""
         scene = generate_scene("C", "II", 5, default_cfg())
         pos = np.array([r.start for r in scene.robots])
-        geometry = scene.geometry()
+        geometry = scene.geometry(wall_thickness=WALLS)
         for r_com in (1.5, 2.5, 4.0):
             adj = comm_neighbours(pos, geometry, r_com)
             d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)

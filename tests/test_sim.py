@@ -85,6 +85,24 @@ class TestCollisionChecks:
         assert sim.collisions == 1 and sim.events[0][1] == "obstacle"
 
 
+class TestWallThickness:
+    """world.wall_thickness is live in the simulator's walls and its lidar."""
+
+    @pytest.mark.parametrize("t", [0.2, 0.5])
+    def test_walls_follow_cfg(self, cfg, t):
+        """The sim's wall boxes are t thick, and its lidar sees their outer face.
+
+        From 1 m west of the map facing east, the forward beam meets x = -t at 1 - t m.
+        """
+        cfg.world.wall_thickness = t
+        sim = MultiRobotSim(open_scene(robot((-1.0, 10.0), (5.0, 10.0), yaw=0.0)), cfg)
+        boxes = sim.geometry[0]
+        assert sorted(float(min(b[2], b[3])) for b in boxes) == [t] * 4
+        west = boxes[np.argmin(boxes[:, 0])]
+        assert west[0] - west[2] / 2 == pytest.approx(-t)
+        assert sim.scan()[0, cfg.sensor.beams // 2] == pytest.approx(1.0 - t, abs=1e-9)
+
+
 class TestEpisode:
     """run_episode: result structure, tasks, determinism."""
 

@@ -200,4 +200,12 @@ class TestConfigOnly:
         left = boxes[np.argmin(boxes[:, 0])]
         assert left[0] + left[2] / 2 == pytest.approx(0.0)  # inner face on x = 0
         conf_boxes, _ = Scene().geometry(wall_thickness=CFG.world.wall_thickness)
-        assert np.allclose(conf_boxes, Scene().geometry()[0])  # unwired callers: same walls
+        assert sorted(float(min(b[2], b[3])) for b in conf_boxes) == [CFG.world.wall_thickness] * 4
+
+    def test_wall_thickness_is_required(self):
+        """No caller falls back to a copy of the conf value; a bad thickness is named."""
+        with pytest.raises(TypeError, match="wall_thickness"):
+            Scene().geometry()
+        for bad in (0.0, -0.2, float("nan"), None, True):
+            with pytest.raises(ValueError, match="world.wall_thickness"):
+                Scene().geometry(wall_thickness=bad)

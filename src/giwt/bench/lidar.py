@@ -39,8 +39,8 @@ def benchmark_lidar(scene: Any, cfg: Any, n_poses: int = 2000, beams: int = 360,
 
     Args:
         scene: the scene to scan (walls included).
-        cfg: config of the lidar (``sensor.r_fov``, ``sensor.height``) and of the poses'
-            clearance (``robot.radius``).
+        cfg: config of the lidar (``sensor.r_fov``, ``sensor.height``, the walls'
+            ``world.wall_thickness``) and of the poses' clearance (``robot.radius``).
         n_poses: number of random free poses.
         beams: beams per scan.
         seed: seed of the poses.
@@ -55,8 +55,9 @@ def benchmark_lidar(scene: Any, cfg: Any, n_poses: int = 2000, beams: int = 360,
     poses = random_free_poses(scene, n_poses, seed, float(cfg.robot.radius))
     rays = n_poses * beams
     r_fov, height = float(cfg.sensor.r_fov), float(cfg.sensor.height)
-    fast = make_lidar(scene, "fast", beams, r_fov, height)
-    bullet = make_lidar(scene, "pybullet", beams, r_fov, height)
+    walls = float(cfg.world.wall_thickness)
+    fast = make_lidar(scene, "fast", beams, r_fov, height, wall_thickness=walls)
+    bullet = make_lidar(scene, "pybullet", beams, r_fov, height, wall_thickness=walls)
     try:
         fast.scan_many(poses[:4])  # warm-up: numba compile / cache load
         r_fast = fast.scan_many(poses)

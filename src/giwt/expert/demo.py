@@ -30,9 +30,10 @@ def main(show: bool = False) -> dict:
     scene = Scene(obstacles=[Box((10.0, 7.0), (0.4, 14.0), 0.0)])
     start, goal = np.array([9.0, 10.0]), np.array([13.0, 10.0])  # [m]
     yaw = math.atan2(goal[1] - start[1], goal[0] - start[0])  # [rad] faces the goal
-    with make_lidar(scene, "fast", 360, 2.5, 0.2) as lidar:  # as the sensing demo
-        ranges = lidar.scan(start[0], start[1], yaw)
     cfg = default_cfg()  # a demo: the repository's config
+    with make_lidar(scene, "fast", 360, 2.5, 0.2,  # as the sensing demo
+                    wall_thickness=float(cfg.world.wall_thickness)) as lidar:
+        ranges = lidar.scan(start[0], start[1], yaw)
     free = expert_free_grid(scene, cfg)
     result = expert_label(scene, start, goal, free=free, cfg=cfg)
     key = is_key_point(ranges, yaw, start, goal, cfg.robot.r_protect, cfg.expert.key_dist)

@@ -120,7 +120,8 @@ def main(show: bool = False, max_steps: int = 600) -> list[str]:
     cfg = compose_cfg([])  # the repository's config: a demo runs outside any pipeline
     scene = Scene(size=(8.0, 8.0), obstacles=[Box((4.0, 4.0), (0.4, 4.0), 0.0)],
                   robots=[Robot(np.array([1.5, 4.0]), 0.0, np.array([6.5, 4.2]))])
-    lidar = lidar_from_cfg(scene, cfg, backend="fast")
+    geometry = scene.geometry(wall_thickness=float(cfg.world.wall_thickness))
+    lidar = lidar_from_cfg(geometry, cfg, backend="fast")
     node = DHBugNode(0, cfg, turn_policy=lambda ctx: LEFT)
     x, y, yaw, v = 1.5, 4.0, 0.0, 0.0
     goal = scene.robots[0].goal
@@ -128,7 +129,7 @@ def main(show: bool = False, max_steps: int = 600) -> list[str]:
     modes, path = [], [(x, y)]
     for _ in range(max_steps):
         scan = LaserScan.from_ranges(lidar.scan(x, y, yaw), lidar.range_max)
-        bearing, dist = goal_observation((x, y), goal, scene.geometry(), lidar.r_fov)
+        bearing, dist = goal_observation((x, y), goal, geometry, lidar.r_fov)
         twist = node.step(scan, GoalObservation(wrap_angle(bearing - yaw), dist),
                           Odometry(x, y, yaw, v))
         modes.append(node.mode)

@@ -210,7 +210,7 @@ def cast_rays(geometry, origins: np.ndarray, angles: np.ndarray,
 
     Args:
         geometry: (boxes (B, 5) [cx, cy, sx, sy, yaw], circles (C, 3) [cx, cy, r]), as
-            returned by ``Scene.geometry()``.
+            returned by ``Scene.geometry(wall_thickness=...)``.
         origins: (N, 2) ray origins [m].
         angles: (N,) world ray angles [rad].
         max_range: returns farther than this [m] count as no hit.

@@ -95,7 +95,7 @@ class MultiRobotSim:
 
     Args:
         scene: the :class:`giwt.world.Scene` (robots start at their starts and yaws).
-        cfg: composed config (robot limits, sensor, sim.dt).
+        cfg: composed config (robot limits, sensor, sim.dt, world.wall_thickness).
         lidar: a lidar to use (built from cfg.sensor when None).
 
     Attributes:
@@ -114,7 +114,7 @@ class MultiRobotSim:
         self.radius = float(r.radius)  # [m]
         self.v_max, self.w_max, self.a_max = float(r.v_max), float(r.w_max), float(r.a_max)
         self.dt = float(cfg.sim.dt)  # [s]
-        boxes, circles = scene.geometry()
+        boxes, circles = scene.geometry(wall_thickness=float(cfg.world.wall_thickness))
         self.geometry = (np.ascontiguousarray(boxes), np.ascontiguousarray(circles))
         self.lidar = lidar if lidar is not None else lidar_from_cfg(scene, cfg)
         self.poses = np.array([[*rb.start, rb.yaw] for rb in scene.robots],

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,9 +19,6 @@ import numpy as np
 from giwt.utils import atomic_path
 
 FORMAT = "giwt-scene/1"
-#: conf/world/default.yaml's wall_thickness, for Scene.geometry callers that do not pass
-#: it yet (planner, sim, sensing; issue 8 wires them at the merge, then this goes).
-_UNWIRED_WALL_THICKNESS = 0.2
 
 
 class SceneFormatError(ValueError):
@@ -118,20 +116,24 @@ class Scene:
             Box((w + t / 2, h / 2), (t, h + 2 * t)),
         ]
 
-    def geometry(self, walls: bool = True, wall_thickness: float | None = None
+    def geometry(self, walls: bool = True, *, wall_thickness: float
                  ) -> tuple[np.ndarray, np.ndarray]:
         """Obstacles as arrays for the casters: boxes (N, 5) [cx, cy, sx, sy, yaw] and
         circles (M, 3) [cx, cy, r], walls included as boxes by default.
 
         Args:
             walls: add the four boundary walls.
-            wall_thickness: their thickness [m], ``world.wall_thickness``. None is kept only
-                for the callers in planner, sim and sensing that do not pass it yet
-                (issue 8); it stands for the conf value, 0.2 m.
+            wall_thickness: their thickness [m], ``world.wall_thickness`` (required, so
+                that no caller falls back to a copy of the conf value).
+
+        Raises:
+            ValueError: a wall thickness that is not a finite number > 0.
         """
-        if wall_thickness is None:
-            wall_thickness = _UNWIRED_WALL_THICKNESS
-        items = list(self.obstacles) + (self.wall_boxes(wall_thickness) if walls else [])
+        if (isinstance(wall_thickness, bool) or not isinstance(wall_thickness, numbers.Real)
+                or not math.isfinite(wall_thickness) or wall_thickness <= 0):
+            raise ValueError(f"world.wall_thickness={wall_thickness!r}: must be a finite "
+                             "thickness > 0 [m]")
+        items = list(self.obstacles) + (self.wall_boxes(float(wall_thickness)) if walls else [])
         boxes = [(*o.center, *o.size, o.yaw) for o in items if isinstance(o, Box)]
         circles = [(*o.center, o.radius) for o in items if isinstance(o, Cylinder)]
         return (np.array(boxes, dtype=np.float64).reshape(-1, 5),

@@ -43,7 +43,8 @@ __all__ = [
 ]
 
 
-def make_lidar(scene: Any, backend: str, beams: int, r_fov: float, height: float) -> Lidar:
+def make_lidar(scene: Any, backend: str, beams: int, r_fov: float, height: float, *,
+               wall_thickness: float | None = None) -> Lidar:
     """Build a lidar of a registered backend over a scene.
 
     Args:
@@ -53,12 +54,15 @@ def make_lidar(scene: Any, backend: str, beams: int, r_fov: float, height: float
         beams: number of beams, >= 8.
         r_fov: maximum range [m], > 0.
         height: scan plane height [m], in (0, 1).
+        wall_thickness: the walls' thickness [m] (``world.wall_thickness``), required
+            with a Scene and refused with a tuple (:func:`scene_geometry`).
 
     Returns:
         A :class:`Lidar`; call ``close()`` when done (pybullet holds a client).
 
     Raises:
-        ValueError: unknown backend, or a bad beams / r_fov / height (the message names it).
+        ValueError: unknown backend, a bad beams / r_fov / height / wall_thickness, or a
+            Scene without wall_thickness (the message names it).
     """
     if backend not in BACKENDS:
         raise ValueError(f"unknown lidar backend={backend!r}: choose one of {tuple(BACKENDS)}")
@@ -68,11 +72,14 @@ def make_lidar(scene: Any, backend: str, beams: int, r_fov: float, height: float
         raise ValueError(f"lidar r_fov={r_fov!r}: must be a finite range > 0 [m]")
     if not (0 < height < OBSTACLE_HEIGHT):
         raise ValueError(f"lidar height={height!r}: must be in (0, {OBSTACLE_HEIGHT}) [m]")
-    return BACKENDS[backend](scene_geometry(scene), int(beams), float(r_fov), float(height))
+    geometry = scene_geometry(scene, wall_thickness)
+    return BACKENDS[backend](geometry, int(beams), float(r_fov), float(height))
 
 
 def lidar_from_cfg(scene: Any, cfg: Any, backend: str | None = None) -> Lidar:
     """The lidar ``cfg.sensor`` describes over a scene (backend, beams, r_fov, height).
+
+    A Scene's walls are ``cfg.world.wall_thickness`` thick.
 
     Args:
         scene: a :class:`giwt.world.Scene` or a geometry tuple (boxes, circles).
@@ -81,8 +88,9 @@ def lidar_from_cfg(scene: Any, cfg: Any, backend: str | None = None) -> Lidar:
             expert data read ``expert.lidar_backend``).
     """
     s = cfg.sensor
+    walls = float(cfg.world.wall_thickness) if hasattr(scene, "geometry") else None
     return make_lidar(scene, s.backend if backend is None else backend, int(s.beams),
-                      float(s.r_fov), float(s.height))
+                      float(s.r_fov), float(s.height), wall_thickness=walls)
 
 
 def scan_team(lidar: Lidar, poses: Any, radius: float, robots_in_scan: bool) -> np.ndarray:

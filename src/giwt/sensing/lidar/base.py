@@ -32,19 +32,31 @@ def beam_offsets(beams: int) -> np.ndarray:
     return -math.pi + 2.0 * math.pi * np.arange(int(beams), dtype=np.float64) / int(beams)
 
 
-def scene_geometry(scene: Any) -> tuple[np.ndarray, np.ndarray]:
-    """The caster geometry of a scene: ``scene.geometry()`` or an already built tuple.
+def scene_geometry(scene: Any, wall_thickness: float | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The caster geometry of a scene: ``scene.geometry(...)`` or an already built tuple.
 
     Args:
         scene: a :class:`giwt.world.Scene` (walls included) or a tuple
             (boxes (N, 5) [cx, cy, sx, sy, yaw], circles (M, 3) [cx, cy, r]).
+        wall_thickness: the walls' thickness [m], ``world.wall_thickness``: required for
+            a Scene, refused for a tuple (whose walls are already built).
 
     Returns:
         (boxes, circles) as contiguous float64 arrays.
+
+    Raises:
+        ValueError: a Scene without ``wall_thickness``, or a tuple with one.
     """
     if hasattr(scene, "geometry"):
-        boxes, circles = scene.geometry()
+        if wall_thickness is None:
+            raise ValueError("a Scene's lidar geometry needs wall_thickness "
+                             "(world.wall_thickness [m]); pass it, or a (boxes, circles) tuple")
+        boxes, circles = scene.geometry(wall_thickness=wall_thickness)
     else:
+        if wall_thickness is not None:
+            raise ValueError(f"wall_thickness={wall_thickness!r} given with a (boxes, circles) "
+                             "tuple, whose walls are already built; pass a Scene instead")
         boxes, circles = scene
     boxes = np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).reshape(-1, 5))
     circles = np.ascontiguousarray(np.asarray(circles, dtype=np.float64).reshape(-1, 3))
