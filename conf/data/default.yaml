@@ -19,3 +19,11 @@ splits: [3, 1, 1]           # train:test:val, by map (SPEC D8)
 seed: 100000                # scene seeds: seed + 1e6 * dataset number + map index
 batch_size: 64
 num_workers: 0
+# SPEC D12-D13: where the labels come from. snapshot = robot redraws (the paper's datasets,
+# Table I); planner = the key points DHbug itself declares in exploration rollouts on the
+# dataset's maps (giwt.sim.planner_data), split 3:1:1 by map as the snapshots are.
+keypoints: snapshot         # snapshot|planner
+expert_mix: 0.5             # D12: exploration turn = the expert's with this probability, else a fair coin
+planner_episodes: {I: 12, II: 2}  # D12: episodes per map and task (0 = the map's own robots, then redraws)
+dagger_rounds: 0            # D13: DAgger rounds after the first training (0 = none)
+dagger_dir: null            # D13: aggregated DAgger data a training run reads (set per round by the workflow)

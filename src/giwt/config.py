@@ -132,6 +132,33 @@ def validate_cfg(cfg: DictConfig) -> None:
                f"must be one of {BETA_VARIANTS} (SPEC D9)")
     if "profile" in cfg:
         _check(cfg.profile in PROFILES, "profile", cfg.profile, f"must be one of {PROFILES}")
+    validate_keypoints_cfg(d)
+
+
+# ---------------------------------------------------------------- SPEC D12-D13 (issue 10)
+#: Where dataset labels come from: robot redraws (the paper's) or DHbug's own key points.
+KEYPOINTS = ("snapshot", "planner")
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def validate_keypoints_cfg(d: DictConfig) -> None:
+    """Refuse bad planner-key-point and DAgger values of the ``data`` section (SPEC D12, D13)."""
+    _check(d.keypoints in KEYPOINTS, "data.keypoints", d.keypoints,
+           f"must be one of {KEYPOINTS} (SPEC D12)")
+    _check(isinstance(d.dagger_rounds, int) and not isinstance(d.dagger_rounds, bool)
+           and d.dagger_rounds >= 0, "data.dagger_rounds", d.dagger_rounds,
+           "must be an integer >= 0 (SPEC D13)")
+    if d.keypoints == "planner":
+        _check(_is_number(d.expert_mix) and 0.0 <= d.expert_mix <= 1.0, "data.expert_mix",
+               d.expert_mix, "must be a probability in [0, 1] with data.keypoints=planner "
+               "(SPEC D12)")
+    for task in TASKS:
+        n = d.planner_episodes.get(task)
+        _check(isinstance(n, int) and not isinstance(n, bool) and n >= 1,
+               f"data.planner_episodes.{task}", n, "must be an integer >= 1 (SPEC D12)")
 
 
 def seed_everything(seed: int) -> None:

@@ -7,8 +7,11 @@ from pathlib import Path
 from omegaconf import DictConfig
 from torch_geometric.data import Data, Dataset
 
-from giwt.config import fov_tag
+from giwt.config import KEYPOINTS, fov_tag
 from giwt.data.store import GraphStore
+
+#: Directory under ``paths.data_dir`` of each ``data.keypoints`` mode (SPEC D12).
+KEYPOINT_DIRS = dict(zip(KEYPOINTS, ("datasets", "planner"), strict=True))
 
 
 class DatasetMismatchError(ValueError):
@@ -16,9 +19,16 @@ class DatasetMismatchError(ValueError):
 
 
 def dataset_dir(cfg: DictConfig, name: str, r_fov: float | None = None) -> Path:
-    """Directory of dataset ``name`` built at ``r_fov`` (the config's radius by default)."""
+    """Directory of dataset ``name`` built at ``r_fov`` (the config's radius by default).
+
+    The root is ``data.dagger_dir`` when set (a DAgger round, SPEC D13), else the
+    ``data.keypoints`` mode's directory under ``paths.data_dir`` (SPEC D12).
+    """
     r = cfg.sensor.r_fov if r_fov is None else r_fov
-    return Path(cfg.paths.data_dir) / "datasets" / name / fov_tag(r)
+    d = cfg.data
+    root = (Path(d.dagger_dir) if d.dagger_dir is not None
+            else Path(cfg.paths.data_dir) / KEYPOINT_DIRS[d.keypoints])
+    return root / name / fov_tag(r)
 
 
 class ExpertGraphDataset(Dataset):

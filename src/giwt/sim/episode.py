@@ -33,6 +33,7 @@ from giwt.planner.dhbug import (
 from giwt.planner.policies import (
     DecisionContext,
     ExpertOracle,
+    TurnPolicy,
     WorldSnapshot,
     make_policy,
 )
@@ -221,14 +222,15 @@ def observe_goals(poses: np.ndarray, goals: np.ndarray, geometry, r_fov: float
 
 
 # --------------------------------------------------------------------------- episode
-def run_episode(scene, policy: str = "right", moving: str = "observed", observed: int = 0,
-                max_time: float | None = None, seed: int = 0, checkpoint=None,
-                cfg=None) -> EpisodeResult:
+def run_episode(scene, policy: str | TurnPolicy = "right", moving: str = "observed",
+                observed: int = 0, max_time: float | None = None, seed: int = 0,
+                checkpoint=None, cfg=None) -> EpisodeResult:
     """Roll out the DHbug team on a scene.
 
     Args:
         scene: a :class:`giwt.world.Scene` with its robots.
-        policy: turn policy, one of :data:`giwt.planner.POLICIES`.
+        policy: turn policy, one of :data:`giwt.planner.POLICIES`, or a
+            :class:`~giwt.planner.TurnPolicy` instance (e.g. a recording wrapper, SPEC D12).
         moving: "observed" (Task I: only robot ``observed`` moves) or "all" (Task II).
         observed: the moving robot of Task I.
         max_time: simulated time limit [s]; ``sim.max_time`` when None.
@@ -253,7 +255,10 @@ def run_episode(scene, policy: str = "right", moving: str = "observed", observed
     check_episode_inputs(scene, moving, observed, max_time, cfg)
     per_tick = ticks_per_plan(cfg)
     oracle = ExpertOracle(scene, cfg)
-    turn = make_policy(policy, scene, checkpoint, seed, cfg, oracle)
+    if isinstance(policy, TurnPolicy):
+        turn, policy = policy, policy.name
+    else:
+        turn = make_policy(policy, scene, checkpoint, seed, cfg, oracle)
     t_wall = _time.perf_counter()
 
     sim = MultiRobotSim(scene, cfg)
