@@ -40,6 +40,11 @@ from giwt.world import Scene
 
 log = logging.getLogger(__name__)
 
+#: Config values :func:`dagger_round` reads (its rule's digest, SPEC D13); the model comes
+#: with the checkpoint, the maps and splits with the previous round's manifests.
+DAGGER_SECTIONS = ("world", "robot", "task", "sensor", "comm", "expert", "planner", "sim",
+                   "data.planner_episodes", "data.pools", "data.catalog", "data.dagger_rounds")
+
 
 class DaggerError(RuntimeError):
     """A DAgger round cannot go on (no key point met, bad round number, base data missing)."""

@@ -29,7 +29,6 @@ from tqdm import tqdm
 
 from giwt.config import dataset_spec
 from giwt.data.generate import (
-    DATA_SECTIONS,
     SPLITS,
     merge_shards,
     scene_files,
@@ -44,8 +43,13 @@ from giwt.world.generate import free_components, redraw_robots
 
 log = logging.getLogger(__name__)
 
-#: Config sections the planner-key-point entry points read (the rule digests, SPEC D12).
-PLANNER_SECTIONS = (*DATA_SECTIONS, "planner", "sim")
+#: Config values :func:`generate_planner_shard` reads (its rule's digest, SPEC D12).
+PLANNER_SECTIONS = ("world", "robot", "task", "sensor", "comm", "expert", "planner", "sim",
+                    "data.keypoints", "data.expert_mix", "data.planner_episodes",
+                    "data.scenes", "data.shards", "data.seed")
+#: Config values :func:`merge_planner_shards` reads (its rule's digest).
+PLANNER_MERGE_SECTIONS = ("data.splits", "data.seed", "data.scenes", "data.shards",
+                          "data.expert_mix", "data.planner_episodes")
 #: Seed tags of the two kinds of rollouts, so that they draw different robots.
 EXPLORE_TAG, DAGGER_TAG = 12, 13  # SPEC D12, D13
 
