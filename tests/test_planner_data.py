@@ -139,7 +139,9 @@ class TestRecording:
                                                      np.array([15.0, 10.0]))])
         oracle = LabelCache(scene, cfg)
         pos = np.array([[5.0, 10.0]])
-        scans = make_lidar(scene, "fast").scan_many(np.array([[5.0, 10.0, 0.0]]))
+        s = cfg.sensor
+        scans = make_lidar(scene, backend="fast", beams=s.beams, r_fov=s.r_fov,
+                           height=s.height).scan_many(np.array([[5.0, 10.0, 0.0]]))
         world = WorldSnapshot(pos, np.zeros(1), scans, np.zeros((1, 1), bool), pos + [10, 0])
         ctx = DecisionContext(0, 0.0, np.array([5.0, 10.0, 0.0]), scans[0], 0.0, None,
                               goal_xy=np.array([15.0, 10.0]), world=world)
@@ -319,3 +321,34 @@ class TestConfig:
                            "data.dagger_rounds=2"])
         assert cfg.data.keypoints == "planner" and cfg.data.dagger_rounds == 2
         assert compose_cfg(["profile=tiny", "data.expert_mix=7"]).data.expert_mix == 7  # unused
+
+
+class TestChain:
+    """The Snakemake chain in Python: train, DAgger round (an MLflow run), train again."""
+
+    def test_train_round_train(self, planner_ds, tmp_path):
+        from mlflow import MlflowClient
+
+        from giwt.sim.dagger import dagger_round_tracked
+        from giwt.train.loop import train
+
+        cfg, scenes, _, base, manifest = planner_ds
+        assert all(manifest["counts"][s]["graphs"] > 0 for s in ("train", "test", "val"))
+        uri = f"sqlite:///{tmp_path}/mlflow.db"
+        cfg = with_values(cfg, data__dagger_rounds=1, trainer__max_epochs=1,
+                          logger__enabled=True, logger__tracking_uri=uri, paths__mlflow_uri=uri)
+        with open_dict(cfg):
+            cfg.model = compose_cfg(["profile=tiny", "model=cnn",
+                                     "model.encoder_channels=[4,8,8]"]).model
+        off = with_values(cfg, logger__enabled=False)
+        train(off, tmp_path / "r0")
+        out = tmp_path / "round1"
+        summary = dagger_round_tracked(cfg, "ds1", 1, "cnn", tmp_path / "r0" / "checkpoint.pt",
+                                       {"ds1": scenes}, base.parents[1], out)
+        metrics, _ = train(with_values(off, data__dagger_dir=str(out)), tmp_path / "r1")
+        assert (tmp_path / "r1" / "checkpoint.pt").exists() and 0 <= metrics["test_acc"] <= 1
+        client = MlflowClient(uri)
+        exp = client.get_experiment_by_name(cfg.logger.experiments.data)
+        (run,) = client.search_runs([exp.experiment_id], "tags.step = 'dagger'")
+        assert run.info.run_name == "dagger-ds1-cnn-round1" and run.data.tags["round"] == "1"
+        assert run.data.metrics["new_labelled"] == summary["total"]["labelled"] > 0
