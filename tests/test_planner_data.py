@@ -35,6 +35,7 @@ def with_values(cfg, **values):
 
 
 def explore(mix):
+    """make_inner of record_map: the D12 exploration policy with a fixed seed."""
     return lambda oracle, e: ExpertMixTurn(oracle, mix, [7, e])
 
 
@@ -83,8 +84,10 @@ class TestRecording:
         assert moved and max(moved) > 0.5
 
     def test_labels_are_the_expert_at_the_pose(self, task2_episode):
-        """Labels and lengths equal a fresh oracle's at the recorded pose; the episode's
-        own expert labels (run_episode's oracle) agree one for one."""
+        """Labels and lengths equal a fresh oracle's at the recorded pose.
+
+        The episode's own expert labels (run_episode's oracle) agree one for one.
+        """
         cfg, scene, ep = task2_episode
         fresh = ExpertOracle(scene, cfg)
         from giwt.expert import expert_label
@@ -98,7 +101,7 @@ class TestRecording:
         by_robot = sorted(episode, key=lambda t: (t[1]["time"], t[0]))
         recs = sorted(ep.recorder.records, key=lambda r: (round(r.time, 6), r.robot))
         assert len(recs) == len(by_robot)
-        for r, (i, d) in zip(recs, by_robot):
+        for r, (i, d) in zip(recs, by_robot, strict=True):
             assert (r.robot, r.label, r.choice) == (i, d["expert"], d["choice"])
             np.testing.assert_allclose(r.pose, d["pose"])
         counted = sum(ep.recorder.decisions.values())
@@ -252,6 +255,7 @@ class TestDagger:
     """A round rolls the model on the training maps only and appends to the train split."""
 
     def test_round_aggregates(self, planner_ds, cnn_checkpoint, tmp_path):
+        """New graphs come from training maps only; test and val are carried over."""
         cfg, scenes, _, base, manifest = planner_ds
         cfg = with_values(cfg, data__dagger_rounds=2)
         out = tmp_path / "round1"
@@ -277,6 +281,7 @@ class TestDagger:
         assert len(read) == len(train)
 
     def test_round_out_of_range(self, planner_ds, cnn_checkpoint, tmp_path):
+        """A round beyond data.dagger_rounds is refused, naming the field."""
         cfg, scenes, _, base, _ = planner_ds
         with pytest.raises(DaggerError, match="data.dagger_rounds=0"):
             dagger_round(cfg, "ds1", 1, "cnn", cnn_checkpoint, {"ds1": scenes},
@@ -313,10 +318,12 @@ class TestConfig:
         (["data.planner_episodes.I=0"], "data.planner_episodes.I"),
     ])
     def test_refused(self, overrides, field):
+        """compose_cfg refuses the value with a ConfigError naming the field."""
         with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
             compose_cfg(["profile=tiny", *overrides])
 
     def test_accepted(self):
+        """Valid values compose; the mix is not checked when the data are snapshots."""
         cfg = compose_cfg(["profile=tiny", "data.keypoints=planner", "data.expert_mix=1",
                            "data.dagger_rounds=2"])
         assert cfg.data.keypoints == "planner" and cfg.data.dagger_rounds == 2
@@ -327,6 +334,7 @@ class TestChain:
     """The Snakemake chain in Python: train, DAgger round (an MLflow run), train again."""
 
     def test_train_round_train(self, planner_ds, tmp_path):
+        """Each step consumes the previous one's output; the round is one MLflow run."""
         from mlflow import MlflowClient
 
         from giwt.sim.dagger import dagger_round_tracked

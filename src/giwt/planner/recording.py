@@ -79,6 +79,7 @@ class ExpertMixTurn(TurnPolicy):
         self.rng = np.random.default_rng(seed)
 
     def decide_many(self, contexts: Sequence[DecisionContext]) -> np.ndarray:
+        """The executed turns, (len(contexts),) int: +1 left, -1 right."""
         draws = self.rng.random((len(contexts), 2))
         out = np.where(draws[:, 1] < 0.5, 1, -1).astype(np.int64)
         for k, ctx in enumerate(contexts):
@@ -140,10 +141,11 @@ class RecordingTurn(TurnPolicy):
         self.decisions: dict[int, int] = {}
 
     def decide_many(self, contexts: Sequence[DecisionContext]) -> np.ndarray:
+        """The wrapped policy's turns; records each labelled key point on the way."""
         from giwt.data.graph import build_graph
 
         turns = np.asarray(self.inner.decide_many(contexts), dtype=np.int64)
-        for ctx, turn in zip(contexts, turns):
+        for ctx, turn in zip(contexts, turns, strict=True):
             w = ctx.world
             if w is None or ctx.goal_xy is None:
                 raise PolicyError("recording a key point needs the team snapshot and the goal")
