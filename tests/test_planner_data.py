@@ -333,6 +333,7 @@ class TestConfig:
 class TestChain:
     """The Snakemake chain in Python: train, DAgger round (an MLflow run), train again."""
 
+    @pytest.mark.slow
     def test_train_round_train(self, planner_ds, tmp_path):
         """Each step consumes the previous one's output; the round is one MLflow run."""
         from mlflow import MlflowClient
