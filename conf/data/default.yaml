@@ -24,6 +24,6 @@ num_workers: 0
 # dataset's maps (giwt.sim.planner_data), split 3:1:1 by map as the snapshots are.
 keypoints: snapshot         # snapshot|planner
 expert_mix: 0.5             # D12: exploration turn = the expert's with this probability, else a fair coin
-planner_episodes: {I: 12, II: 2}  # D12: episodes per map and task (0 = the map's own robots, then redraws)
+planner_episodes: {I: 12, II: 2}  # D12: episodes per map and task (episode 0: the map's own robots; later ones redrawn, D10)
 dagger_rounds: 0            # D13: DAgger rounds after the first training (0 = none)
 dagger_dir: null            # D13: aggregated DAgger data a training run reads (set per round by the workflow)
