@@ -128,8 +128,8 @@ def plot_model_input(split: str | os.PathLike, stem: str | os.PathLike,
     ax.set_xlim(-half, half)
     ax.set_ylim(-half, half)
     ax.set_aspect("equal")
-    ax.set_title(f"goal frame of node 0, cells over $\\pm${r_fov:g} m\n"
-                 f"expert label: {label}")
+    ax.set_title(f"goal frame of node 0\n7 x 7 cells over $\\pm${r_fov:g} m, "
+                 f"expert: {label}")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=1)
 
     inner = outer[1].subgridspec(2, n, wspace=0.05, hspace=0.08)
