@@ -16,6 +16,7 @@ defaults:
   - planner: default
   - sim: default
   - eval: default
+  - arena: default
   - fov: default
   - report: default
   - profile: quick

@@ -1,0 +1,165 @@
+"""The Table IV arena (SPEC 7): a simulated analogue of the paper's physical test.
+
+The paper's five robots crossed an 8 m x 10 m field on 10 random maps, each with a 2.5 m
+lidar. Here the arena maps are Task II scenes of :func:`giwt.world.generate_scene` built
+from the root config with ``arena.scene`` merged over it (world size, obstacle count,
+robot count, start column and goal line), map types A, B, C in turn as the evaluation
+maps, seeds ``arena.seed + k``. Each policy of ``arena.policies`` runs on every map with
+all robots moving, through the evaluation's own :func:`giwt.sim.evaluate.run_shard`, so
+the episode records are those of Tables II and III.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from giwt.utils import atomic_dir
+from giwt.world import generate_scene
+
+log = logging.getLogger(__name__)
+
+#: The arena task: a traversal, robots in a column on one side and goals across.
+TASK = "II"
+#: Root-config sections that ``arena.scene`` may override (what the scene generator reads).
+SCENE_SECTIONS = ("world", "robot", "task")
+
+
+def _fail(field: str, value, why: str) -> None:
+    from giwt.config import ConfigError
+
+    raise ConfigError(f"config field {field}={value!r}: {why}")
+
+
+def check_arena_cfg(cfg: DictConfig) -> None:
+    """Refuse a bad ``arena`` section with a message naming the field (before any job).
+
+    Raises:
+        giwt.config.ConfigError: a non-positive map count, an unknown or empty policy
+            list, an ``arena.scene`` key that its root section lacks, or an arena in
+            which the column, the goals or the robots do not fit.
+    """
+    from giwt.planner import POLICIES
+
+    a = cfg.arena
+    if not (isinstance(a.maps, int) and a.maps >= 1):
+        _fail("arena.maps", a.maps, "must be a positive integer")
+    if not (isinstance(a.seed, int) and a.seed >= 0):
+        _fail("arena.seed", a.seed, "must be a non-negative integer")
+    policies = list(a.policies)
+    if not policies or any(p not in POLICIES for p in policies):
+        _fail("arena.policies", policies, f"must be a non-empty list of {', '.join(POLICIES)}")
+    for section, values in a.scene.items():
+        if section not in SCENE_SECTIONS:
+            _fail(f"arena.scene.{section}", dict(values), f"only {SCENE_SECTIONS} may be set")
+        for key in values:
+            if key not in cfg[section]:
+                _fail(f"arena.scene.{section}.{key}", values[key], f"{section} has no such key")
+    m = OmegaConf.merge(cfg, a.scene)
+    w, t, r = m.world, m.task, m.robot
+    if not (len(w.size) == 2 and all(v > 0 for v in w.size)):
+        _fail("arena.scene.world.size", list(w.size), "must be two positive lengths [m]")
+    if not 0 <= w.min_obstacles <= w.max_obstacles:
+        _fail("arena.scene.world.min_obstacles", [w.min_obstacles, w.max_obstacles],
+              "need 0 <= min_obstacles <= max_obstacles")
+    if not (isinstance(r.count, int) and r.count >= 1):
+        _fail("arena.scene.robot.count", r.count, "must be a positive integer")
+    if not 0 < t.column_x < t.strip_width:
+        _fail("arena.scene.task.column_x", t.column_x,
+              f"must lie in the obstacle-free start strip (0, task.strip_width={t.strip_width})")
+    if not w.size[0] - t.strip_width < t.goal_x < w.size[0]:
+        _fail("arena.scene.task.goal_x", t.goal_x,
+              f"must lie in the obstacle-free goal strip ({w.size[0] - t.strip_width:g}, "
+              f"{w.size[0]:g}) of world.size {list(w.size)}")
+    spacing = w.size[1] / (r.count + 1)
+    if spacing < 2 * r.r_protect:
+        _fail("arena.scene.robot.count", r.count,
+              f"robots {spacing:.2f} m apart along {w.size[1]:g} m, closer than 2 r_protect")
+
+
+def arena_cfg(cfg: DictConfig) -> DictConfig:
+    """The root config with ``arena.scene`` merged over it: the arena's own world.
+
+    Every arena map of a policy runs in one job (``eval.shards`` = 1), which
+    :func:`giwt.sim.evaluate.run_shard` reads.
+    """
+    check_arena_cfg(cfg)
+    out = OmegaConf.merge(cfg, cfg.arena.scene)
+    with open_dict(out):
+        out.eval.shards = 1
+    return out
+
+
+def arena_scene_seed(cfg: DictConfig, index: int) -> int:
+    """Seed of arena map ``index``: ``arena.seed + index`` (disjoint from data and eval)."""
+    return int(cfg.arena.seed) + int(index)
+
+
+def generate_arena_scenes(cfg: DictConfig, out_dir: str | Path) -> list[Path]:
+    """Write the ``arena.maps`` arena scenes as ``scene_<k>.json`` (map types A, B, C in turn)."""
+    from giwt.sim.evaluate import eval_map_type
+
+    acfg = arena_cfg(cfg)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for k in range(int(cfg.arena.maps)):
+        scene = generate_scene(eval_map_type(k), TASK, arena_scene_seed(cfg, k), acfg)
+        path = out_dir / f"scene_{k:05d}.json"
+        scene.save(path)
+        paths.append(path)
+    log.info("arena: %d scenes of %s m with %d robots in %s", len(paths),
+             list(acfg.world.size), int(acfg.robot.count), out_dir)
+    return paths
+
+
+def generate_arena_scenes_atomic(cfg: DictConfig, out_dir: str | Path) -> int:
+    """:func:`generate_arena_scenes` into a temporary directory renamed at the end."""
+    with atomic_dir(out_dir) as tmp:
+        n = len(generate_arena_scenes(cfg, tmp))
+    return n
+
+
+def run_arena(cfg: DictConfig, policy: str, scenes_dir: str | Path,
+              checkpoint: str | None = None, trajectories: int = 0) -> dict:
+    """Roll ``policy`` out on every arena map, all robots moving (Task II).
+
+    Returns:
+        :func:`giwt.sim.evaluate.run_shard`'s result: ``episodes`` (one record per map,
+        with every robot's arrival and path length), ``trajectories`` and ``seconds``.
+    """
+    from giwt.sim.evaluate import run_shard
+
+    if not sorted(Path(scenes_dir).glob("scene_*.json")):
+        raise FileNotFoundError(f"{scenes_dir}: no arena scene_*.json files")
+    return run_shard(arena_cfg(cfg), TASK, policy, 0, scenes_dir, checkpoint, trajectories)
+
+
+def run_arena_tracked(cfg: DictConfig, policy: str, scenes_dir: str | Path,
+                      episodes_path: str | Path, trajectories_path: str | Path,
+                      checkpoint: str | None = None) -> dict:
+    """:func:`run_arena` as an MLflow run of the eval experiment; writes both outputs."""
+    from giwt.sim.evaluate import MODEL_POLICIES, write_shard
+    from giwt.tracking import mlflow_run
+
+    params: Mapping = {"policy": policy, "checkpoint": checkpoint or "",
+                       "arena": OmegaConf.to_container(cfg.arena, resolve=True),
+                       "sim": dict(cfg.sim), "planner": dict(cfg.planner)}
+    tags = {"arena": "true", "task": TASK, "policy": policy,
+            "model": policy if policy in MODEL_POLICIES else "none"}
+    with mlflow_run(cfg, "eval", f"arena-{policy}", params, tags) as mlflow:
+        result = run_arena(cfg, policy, scenes_dir, checkpoint,
+                           trajectories=int(cfg.eval.trajectories))
+        write_shard(result, episodes_path, trajectories_path)
+        if mlflow is not None and result["episodes"]:
+            reached = [r for e in result["episodes"] for r in e["moving_reached"]]
+            lengths = [l for e in result["episodes"]
+                       for l, r in zip(e["moving_lengths"], e["moving_reached"]) if r]
+            mlflow.log_metrics({"maps": len(result["episodes"]),
+                                "arrived": sum(reached) / len(reached),
+                                "apl_robots": sum(lengths) / len(lengths) if lengths else 0.0,
+                                "seconds": result["seconds"]})
+    return result
