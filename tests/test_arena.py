@@ -128,6 +128,15 @@ class TestTable4:
         assert "\\textbf{10.00}" in tex  # GIWT is best on map 1
         assert "5/6" in tex and "3/6" in tex and "--" in tex
 
+    def test_same_maps_resampled(self):
+        """Two policies with equal per-map APLs get equal intervals (same resampled maps)."""
+        rows = [_episode(p, k, [8.0 + 3 * (k % 4), 9.0], [True, True])
+                for p in ("right", "cnn") for k in range(8)]
+        frame, _ = table4(pd.DataFrame(rows), ["right", "cnn"], n_boot=300, seed=1)
+        for key in ("average", "ci_lo", "ci_hi"):
+            assert frame.loc[key, "turn right"] == frame.loc[key, "CNN"]
+        assert frame.loc["ci_lo", "CNN"] < frame.loc["average", "CNN"] < frame.loc["ci_hi", "CNN"]
+
     def test_missing_policy_named(self, episodes):
         """A configured policy without episodes is named."""
         with pytest.raises(ValueError, match="cnn"):

@@ -3,7 +3,8 @@
 Each map's APL is the mean path length of its robots that reached their goals (as in
 Table III). The average row is the mean over maps, with a 95 % percentile bootstrap
 interval over maps from :func:`giwt.sim.evaluate.policy_metrics`, fed one record per map
-so that the map is the resampled unit. A last row gives the share of robots that arrived,
+so that the map is the resampled unit, and called per policy with one seed so that every
+policy resamples the same maps. A last row gives the share of robots that arrived,
 since an APL over arrivals alone could flatter a policy that strands robots.
 """
 
@@ -74,7 +75,10 @@ def table4(episodes: pd.DataFrame, policies: Sequence[str], n_boot: int, seed: i
            .reindex(index=scenes, columns=list(policies)))
     apl.index = [str(k + 1) for k in range(len(scenes))]
     apl.columns = cols
-    metrics = policy_metrics(recs, n_boot=n_boot, seed=seed).set_index("policy")
+    # one call per policy with the same seed: every policy resamples the same maps
+    recs = recs.sort_values(["policy", "scene"]).reset_index(drop=True)
+    metrics = pd.concat([policy_metrics(recs[recs.policy == p], n_boot=n_boot, seed=seed)
+                         for p in policies]).set_index("policy")
     frame = apl.copy()
     frame.loc[AVERAGE] = [metrics.loc[p, "apl"] for p in policies]
     frame.loc["ci_lo"] = [metrics.loc[p, "apl_lo"] for p in policies]
