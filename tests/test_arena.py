@@ -103,6 +103,7 @@ class TestTable4:
 
     @pytest.fixture
     def episodes(self):
+        """Two maps, two policies; one map where no GIWT robot arrived."""
         return pd.DataFrame([
             _episode("left", 7, [10.0, 12.0, 14.0], [True, True, True]),    # APL 12
             _episode("left", 9, [20.0, 9.0, 1.0], [True, False, True]),     # APL 10.5

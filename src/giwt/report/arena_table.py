@@ -38,7 +38,8 @@ def map_records(episodes: pd.DataFrame) -> pd.DataFrame:
         raise ValueError(f"arena episodes lack field(s) {sorted(missing)}")
     rows = []
     for e in episodes.itertuples(index=False):
-        ok = [float(l) for l, r in zip(e.moving_lengths, e.moving_reached) if r]
+        ok = [float(length) for length, r in zip(e.moving_lengths, e.moving_reached, strict=True)
+              if r]
         rows.append({"task": "arena", "policy": e.policy, "scene": int(e.scene),
                      "map_type": getattr(e, "map_type", ""), "seed": getattr(e, "seed", -1),
                      "reached": bool(ok), "path_length": float(np.mean(ok)) if ok else np.nan,
@@ -55,7 +56,8 @@ def table4(episodes: pd.DataFrame, policies: Sequence[str], n_boot: int, seed: i
     Args:
         episodes: the arena rollout records (:func:`giwt.sim.arena.run_arena`).
         policies: the columns, in order (``arena.policies``); each must have records.
-        n_boot: bootstrap resamples. seed: bootstrap seed.
+        n_boot: bootstrap resamples.
+        seed: bootstrap seed (the same for every policy).
         profile: the scale profile, named in the caption.
 
     Returns:

@@ -156,8 +156,8 @@ def run_arena_tracked(cfg: DictConfig, policy: str, scenes_dir: str | Path,
         write_shard(result, episodes_path, trajectories_path)
         if mlflow is not None and result["episodes"]:
             reached = [r for e in result["episodes"] for r in e["moving_reached"]]
-            lengths = [l for e in result["episodes"]
-                       for l, r in zip(e["moving_lengths"], e["moving_reached"]) if r]
+            lengths = [length for e in result["episodes"] for length, r
+                       in zip(e["moving_lengths"], e["moving_reached"], strict=True) if r]
             mlflow.log_metrics({"maps": len(result["episodes"]),
                                 "arrived": sum(reached) / len(reached),
                                 "apl_robots": sum(lengths) / len(lengths) if lengths else 0.0,
