@@ -17,6 +17,7 @@ defaults:
   - sim: default
   - ros: default
   - eval: default
+  - arena: default
   - fov: default
   - report: default
   - profile: quick
