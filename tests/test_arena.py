@@ -7,11 +7,11 @@ import pandas as pd
 import pytest
 from omegaconf import OmegaConf, open_dict
 
-from giwt.config import ConfigError
+from giwt.config import ConfigError, check_arena_cfg
+from giwt.registry import labels
 from giwt.report.arena_table import table4, write_table4
 from giwt.sim.arena import (
     arena_scene_seed,
-    check_arena_cfg,
     generate_arena_scenes,
     run_arena,
     run_arena_tracked,
@@ -114,17 +114,18 @@ class TestTable4:
     def test_means_and_cells(self, episodes):
         """Maps are numbered in scene order; the average skips a map with no arrival."""
         frame, tex = table4(episodes, ["left", "giwt"], n_boot=200, seed=0, profile="tiny")
-        assert list(frame.columns) == ["turn left", "GIWT"]
+        giwt = labels()["giwt"]
+        assert list(frame.columns) == ["turn left", giwt]
         assert frame.loc["1", "turn left"] == pytest.approx(12.0)
         assert frame.loc["2", "turn left"] == pytest.approx(10.5)
-        assert frame.loc["1", "GIWT"] == pytest.approx(10.0) and np.isnan(frame.loc["2", "GIWT"])
+        assert frame.loc["1", giwt] == pytest.approx(10.0) and np.isnan(frame.loc["2", giwt])
         assert frame.loc["average", "turn left"] == pytest.approx(11.25)
-        assert frame.loc["average", "GIWT"] == pytest.approx(10.0)
+        assert frame.loc["average", giwt] == pytest.approx(10.0)
         assert frame.loc["arrived", "turn left"] == pytest.approx(5 / 6)
-        assert frame.loc["arrived", "GIWT"] == pytest.approx(3 / 6)
+        assert frame.loc["arrived", giwt] == pytest.approx(3 / 6)
         lo, hi = frame.loc["ci_lo", "turn left"], frame.loc["ci_hi", "turn left"]
         assert 10.5 <= lo <= 11.25 <= hi <= 12.0
-        assert frame.loc["ci_lo", "GIWT"] == frame.loc["ci_hi", "GIWT"] == pytest.approx(10.0)
+        assert frame.loc["ci_lo", giwt] == frame.loc["ci_hi", giwt] == pytest.approx(10.0)
         assert "\\toprule" in tex and "\\bottomrule" in tex
         assert "\\textbf{10.00}" in tex  # GIWT is best on map 1
         assert "5/6" in tex and "3/6" in tex and "--" in tex

@@ -31,7 +31,7 @@ def _graph(cfg, rel: np.ndarray, frame: float):
     scene = Scene(size=(10.0, 10.0), obstacles=[wall], robots=robots)
     poses = np.column_stack([pos, np.full(len(pos), frame)])
     scans = lidar_from_cfg(scene, cfg, backend="fast").scan_many(poses)
-    adj = comm_neighbours(pos, scene.geometry(), float(cfg.comm.r_com))
+    adj = comm_neighbours(pos, scene.geometry(wall_thickness=float(cfg.world.wall_thickness)), float(cfg.comm.r_com))
     return build_graph(0, pos, goal, scans, poses[:, 2], adj, cfg)
 
 

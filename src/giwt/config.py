@@ -52,9 +52,9 @@ def compose_cfg(overrides: Sequence[str] = (), validate: bool = True) -> DictCon
         overrides: Hydra overrides, e.g. ``["profile=tiny", "data=ds4"]``.
         validate: run :func:`validate_cfg` on the result.
     """
+    import yaml
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
-    import yaml
     from hydra.errors import HydraException
 
     overrides = list(overrides)
@@ -191,6 +191,62 @@ def _check_ros(cfg: DictConfig) -> None:
                "must be a non-empty string")
     _check(r.team_topic.startswith("/"), "ros.team_topic", r.team_topic,
            "must be a global topic name (start with '/')")
+
+
+#: The root sections an arena (Table IV) may override for its scenes.
+ARENA_SCENE_SECTIONS = ("world", "robot", "task")
+
+
+def _fail(field: str, value, why: str) -> None:
+    raise ConfigError(f"config field {field}={value!r}: {why}")
+
+
+@section_check("arena")
+def check_arena_cfg(cfg: DictConfig) -> None:
+    """Refuse a bad ``arena`` section with a message naming the field (before any job).
+
+    Raises:
+        giwt.config.ConfigError: a non-positive map count, an unknown or empty policy
+            list, an ``arena.scene`` key that its root section lacks, or an arena in
+            which the column, the goals or the robots do not fit.
+    """
+    from giwt.registry import policy_names
+
+    POLICIES = policy_names()  # noqa: N806 - the registry's names
+    a = cfg.arena
+    if not (isinstance(a.maps, int) and a.maps >= 1):
+        _fail("arena.maps", a.maps, "must be a positive integer")
+    if not (isinstance(a.seed, int) and a.seed >= 0):
+        _fail("arena.seed", a.seed, "must be a non-negative integer")
+    policies = list(a.policies)
+    if not policies or any(p not in POLICIES for p in policies):
+        _fail("arena.policies", policies, f"must be a non-empty list of {', '.join(POLICIES)}")
+    for section, values in a.scene.items():
+        if section not in ARENA_SCENE_SECTIONS:
+            _fail(f"arena.scene.{section}", dict(values), f"only {ARENA_SCENE_SECTIONS} may be set")
+        for key in values:
+            if key not in cfg[section]:
+                _fail(f"arena.scene.{section}.{key}", values[key], f"{section} has no such key")
+    m = OmegaConf.merge(cfg, a.scene)
+    w, t, r = m.world, m.task, m.robot
+    if not (len(w.size) == 2 and all(v > 0 for v in w.size)):
+        _fail("arena.scene.world.size", list(w.size), "must be two positive lengths [m]")
+    if not 0 <= w.min_obstacles <= w.max_obstacles:
+        _fail("arena.scene.world.min_obstacles", [w.min_obstacles, w.max_obstacles],
+              "need 0 <= min_obstacles <= max_obstacles")
+    if not (isinstance(r.count, int) and r.count >= 1):
+        _fail("arena.scene.robot.count", r.count, "must be a positive integer")
+    if not 0 < t.column_x < t.strip_width:
+        _fail("arena.scene.task.column_x", t.column_x,
+              f"must lie in the obstacle-free start strip (0, task.strip_width={t.strip_width})")
+    if not w.size[0] - t.strip_width < t.goal_x < w.size[0]:
+        _fail("arena.scene.task.goal_x", t.goal_x,
+              f"must lie in the obstacle-free goal strip ({w.size[0] - t.strip_width:g}, "
+              f"{w.size[0]:g}) of world.size {list(w.size)}")
+    spacing = w.size[1] / (r.count + 1)
+    if spacing < 2 * r.r_protect:
+        _fail("arena.scene.robot.count", r.count,
+              f"robots {spacing:.2f} m apart along {w.size[1]:g} m, closer than 2 r_protect")
 
 
 @section_check("expert")

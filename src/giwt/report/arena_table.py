@@ -18,7 +18,8 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig
 
-from giwt.report.tables import POLICY_LABELS, _ci, best_mask, latex_table, write_table
+from giwt.registry import labels
+from giwt.report.tables import _ci, best_mask, latex_table, write_table
 
 #: Rows after the per-map ones.
 AVERAGE, ARRIVED = "average", "arrived"
@@ -72,7 +73,7 @@ def table4(episodes: pd.DataFrame, policies: Sequence[str], n_boot: int, seed: i
         raise ValueError(f"table4: no arena episodes of policy(ies) {absent}")
     recs = recs[recs.policy.isin(policies)]
     scenes = sorted(set(recs.scene))
-    cols = [POLICY_LABELS.get(p, p) for p in policies]
+    cols = [labels().get(p, p) for p in policies]
     apl = (recs.pivot(index="scene", columns="policy", values="path_length")
            .reindex(index=scenes, columns=list(policies)))
     apl.index = [str(k + 1) for k in range(len(scenes))]
@@ -112,6 +113,6 @@ def write_table4(cfg: DictConfig, episode_files: Iterable[str | os.PathLike],
     from giwt.sim.evaluate import read_episodes
 
     frame, tex = table4(read_episodes(episode_files), list(cfg.arena.policies),
-                        int(cfg.eval.bootstrap), int(cfg.seed), str(cfg.profile))
+                        int(cfg.report.bootstrap), int(cfg.seed), str(cfg.profile))
     write_table(Path(tex_path), frame, tex)
     return frame
