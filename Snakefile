@@ -10,6 +10,7 @@ include: "workflow/rules/data.smk"
 include: "workflow/rules/train.smk"
 include: "workflow/rules/eval.smk"
 include: "workflow/rules/fov.smk"
+include: "workflow/rules/arena.smk"
 include: "workflow/rules/report.smk"
 
 

@@ -51,3 +51,29 @@ def repo_env(tmp_path):
     env["GIWT_ROOT"] = str(tmp_path)
     env["MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR"] = "false"
     return env
+
+
+@pytest.fixture
+def fake_training_run(tmp_path):
+    """Writes a training run's metrics.json and test_predictions.npz (what Table I reads):
+    ``correct`` is the 0/1 outcome per test graph; returns the metrics path."""
+    import json
+
+    import numpy as np
+
+    from giwt.train.predictions import write_predictions
+
+    def write(model: str, dataset: str, seed: int, correct) -> str:
+        correct = np.asarray(correct, dtype=np.uint8)
+        run = tmp_path / "runs" / dataset / model / f"seed{seed}"
+        run.mkdir(parents=True, exist_ok=True)
+        label = (np.arange(len(correct)) % 2).astype(np.uint8)
+        predicted = np.where(correct == 1, label, 1 - label).astype(np.uint8)
+        write_predictions(run / "test_predictions.npz", {
+            "index": np.arange(len(correct)), "label": label, "predicted": predicted,
+            "correct": correct, "scene_seed": np.arange(len(correct)) // 4})
+        (run / "metrics.json").write_text(json.dumps({
+            "dataset": dataset, "model": model, "seed": seed,
+            "test_acc": float(correct.mean())}))
+        return str(run / "metrics.json")
+    return write

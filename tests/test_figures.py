@@ -362,7 +362,7 @@ class TestFigureRegistry:
         from giwt.report.figure_registry import FIGURES, plot_function
 
         assert list(FIGURES) == ["fov_sweep", "tsne", "ft_hist", "trajectories",
-                                 "mode_trace", "scene_gallery"]
+                                 "mode_trace", "scene_gallery", "model_input"]
         for name, fig in FIGURES.items():
             params = inspect.signature(plot_function(fig)).parameters
             assert {"stem", "formats"} <= set(params), name

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import json
 import logging
 
 import matplotlib.pyplot as plt
+import numpy as np
 import pytest
 
 from giwt.report import paper
@@ -27,17 +27,13 @@ SIZES = {"eval maps per task": 3, "data.scenes": 10}
 
 
 @pytest.fixture
-def inputs(tmp_path):
-    """Table I from fake metrics files, a multicolumn table with intervals, one figure."""
-    files = []
-    for model, ds, seed, acc in (("cnn", "ds1", 0, 0.7), ("giwt", "ds1", 0, 0.8),
-                                 ("cnn", "ds1", 1, 0.72), ("giwt", "ds1", 1, 0.84),
-                                 ("giwt", "ds4", 0, 0.9), ("cnn", "ds4", 0, 0.85)):
-        f = tmp_path / "metrics" / f"{model}_{ds}_{seed}.json"
-        f.parent.mkdir(exist_ok=True)
-        f.write_text(json.dumps({"dataset": ds, "model": model, "seed": seed, "test_acc": acc}))
-        files.append(f)
-    frame, tex = table1(files, profile="tiny")
+def inputs(tmp_path, fake_training_run):
+    """Table I from fake training runs, a multicolumn table with intervals, one figure."""
+    files = [fake_training_run(model, ds, seed, (np.arange(50) < round(50 * acc)))
+             for model, ds, seed, acc in (("cnn", "ds1", 0, 0.7), ("giwt", "ds1", 0, 0.8),
+                                          ("cnn", "ds1", 1, 0.72), ("giwt", "ds1", 1, 0.84),
+                                          ("giwt", "ds4", 0, 0.9), ("cnn", "ds4", 0, 0.85))]
+    frame, tex = table1(files, profile="tiny", n_boot=100)
     t1 = tmp_path / "results" / "tables" / "table1.tex"
     write_table(t1, frame, tex)
     t2 = tmp_path / "results" / "tables" / "table2.tex"

@@ -25,6 +25,9 @@ FINAL = [
     "results/figures/ft_hist.pdf", "results/figures/ft_hist.png",
     "results/figures/trajectories.pdf", "results/figures/trajectories.png",
     "results/figures/mode_trace.pdf", "results/figures/scene_gallery.pdf",
+    "results/tables/table1_paired.tex", "results/tables/table1_paired.csv",
+    "results/tables/table4_arena.tex", "results/tables/table4_arena.csv",
+    "results/figures/model_input.pdf", "results/figures/model_input.png",
     "results/paper/main.tex",
 ]
 

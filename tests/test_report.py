@@ -8,7 +8,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from giwt.report.tables import best_mask, format_mean_std, table1, table2, table3
+from giwt.report.tables import (
+    best_mask,
+    format_mean_std,
+    table1,
+    table1_paired,
+    table2,
+    table3,
+)
 from giwt.sim.evaluate import add_flowtime, eval_map_type, eval_scene_seed, policy_metrics
 
 
@@ -21,26 +28,57 @@ def _episode(policy, scene, reached, length, decisions=(), task="I"):
 
 
 class TestTable1:
-    """Table I aggregates seeds and bolds the best model per dataset."""
+    """Table I: mean over seeds with a seed x graph bootstrap interval, the best bolded;
+    the paired table gives each model minus CNN on the same seeds and graphs."""
 
-    def test_values_and_bold(self, tmp_path):
-        files = []
+    @staticmethod
+    def outcomes(acc: float, n: int = 200) -> np.ndarray:
+        """n test graphs of which round(acc n) are right, spread over the split."""
+        k = int(round(acc * n))
+        out = np.zeros(n, dtype=np.uint8)
+        out[np.linspace(0, n - 1, k).round().astype(int)] = 1
+        return out
+
+    @pytest.fixture
+    def files(self, fake_training_run):
         values = {("cnn", "ds1"): [0.70, 0.72], ("giwt", "ds1"): [0.80, 0.84],
                   ("cnn", "ds4"): [0.90, 0.90], ("giwt", "ds4"): [0.85, 0.87]}
-        for (model, ds), accs in values.items():
-            for seed, acc in enumerate(accs):
-                f = tmp_path / f"{model}_{ds}_{seed}.json"
-                f.write_text(json.dumps({"dataset": ds, "model": model, "seed": seed,
-                                         "test_acc": acc}))
-                files.append(f)
-        frame, tex = table1(files, profile="tiny")
+        return [fake_training_run(model, ds, seed, self.outcomes(acc))
+                for (model, ds), accs in values.items() for seed, acc in enumerate(accs)]
+
+    def test_values_and_bold(self, files):
+        frame, tex = table1(files, profile="tiny", n_boot=500, seed=0)
         row = frame[(frame.model == "giwt") & (frame.dataset == "ds1")].iloc[0]
         assert row.test_acc_mean == pytest.approx(0.82)
         assert row.test_acc_std == pytest.approx(np.std([0.80, 0.84], ddof=1))
+        assert row.ci_lo < 0.82 < row.ci_hi and row.seeds == 2 and row.test_graphs == 200
+        # 200 graphs: the test-sampling half-width alone is about 1.96 sqrt(p q / n) = 0.053
+        assert 0.03 < row.half_width < 0.09
         assert "\\toprule" in tex and "\\bottomrule" in tex
-        assert "\\textbf{0.820 $\\pm$ 0.028}" in tex  # GIWT best on dataset 1
-        assert "\\textbf{0.900 $\\pm$ 0.000}" in tex  # CNN best on dataset 4
+        assert "\\textbf{0.820 {\\scriptsize [" in tex  # GIWT best on dataset 1
+        assert "\\textbf{0.900 {\\scriptsize [" in tex  # CNN best on dataset 4
         assert "profile tiny, 2 seeds" in tex
+
+    def test_identical_runs_have_a_point_interval(self, fake_training_run):
+        """Every graph right in every seed: nothing to resample, the interval is [1, 1]."""
+        files = [fake_training_run("cnn", "ds1", s, np.ones(50)) for s in range(3)]
+        row = table1(files, n_boot=200)[0].iloc[0]
+        assert row.ci_lo == row.ci_hi == row.test_acc_mean == 1.0
+
+    def test_paired_against_cnn(self, files):
+        frame, tex = table1_paired(files, profile="tiny", n_boot=500, seed=0)
+        ds1 = frame[frame.dataset == "ds1"].iloc[0]
+        assert ds1.model == "giwt" and ds1.diff_mean == pytest.approx(0.82 - 0.71)
+        assert ds1.ci_lo < ds1.diff_mean < ds1.ci_hi and ds1.excludes_zero
+        ds4 = frame[frame.dataset == "ds4"].iloc[0]
+        assert ds4.diff_mean == pytest.approx(0.86 - 0.90)
+        assert "+0.110" in tex and "table:paired_vs_cnn" in tex
+
+    def test_missing_predictions_are_named(self, tmp_path):
+        f = tmp_path / "metrics.json"
+        f.write_text(json.dumps({"dataset": "ds1", "model": "cnn", "seed": 0, "test_acc": 1}))
+        with pytest.raises(FileNotFoundError, match="test_predictions.npz"):
+            table1([f])
 
     def test_format(self):
         assert format_mean_std([0.5]) == "0.500"

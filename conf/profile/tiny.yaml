@@ -20,3 +20,5 @@ fov:
   radii: [1.5, 2.5]
   datasets: [ds4]
   max_epochs: 2
+arena:
+  maps: 3

@@ -8,3 +8,4 @@ tsne_checkpoint_data: ds1            # Table I run whose GIWT checkpoint and tes
 bootstrap: 1000                      # Table II: bootstrap resamples of the 95 % intervals
 table3_maps: 10                      # Table III: first Task II evaluation maps listed
 table3_policies: [left, right, random, cnn, giwt]   # Table III columns, in order
+model_input_data: ds4                 # test split of the model-input figure (Fig. 3b): Task II, wide graphs

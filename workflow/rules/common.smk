@@ -242,6 +242,7 @@ def get_figure_sources():
         "scene_gallery": {
             "scenes": expand(rules.scenes.output.scenes, dataset=get_gallery_datasets()),
         },
+        "model_input": {"split": get_model_input_split()},
     }
 
 
@@ -255,9 +256,33 @@ def get_figure_inputs(wildcards):
     return sources
 
 
+def get_model_input_split():
+    """The test split drawn in the model-input figure (report.model_input_data)."""
+    (split,) = expand(rules.dataset.output.test, dataset=CFG.report.model_input_data,
+                      fov=get_fov_tag())
+    return split
+
+
+def get_arena_checkpoint(wildcards):
+    """The pooled checkpoint of an arena model policy: the pool of the arena's task (a
+    traversal, giwt.sim.arena.TASK); none for the fixed policies."""
+    from types import SimpleNamespace
+
+    from giwt.sim.arena import TASK as ARENA_TASK
+
+    return get_policy_checkpoint(SimpleNamespace(task=ARENA_TASK, policy=wildcards.policy))
+
+
+def get_arena_files():
+    """The arena episode file of every policy of Table IV (arena.policies)."""
+    return expand(rules.arena_rollout.output.episodes, policy=list(CFG.arena.policies))
+
+
 def get_paper_tables():
     """Every LaTeX table of the paper, in order."""
-    return [rules.table1.output.tex, rules.rollout_tables.output.table2, rules.rollout_tables.output.table3]
+    return [rules.table1.output.tex, rules.table1.output.paired_tex,
+            rules.rollout_tables.output.table2,
+            rules.rollout_tables.output.table3, rules.table4.output.tex]
 
 
 def get_paper_figures():
@@ -299,6 +324,7 @@ def get_final_output():
         + rules.table1.output
         + rules.rollout_tables.output
         + rules.fov_sweep.output
+        + rules.table4.output
         + get_figure_files()
         + rules.paper_tex.output
     )

@@ -25,6 +25,8 @@ rule table1:
     output:
         tex=f"{RESULTS}/tables/table1_accuracy.tex",
         csv=report(f"{RESULTS}/tables/table1_accuracy.csv", caption="../report/table1.rst", category="Tables"),
+        paired_tex=f"{RESULTS}/tables/table1_paired.tex",
+        paired_csv=report(f"{RESULTS}/tables/table1_paired.csv", caption="../report/table1_paired.rst", category="Tables"),
     log:
         f"{LOGS}/report/table1.log",
     benchmark:

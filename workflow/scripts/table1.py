@@ -1,8 +1,14 @@
-"""Snakemake: Table I (test accuracy per model and dataset) from the training runs' metrics."""
+"""Snakemake: Table I (test accuracy per model and dataset, with intervals) and the paired
+table (each model minus CNN) from the training runs' metrics and test predictions."""
 
 from giwt.config import script_config
 from giwt.report import table1, write_table
+from giwt.report.tables import table1_paired
 
 cfg = script_config(snakemake)  # noqa: F821
-frame, tex = table1(snakemake.input.metrics, profile=cfg.profile)  # noqa: F821
-write_table(snakemake.output.tex, frame, tex)  # noqa: F821
+files, out = snakemake.input.metrics, snakemake.output  # noqa: F821
+boot = {"profile": cfg.profile, "n_boot": int(cfg.report.bootstrap), "seed": int(cfg.seed)}
+frame, tex = table1(files, **boot)
+write_table(out.tex, frame, tex)
+paired, paired_tex = table1_paired(files, **boot)
+write_table(out.paired_tex, paired, paired_tex)

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig
 
+from giwt.config import reads
 from giwt.registry import labels
 from giwt.report.tables import _ci, best_mask, latex_table, write_table
 
@@ -107,6 +108,7 @@ def table4(episodes: pd.DataFrame, policies: Sequence[str], n_boot: int, seed: i
                               "table:physical_test_arena")
 
 
+@reads("arena.policies", "report.bootstrap", "seed", "profile")
 def write_table4(cfg: DictConfig, episode_files: Iterable[str | os.PathLike],
                  tex_path: str | os.PathLike) -> pd.DataFrame:
     """Read the arena episode files and write ``table4_arena.tex`` with its CSV beside it."""

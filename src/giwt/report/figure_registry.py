@@ -103,6 +103,12 @@ FIGURES: dict[str, Figure] = {f.name: f for f in (
     Figure("scene_gallery", "giwt.report.figures:plot_scene_gallery", ("scenes",),
            _gallery_arguments,
            "One example map per type: A (boxes), B (cylinders), C (mixed)."),
+    Figure("model_input", "giwt.report.model_input:plot_model_input", ("split",),
+           _only("split", "split"),
+           "One decision's input (the paper's Fig.~3b): the deciding robot's goal-frame "
+           "local map with the $7\\times7$ cell grid over $[-R_{FOV}, R_{FOV}]^2$, its "
+           "neighbours and their cells marked, and every node's occupied and observed-free "
+           "channels.", ("report.model_input_data",)),
 )}
 
 

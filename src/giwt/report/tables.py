@@ -71,39 +71,128 @@ def write_table(tex_path: str | os.PathLike, csv_frame: pd.DataFrame, tex: str) 
     write_text(Path(tex_path).with_suffix(".csv"), csv_frame.to_csv(index=True))
 
 
-@reads("profile")
-def table1(metrics_files: Iterable[str | os.PathLike], profile: str = "") -> tuple[pd.DataFrame, str]:
-    """Table I: test accuracy of the models on the six datasets (mean and std over seeds).
+def _ds_col(dataset: str) -> str:
+    return dataset[2:] if dataset.startswith("ds") else dataset
+
+
+def _ds_order(dataset: str) -> int:
+    return int(dataset[2:]) if dataset[2:].isdigit() else 99
+
+
+def training_runs(metrics_files: Iterable[str | os.PathLike]) -> list[dict]:
+    """Each training run's metrics with its per-graph test predictions (read beside it).
+
+    Raises:
+        ValueError: no files; FileNotFoundError: a run without ``test_predictions.npz``.
+    """
+    from giwt.train.predictions import FILE_NAME, read_predictions
+
+    runs = []
+    for f in metrics_files:
+        m = json.loads(Path(f).read_text())
+        runs.append({**{k: m[k] for k in ("dataset", "model", "seed", "test_acc")},
+                     "predictions": read_predictions(Path(f).parent / FILE_NAME)})
+    if not runs:
+        raise ValueError("table1: no metrics files given")
+    return runs
+
+
+def _cells(runs: list[dict]) -> dict[tuple[str, str], dict[int, dict]]:
+    out: dict[tuple[str, str], dict[int, dict]] = {}
+    for r in runs:
+        out.setdefault((r["model"], r["dataset"]), {})[int(r["seed"])] = r["predictions"]
+    return out
+
+
+@reads("profile", "report.bootstrap", "seed")
+def table1(metrics_files: Iterable[str | os.PathLike], profile: str = "", n_boot: int = 1000,
+           seed: int = 0) -> tuple[pd.DataFrame, str]:
+    """Table I: test accuracy of the models on the six datasets, the mean over seeds with a
+    95 % interval from the crossed seed x test-graph bootstrap (:mod:`giwt.report.stats`).
 
     Returns the long CSV frame (one row per model and dataset) and the LaTeX table.
     """
-    rows = [json.loads(Path(f).read_text()) for f in metrics_files]
-    if not rows:
-        raise ValueError("table1: no metrics files given")
-    df = pd.DataFrame([{k: r[k] for k in ("dataset", "model", "seed", "test_acc")} for r in rows])
-    agg = df.groupby(["model", "dataset"])["test_acc"].agg(["mean", "std", "count"]).reset_index()
+    from giwt.report.stats import accuracy_interval, correct_matrix
+
+    cells_in = _cells(training_runs(metrics_files))
     model_label = model_labels()
-    models = [m for m in model_label if m in set(df.model)]
-    datasets = sorted(set(df.dataset), key=lambda d: int(d[2:]) if d[2:].isdigit() else 99)
+    models = [m for m in model_label if any(k[0] == m for k in cells_in)]
+    datasets = sorted({k[1] for k in cells_in}, key=_ds_order)
     cells = pd.DataFrame(index=[model_label[m] for m in models],
-                         columns=[d[2:] if d.startswith("ds") else d for d in datasets], dtype=object)
-    means = cells.copy()
+                         columns=[_ds_col(d) for d in datasets], dtype=object)
+    means = pd.DataFrame(np.nan, index=cells.index, columns=cells.columns)
+    rows = []
     for m in models:
         for d in datasets:
-            vals = df[(df.model == m) & (df.dataset == d)].test_acc
-            col = d[2:] if d.startswith("ds") else d
-            cells.loc[model_label[m], col] = format_mean_std(vals)
-            means.loc[model_label[m], col] = vals.mean() if len(vals) else np.nan
-    seeds = int(agg["count"].max())
-    spread = ", mean $\\pm$ std" if seeds > 1 else ""
-    caption = (f"Test accuracy of the models on the six expert datasets "
-               f"(profile {profile or 'unknown'}, {seeds} seed{'s' if seeds > 1 else ''}"
-               f"{spread}).")
+            by_seed = cells_in.get((m, d))
+            if not by_seed:
+                cells.loc[model_label[m], _ds_col(d)] = "--"
+                continue
+            correct = correct_matrix([by_seed[s] for s in sorted(by_seed)])
+            ci = accuracy_interval(correct, n_boot=n_boot, seed=seed)
+            per_seed = correct.mean(axis=1)
+            cells.loc[model_label[m], _ds_col(d)] = _ci(ci.estimate, ci.lo, ci.hi, ".3f")
+            means.loc[model_label[m], _ds_col(d)] = ci.estimate
+            rows.append({"model": m, "dataset": d, "seeds": len(by_seed),
+                         "test_graphs": correct.shape[1], "test_acc_mean": ci.estimate,
+                         "test_acc_std": float(np.std(per_seed, ddof=1)) if len(per_seed) > 1
+                         else float("nan"), "ci_lo": ci.lo, "ci_hi": ci.hi,
+                         "half_width": (ci.hi - ci.lo) / 2})
+    frame = pd.DataFrame(rows)
+    seeds = int(frame.seeds.max())
+    caption = (f"Test accuracy of the models on the six expert datasets (profile "
+               f"{profile or 'unknown'}, {seeds} seed{'s' if seeds > 1 else ''}): the mean "
+               f"over seeds and, in brackets, a 95\\% interval from a bootstrap that "
+               f"resamples seeds and test graphs.")
     tex = latex_table(cells, best_mask(means), caption, "table:expert_data_performance")
-    return agg.rename(columns={"mean": "test_acc_mean", "std": "test_acc_std",
-                               "count": "seeds"}), tex
+    return frame, tex
 
 
+@reads("profile", "report.bootstrap", "seed")
+def table1_paired(metrics_files: Iterable[str | os.PathLike], profile: str = "",
+                  n_boot: int = 1000, seed: int = 0, baseline: str = "cnn"
+                  ) -> tuple[pd.DataFrame, str]:
+    """Each model minus ``baseline`` (CNN) on the same datasets, seeds and test graphs, with
+    a 95 % paired bootstrap interval (seeds and graphs resampled jointly for both).
+
+    Raises:
+        ValueError: the baseline has no run on a dataset that another model has.
+    """
+    from giwt.report.stats import correct_matrix, paired_difference_interval
+
+    cells_in = _cells(training_runs(metrics_files))
+    model_label = model_labels()
+    models = [m for m in model_label if m != baseline and any(k[0] == m for k in cells_in)]
+    datasets = sorted({k[1] for k in cells_in}, key=_ds_order)
+    cells = pd.DataFrame(index=[model_label[m] for m in models],
+                         columns=[_ds_col(d) for d in datasets], dtype=object)
+    rows = []
+    for d in datasets:
+        base = cells_in.get((baseline, d))
+        for m in models:
+            runs = cells_in.get((m, d))
+            if not runs:
+                cells.loc[model_label[m], _ds_col(d)] = "--"
+                continue
+            if not base:
+                raise ValueError(f"table1_paired: no {baseline} run on {d} to pair {m} with")
+            common = sorted(set(runs) & set(base))
+            if not common:
+                raise ValueError(f"table1_paired: {m} and {baseline} share no seed on {d}")
+            ci = paired_difference_interval(correct_matrix([runs[s] for s in common]),
+                                            correct_matrix([base[s] for s in common]),
+                                            n_boot=n_boot, seed=seed)
+            cells.loc[model_label[m], _ds_col(d)] = _ci(ci.estimate, ci.lo, ci.hi, "+.3f")
+            rows.append({"model": m, "baseline": baseline, "dataset": d, "seeds": len(common),
+                         "diff_mean": ci.estimate, "ci_lo": ci.lo, "ci_hi": ci.hi,
+                         "excludes_zero": bool(ci.lo > 0 or ci.hi < 0)})
+    frame = pd.DataFrame(rows)
+    caption = (f"Each model's test accuracy minus {model_label[baseline]}'s on the same "
+               f"datasets, seeds and test graphs (profile {profile or 'unknown'}), with a "
+               f"95\\% paired bootstrap interval; an interval that excludes 0 is a "
+               f"difference the data can tell.")
+    none = pd.DataFrame(False, index=cells.index, columns=cells.columns)
+    return frame, latex_table(cells, none, caption, "table:paired_vs_cnn")
 
 
 def _ci(point: float, lo: float, hi: float, fmt: str) -> str:

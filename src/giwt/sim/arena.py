@@ -17,6 +17,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from giwt.config import reads
 from giwt.utils import atomic_dir
 from giwt.world import generate_scene
 
@@ -61,6 +62,7 @@ def generate_arena_scenes(cfg: DictConfig, out_dir: str | Path) -> list[Path]:
     return paths
 
 
+@reads("world", "robot", "task", "arena.maps", "arena.seed", "arena.scene")
 def generate_arena_scenes_atomic(cfg: DictConfig, out_dir: str | Path) -> int:
     """:func:`generate_arena_scenes` into a temporary directory renamed at the end."""
     with atomic_dir(out_dir) as tmp:
@@ -83,6 +85,8 @@ def run_arena(cfg: DictConfig, policy: str, scenes_dir: str | Path,
     return run_shard(arena_cfg(cfg), TASK, policy, 0, scenes_dir, checkpoint, trajectories)
 
 
+@reads("planner", "sim", "sensor", "comm", "robot", "world", "expert", "task",
+       "arena.scene", "eval.trajectories", "trainer.device")
 def run_arena_tracked(cfg: DictConfig, policy: str, scenes_dir: str | Path,
                       episodes_path: str | Path, trajectories_path: str | Path,
                       checkpoint: str | None = None) -> dict:
