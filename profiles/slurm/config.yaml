@@ -1,7 +1,13 @@
 # SLURM workflow profile (snakemake-executor-plugin-slurm):
-#   snakemake --workflow-profile profiles/slurm all --config profile=paper
-# Per-rule resources: GPUs for training at the paper profile, CPUs for the rest. Set your
-# account/partition with --default-resources slurm_account=... slurm_partition=...
+#   GIWT_SLURM_ACCOUNT=myaccount GIWT_SLURM_PARTITION=gpu \
+#     snakemake --workflow-profile profiles/slurm all --config profile=paper
+# Account and partition come from those two variables (a job without them is refused before
+# any submission, see workflow/slurm/preflight.smk). Per-rule resources: a GPU, 8 CPUs and
+# 16 GB per training job at the paper profile, one CPU for the rest.
+# On a CPU-only cluster, or for the tiny profile, drop the per-rule sizes on the command line:
+#   --set-resources train:gpu=0 fov_train:gpu=0
+# (a command-line --set-resources replaces this whole block, so every job then gets the
+# default-resources below: 1 CPU, 4 GB, 60 minutes, no GPU).
 executor: slurm
 jobs: 100
 latency-wait: 60
@@ -11,6 +17,9 @@ default-resources:
   runtime: 60
   mem_mb: 4000
   cpus_per_task: 1
+  # quoted so that a name like `all` stays a string when Snakemake evaluates resources
+  slurm_account: "'$GIWT_SLURM_ACCOUNT'"
+  slurm_partition: "'$GIWT_SLURM_PARTITION'"
 set-resources:
   expert_shard:
     runtime: 120
@@ -19,12 +28,12 @@ set-resources:
     runtime: 240
     mem_mb: 16000
     cpus_per_task: 8
-    slurm_extra: "'--gres=gpu:1'"
+    gpu: 1
   fov_train:
     runtime: 240
     mem_mb: 16000
     cpus_per_task: 8
-    slurm_extra: "'--gres=gpu:1'"
+    gpu: 1
   rollout:
     runtime: 180
     mem_mb: 8000

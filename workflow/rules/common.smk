@@ -14,6 +14,9 @@ from giwt.report.paper import latexmk_path
 validate(config, schema="../schemas/config.schema.yaml")
 
 
+include: "../slurm/preflight.smk"
+
+
 def get_base_overrides():
     """Hydra overrides every job receives: the profile and the user's extra overrides."""
     base = [f"profile={config['profile']}"] if "profile" in config else []

@@ -5,10 +5,11 @@
 #   workflow/slurm/cluster.sh up        start what is not running, register cluster/account
 #   workflow/slurm/cluster.sh status    each daemon, sinfo, sacct; rc 0 only when all answer
 #   workflow/slurm/cluster.sh down      stop what `up` started (by its pid files), nothing else
-#   workflow/slurm/cluster.sh env       the export line clients need (SLURM_CONF)
+#   workflow/slurm/cluster.sh env       where the clients find the cluster (SLURM_CONF)
 #
 # Needs root and the Debian packages slurm-wlm slurmdbd munge mariadb-server. Everything lives
-# under GIWT_SLURM_DIR (default /tmp/giwt-slurm): configs, logs, pid files, state, database.
+# under GIWT_SLURM_DIR (default /tmp/giwt-slurm): configs, logs, pid files, state, database;
+# the configs are linked into /etc/slurm, SLURM's default path (see link_configs).
 # Settings (environment): GIWT_SLURM_CLUSTER (giwt), GIWT_SLURM_ACCOUNT (giwt),
 # GIWT_SLURM_PARTITION (debug), GIWT_SLURM_GPUS (generic GPU count the node advertises, 1;
 # a count only, no device: it lets a GPU request be scheduled and accounted; 0 = CPU-only),
@@ -25,7 +26,8 @@ CTLD_PORT=6817 SLURMD_PORT=6818 DBD_PORT=6819 DB_PORT=${GIWT_SLURM_DB_PORT:-3306
 HERE=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 HOST=$(hostname -s)
 MUNGE_SOCKET=/run/munge/munge.socket.2
-export SLURM_CONF=$DIR/etc/slurm.conf
+ETC=/etc/slurm
+export SLURM_CONF=$ETC/slurm.conf
 
 die() { echo "cluster.sh: $*" >&2; exit 1; }
 log() { echo "cluster.sh: $*" >&2; }
@@ -94,7 +96,30 @@ write_configs() {
   fill "$HERE/slurm.conf.in" "$DIR/etc/slurm.conf"
   (umask 077; fill "$HERE/slurmdbd.conf.in" "$DIR/etc/slurmdbd.conf")
   if ((GPUS > 0)); then fill "$HERE/gres.conf.in" "$DIR/etc/gres.conf"; else rm -f "$DIR/etc/gres.conf"; fi
-  # slurmd reads cgroup.conf only for cgroup plugins; none are used here
+  link_configs
+}
+
+# The configs must also sit at SLURM's compiled-in path, /etc/slurm: the executor plugin's
+# job step clears every SLURM_* variable (SLURM_CONF too) before its nested srun. up links
+# them there, refusing to replace a file it did not link; down removes its links.
+link_configs() {
+  local f dst
+  mkdir -p "$ETC"
+  for f in slurm.conf slurmdbd.conf gres.conf; do
+    dst=$ETC/$f
+    if [[ -e $dst || -L $dst ]] && [[ $(readlink "$dst" || true) != "$DIR/etc/$f" ]]; then
+      die "$dst exists and is not cluster.sh's link: a real SLURM configuration is installed here; not touching it"
+    fi
+    if [[ -f $DIR/etc/$f ]]; then ln -sfn "$DIR/etc/$f" "$dst"; else rm -f "$dst"; fi
+  done
+}
+
+unlink_configs() {
+  local f
+  for f in slurm.conf slurmdbd.conf gres.conf; do
+    [[ -L $ETC/$f && $(readlink "$ETC/$f") == "$DIR/etc/$f" ]] && rm -f "$ETC/$f"
+  done
+  return 0
 }
 
 munge_ok() { munge -n -S "$MUNGE_SOCKET" | unmunge -S "$MUNGE_SOCKET"; }
@@ -183,6 +208,7 @@ cmd_down() {
     fi
     rm -f "$DIR/run/$name.pid"
   done
+  unlink_configs
 }
 
 cmd_status() {

@@ -1,0 +1,355 @@
+"""The SLURM path for real (issue 11): on a live single-node cluster with accounting
+(workflow/slurm/cluster.sh), the tiny pipeline through the executor plugin, a job failing on
+purpose and the resume after the fix, a GPU request, a Hydra multirun through submitit, and
+the bad-input checks made before any job is submitted.
+
+Skipped, with the reason, only when the SLURM binaries are absent; GIWT_REQUIRE_SLURM=1 (set by
+.ci/run) turns that skip into a failure."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from test_pipeline import FINAL
+
+ROOT = Path(__file__).resolve().parents[1]
+CLUSTER_SH = ROOT / "workflow" / "slurm" / "cluster.sh"
+PROFILE = ROOT / "profiles" / "slurm"
+ACCOUNT = os.environ.get("GIWT_SLURM_ACCOUNT", "giwt")  # cluster.sh's defaults
+PARTITION = os.environ.get("GIWT_SLURM_PARTITION", "debug")
+BINARIES = ("sbatch", "sacct", "sinfo", "scontrol", "sacctmgr", "slurmctld", "slurmd",
+            "slurmdbd", "munged", "mariadbd")
+# a CPU-only run of the tiny profile: drop the profile's per-rule sizes (GPU, 8 CPUs, 16 GB)
+CPU_ONLY = ["--set-resources", "train:gpu=0", "fov_train:gpu=0"]
+# poll sacct every 2 s at first on this one-node cluster (the plugin's default is 40 s)
+FAST_POLL = ["--slurm-init-seconds-before-status-checks", "2"]
+
+pytestmark = pytest.mark.slurm
+
+
+def _which(name):
+    return shutil.which(name) or (Path("/usr/sbin") / name).exists()
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """The running cluster (started here, and stopped after the module, when it was not up)."""
+    missing = [b for b in BINARIES if not _which(b)]
+    if missing:
+        reason = (f"SLURM not installed (missing {', '.join(missing)}): apt-get install "
+                  "slurm-wlm slurmdbd munge mariadb-server")
+        if os.environ.get("GIWT_REQUIRE_SLURM") == "1":
+            pytest.fail(f"{reason}; GIWT_REQUIRE_SLURM=1 forbids skipping the SLURM tests")
+        pytest.skip(reason)
+    started = False
+    if subprocess.run([str(CLUSTER_SH), "status"], capture_output=True).returncode != 0:
+        up = subprocess.run([str(CLUSTER_SH), "up"], capture_output=True, text=True, timeout=600)
+        assert up.returncode == 0, up.stderr[-3000:]
+        started = True
+    yield
+    if started:
+        subprocess.run([str(CLUSTER_SH), "down"], capture_output=True, timeout=300)
+
+
+def slurm_env(root, **extra):
+    """Environment of a SLURM run of the repository against ``root``."""
+    env = dict(os.environ, GIWT_ROOT=str(root), MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR="false",
+               GIWT_SLURM_ACCOUNT=ACCOUNT, GIWT_SLURM_PARTITION=PARTITION)
+    env.update(extra)
+    return env
+
+
+def snakemake_slurm(root, *args, env=None, timeout=3600):
+    """``snakemake --workflow-profile profiles/slurm`` on ``root``, profile tiny."""
+    cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(root),
+           "--workflow-profile", str(PROFILE), *args, "--config", "profile=tiny"]
+    return subprocess.run(cmd, cwd=root, env=env or slurm_env(root), capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def job_stats(text):
+    """The per-rule job counts of the 'Job stats' table Snakemake prints before running."""
+    block = text.split("Job stats:", 1)[1].split("total", 1)[0]
+    return {m[1]: int(m[2]) for m in re.finditer(r"^(\w+)\s+(\d+)\s*$", block, re.M)}
+
+
+def sacct_jobs(workdir, since):
+    """The SLURM jobs (allocations, not steps) run from ``workdir`` since ``since``: one dict
+    of sacct fields each, with the rule the plugin wrote into the comment."""
+    fields = "JobID,State,Comment,WorkDir,ReqTRES,AllocTRES,Timelimit,Submit,Start,End"
+    out = subprocess.run(["sacct", "-n", "-P", "-X", "-S", since, "-o", fields],
+                         capture_output=True, text=True, check=True).stdout
+    jobs = []
+    for line in out.splitlines():
+        job = dict(zip(fields.split(","), line.split("|")))
+        if job["WorkDir"] != str(workdir):
+            continue
+        m = re.match(r"rule_(\w+?)(_wildcards_.*)?$", job["Comment"])
+        job["rule"] = m[1] if m else None
+        jobs.append(job)
+    return jobs
+
+
+def tres(text):
+    """A TRES string (``cpu=1,mem=4000M,gres/gpu=1``) as a dict."""
+    return dict(kv.split("=", 1) for kv in text.split(",") if kv)
+
+
+def check_mlflow(root):
+    """Every stage's runs of the tiny profile are in MLflow, none of them failed."""
+    from mlflow import MlflowClient
+
+    client = MlflowClient(f"sqlite:///{root}/results/mlflow/mlflow.db")
+    for name in ("giwt-data", "giwt-train", "giwt-eval", "giwt-fov"):
+        exp = client.get_experiment_by_name(name)
+        assert exp is not None, name
+        runs = client.search_runs([exp.experiment_id], "tags.profile = 'tiny'")
+        assert runs, name
+        if name in ("giwt-train", "giwt-fov"):
+            assert all("test_acc" in r.data.metrics for r in runs), name
+            assert {r.data.tags["model"] for r in runs} == {"cnn", "sage", "gat", "giwt"}
+    ids = [e.experiment_id for e in client.search_experiments()]
+    failed = client.search_runs(ids, "attributes.status = 'FAILED'")
+    assert not failed, [(r.info.experiment_id, r.info.run_name) for r in failed]
+    return client
+
+
+def profile_defaults():
+    """The default resources profiles/slurm asks for every job of a CPU-only run."""
+    return yaml.safe_load((PROFILE / "config.yaml").read_text())["default-resources"]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(cluster, tmp_path_factory):
+    """The tiny pipeline run once on the cluster: its directory, output and sacct jobs."""
+    root = tmp_path_factory.mktemp("slurm_tiny")
+    since = time.strftime("%Y-%m-%dT%H:%M:%S")
+    t0 = time.time()
+    out = snakemake_slurm(root, "all", *CPU_ONLY, *FAST_POLL)
+    wall = time.time() - t0
+    text = out.stdout + out.stderr
+    (root / "snakemake_slurm.txt").write_text(text)  # kept for the record (wall time below)
+    assert out.returncode == 0, text[-5000:]
+    (root / "wall_s.txt").write_text(f"{wall:.1f}\n")
+    return {"root": root, "text": text, "since": since, "jobs": sacct_jobs(root, since)}
+
+
+@pytest.mark.slow
+class TestPipelineOnSlurm:
+    """`snakemake --workflow-profile profiles/slurm all --config profile=tiny` on the cluster."""
+
+    def test_outputs_and_mlflow(self, tiny_run):
+        """Every output of the local tiny run is there, and MLflow has every stage's runs and
+        no failed one."""
+        root = tiny_run["root"]
+        for rel in FINAL:
+            assert (root / rel).stat().st_size > 0, rel
+        tex = (root / "results" / "paper" / "main.tex").read_text()
+        for name in ("table1_accuracy", "table2_rollouts", "table3_maps", "fov_sweep", "tsne",
+                     "ft_hist", "trajectories"):
+            assert name in tex, name
+        client = check_mlflow(root)
+        train = client.get_experiment_by_name("giwt-train")
+        assert len(client.search_runs([train.experiment_id], "tags.profile = 'tiny'")) >= 32
+
+    def test_every_job_completed_in_sacct(self, tiny_run):
+        """Each rule's jobs ran on SLURM, as many as Snakemake planned, all COMPLETED, each with
+        the CPUs, memory and time limit the profile asks for and no GPU (the CPU-only
+        override)."""
+        planned = job_stats(tiny_run["text"])
+        planned.pop("all")  # the target rule runs locally
+        jobs = tiny_run["jobs"]
+        ran = {}
+        for job in jobs:
+            ran[job["rule"]] = ran.get(job["rule"], 0) + 1
+        assert ran == planned
+        assert all(j["State"] == "COMPLETED" for j in jobs), \
+            [(j["JobID"], j["rule"], j["State"]) for j in jobs if j["State"] != "COMPLETED"]
+        want = profile_defaults()
+        limit = f"{want['runtime'] // 60:02d}:{want['runtime'] % 60:02d}:00"
+        for job in jobs:
+            req = tres(job["ReqTRES"])
+            assert req["cpu"] == str(want["cpus_per_task"]), job
+            assert req["mem"] == f"{want['mem_mb']}M", job
+            assert "gres/gpu" not in req, job
+            assert job["Timelimit"] == limit, job
+
+    def test_gpu_request_reaches_slurm(self, tiny_run):
+        """Without the CPU-only override a training job asks SLURM for the GPU the profile
+        sets (sacct shows gres/gpu requested and allocated); the cluster's GPU is a
+        placeholder, so the job trains on the CPU. Only CPUs and memory are capped to the node."""
+        root = tiny_run["root"]
+        train = yaml.safe_load((PROFILE / "config.yaml").read_text())["set-resources"]["train"]
+        assert train["gpu"] >= 1
+        node = subprocess.run(["sinfo", "-h", "-N", "-p", PARTITION, "-o", "%c %m %G"],
+                              capture_output=True, text=True, check=True).stdout.split()
+        if "gpu" not in node[2]:
+            pytest.skip("the cluster has no GPU gres (GIWT_SLURM_GPUS=0)")
+        caps = {"cpus_per_task": min(train["cpus_per_task"], int(node[0])),
+                "mem_mb": min(train["mem_mb"], int(node[1]) // 2), "gpu": train["gpu"],
+                "runtime": train["runtime"]}
+        target = "results/runs/train/ds1/cnn/seed0/metrics.json"
+        since = time.strftime("%Y-%m-%dT%H:%M:%S")
+        out = snakemake_slurm(root, target, "--force", *FAST_POLL, "--set-resources",
+                              *[f"train:{k}={v}" for k, v in caps.items()])
+        assert out.returncode == 0, (out.stdout + out.stderr)[-4000:]
+        [job] = [j for j in sacct_jobs(root, since) if j["rule"] == "train"]
+        assert job["State"] == "COMPLETED"
+        assert tres(job["ReqTRES"]).get("gres/gpu") == str(train["gpu"]), job
+        assert tres(job["AllocTRES"]).get("gres/gpu") == str(train["gpu"]), job
+        assert tres(job["ReqTRES"])["cpu"] == str(caps["cpus_per_task"]), job
+        metrics = json.loads((root / target).read_text())
+        assert 0.0 <= metrics["test_acc"] <= 1.0
+
+    def test_failure_is_reported_and_resume_redoes_only_the_rest(self, tiny_run):
+        """A job made to fail on purpose (its input corrupted): Snakemake names the rule, its
+        log and the SLURM job id, the independent jobs of that run still finish (-k), and the
+        rerun after the fix runs only the failed job and what depends on it."""
+        root = tiny_run["root"]
+        for rel in ("results/tables/table1_accuracy.tex", "results/tables/table1_accuracy.csv",
+                    "results/figures/fov_sweep.csv", "results/figures/fov_sweep.pdf",
+                    "results/figures/fov_sweep.png"):
+            (root / rel).unlink()
+        victim = root / "results/runs/train/ds2/gat/seed0/metrics.json"
+        good = victim.read_text()
+        victim.write_text('{"test_acc": ')  # truncated JSON: only table1 reads this file
+        since = time.strftime("%Y-%m-%dT%H:%M:%S")
+        out = snakemake_slurm(root, "all", "-k", "--retries", "0", *CPU_ONLY, *FAST_POLL)
+        text = out.stdout + out.stderr
+        assert out.returncode != 0, text[-3000:]
+        jobs = sacct_jobs(root, since)
+        [failed] = [j for j in jobs if j["State"] != "COMPLETED"]
+        assert failed["rule"] == "table1" and failed["State"] == "FAILED", failed
+        error = text[text.index("Error in rule table1"):]
+        assert f"SLURM-job '{failed['JobID']}' failed" in error, error[:2000]
+        assert "logs/report/table1.log" in error, error[:2000]
+        assert f"slurm_logs/rule_table1/{failed['JobID']}.log" in error, error[:2000]
+        assert "JSON" in (root / "logs/report/table1.log").read_text() or \
+            "json" in (root / "logs/report/table1.log").read_text().lower()
+        # fov_sweep does not depend on table1: it ran in the failing run and stays done
+        assert {j["rule"] for j in jobs if j["State"] == "COMPLETED"} >= {"fov_sweep", "fov_figure"}
+        assert (root / "results/figures/fov_sweep.pdf").stat().st_size > 0
+        victim.write_text(good)  # the fix
+        since = time.strftime("%Y-%m-%dT%H:%M:%S")
+        out = snakemake_slurm(root, "all", *CPU_ONLY, *FAST_POLL)
+        text = out.stdout + out.stderr
+        assert out.returncode == 0, text[-3000:]
+        rerun = job_stats(text)
+        rerun.pop("all")
+        assert set(rerun) <= {"table1", "paper_tex", "paper"} and "table1" in rerun, rerun
+        assert {j["rule"] for j in sacct_jobs(root, since)} == set(rerun)
+        assert all(j["State"] == "COMPLETED" for j in sacct_jobs(root, since))
+        for rel in FINAL:
+            assert (root / rel).stat().st_size > 0, rel
+        check_mlflow(root)
+
+
+@pytest.mark.slow
+def test_hydra_multirun_through_submitit(tiny_run):
+    """`python -m giwt.train -m hydra/launcher=slurm model=cnn,giwt data=ds1 profile=tiny` on
+    the cluster (sized to the node): both runs finish as SLURM jobs, their metrics files
+    exist, and both are in MLflow with the sweep's group tag."""
+    root = tiny_run["root"]
+    since = time.strftime("%Y-%m-%dT%H:%M:%S")
+    cmd = [sys.executable, "-m", "giwt.train", "-m", "hydra/launcher=slurm", "model=cnn,giwt",
+           "data=ds1", "profile=tiny", f"hydra.launcher.partition={PARTITION}",
+           "hydra.launcher.cpus_per_task=1", "hydra.launcher.mem_gb=4",
+           "hydra.launcher.gpus_per_node=0", f"hydra.launcher.account={ACCOUNT}"]
+    out = subprocess.run(cmd, cwd=root, env=slurm_env(root), capture_output=True, text=True,
+                         timeout=1800)
+    assert out.returncode == 0, (out.stdout + out.stderr)[-4000:]
+    sweep = root / "results" / "runs" / "multirun"
+    for model in ("cnn", "giwt"):
+        [path] = [p for p in sweep.glob("*/metrics.json") if f"model={model}" in p.parent.name]
+        assert 0.0 <= json.loads(path.read_text())["test_acc"] <= 1.0, path
+    jobs = sacct_jobs(root, since)
+    assert len(jobs) == 2 and {j["State"] for j in jobs} == {"COMPLETED"}, jobs
+    from mlflow import MlflowClient
+
+    client = MlflowClient(f"sqlite:///{root}/results/mlflow/mlflow.db")
+    exp = client.get_experiment_by_name("giwt-train")
+    runs = client.search_runs([exp.experiment_id], f"tags.group = 'multirun:{sweep}'")
+    assert sorted(r.data.tags["model"] for r in runs) == ["cnn", "giwt"]
+    assert all(r.info.status == "FINISHED" for r in runs)
+
+
+class TestBadInput:
+    """Refused with a clear message before any job is submitted."""
+
+    @pytest.mark.parametrize("var,field", [("GIWT_SLURM_ACCOUNT", "account"),
+                                           ("GIWT_SLURM_PARTITION", "partition")])
+    def test_missing_account_or_partition(self, cluster, tmp_path, var, field):
+        env = slurm_env(tmp_path)
+        env.pop(var)
+        since = time.strftime("%Y-%m-%dT%H:%M:%S")
+        out = snakemake_slurm(tmp_path, "all", *CPU_ONLY, env=env, timeout=600)
+        text = out.stdout + out.stderr
+        assert out.returncode != 0 and f"the SLURM {field} is not set" in text, text[-3000:]
+        assert var in text
+        assert not sacct_jobs(tmp_path, since)
+        assert not (tmp_path / "results").exists()
+
+    @pytest.mark.parametrize("var,value,words", [
+        ("GIWT_SLURM_ACCOUNT", "nosuchaccount", "slurm_account='nosuchaccount' is not an account"),
+        ("GIWT_SLURM_PARTITION", "nosuchpart", "slurm_partition='nosuchpart' is not a partition")])
+    def test_unknown_account_or_partition(self, cluster, tmp_path, var, value, words):
+        since = time.strftime("%Y-%m-%dT%H:%M:%S")
+        out = snakemake_slurm(tmp_path, "all", *CPU_ONLY, env=slurm_env(tmp_path, **{var: value}),
+                              timeout=600)
+        text = out.stdout + out.stderr
+        assert out.returncode != 0 and words in text, text[-3000:]
+        assert not sacct_jobs(tmp_path, since)
+
+    @pytest.mark.parametrize("key,daemon", [("SlurmctldPort", "slurmctld"),
+                                            ("AccountingStoragePort", "slurmdbd")])
+    def test_cluster_not_running(self, cluster, tmp_path, key, daemon):
+        """A cluster whose controller (or accounting daemon) does not answer: the clients are
+        pointed at a port where nothing listens; the message names the daemon."""
+        conf = Path("/etc/slurm/slurm.conf").read_text()
+        conf = re.sub(rf"^{key}=\d+", f"{key}=6897", conf, flags=re.M)
+        (tmp_path / "slurm.conf").write_text(conf)
+        env = slurm_env(tmp_path, SLURM_CONF=str(tmp_path / "slurm.conf"))
+        out = snakemake_slurm(tmp_path, "all", *CPU_ONLY, env=env, timeout=600)
+        text = out.stdout + out.stderr
+        assert out.returncode != 0 and f"{daemon} does not answer" in text, text[-3000:]
+        assert "cluster.sh up" in text
+        assert not (tmp_path / "results").exists()
+
+    def test_plugin_not_installed(self, tmp_path):
+        """profiles/slurm with the executor plugin hidden from Snakemake's plugin discovery:
+        Snakemake refuses the `slurm` executor before parsing the workflow."""
+        code = ("import pkgutil, sys\n"
+                "orig = pkgutil.iter_modules\n"
+                "pkgutil.iter_modules = lambda *a, **k: (m for m in orig(*a, **k) if not "
+                "m.name.startswith('snakemake_executor_plugin_slurm'))\n"
+                "from snakemake.cli import main\n"
+                "sys.argv = ['snakemake'] + sys.argv[1:]\n"
+                "main()\n")
+        cmd = [sys.executable, "-c", code, "-s", str(ROOT / "Snakefile"), "-d", str(tmp_path),
+               "--workflow-profile", str(PROFILE), "all", "--config", "profile=tiny"]
+        out = subprocess.run(cmd, cwd=tmp_path, env=slurm_env(tmp_path), capture_output=True,
+                             text=True, timeout=300)
+        assert out.returncode != 0
+        assert "invalid choice: 'slurm'" in out.stderr, out.stderr[-2000:]
+        assert not (tmp_path / "results").exists() and not (tmp_path / "data").exists()
+
+    def test_status_names_stopped_daemons(self, tmp_path):
+        """`cluster.sh status` on a cluster directory nothing runs from: every daemon is
+        reported not running and the status fails."""
+        if not _which("sinfo"):
+            pytest.skip("SLURM not installed")
+        out = subprocess.run([str(CLUSTER_SH), "status"], capture_output=True, text=True,
+                             env=dict(os.environ, GIWT_SLURM_DIR=str(tmp_path)), timeout=120)
+        assert out.returncode == 3
+        for daemon in ("mariadbd", "slurmdbd", "slurmctld", "slurmd"):
+            assert f"{daemon}: not running" in out.stdout, out.stdout
