@@ -47,8 +47,8 @@ def check_slurm_run():
                               ("slurm_partition", partition, "GIWT_SLURM_PARTITION")):
         if value is None:
             raise WorkflowError(
-                f"profiles/slurm: the SLURM {field.split('_')[1]} is not set: export {var}=... "
-                f"(or pass --default-resources {field}=...). No job was submitted."
+                f"profiles/slurm: the SLURM {field.split('_')[1]} is not set ({field} of "
+                f"default-resources): export {var}=... No job was submitted."
             )
     missing = [c for c in ("sbatch", "sacct", "sinfo", "scontrol", "sacctmgr") if not shutil.which(c)]
     if missing:
