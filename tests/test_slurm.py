@@ -19,7 +19,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
 from test_pipeline import FINAL
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,7 +90,7 @@ def sacct_jobs(workdir, since):
                          capture_output=True, text=True, check=True).stdout
     jobs = []
     for line in out.splitlines():
-        job = dict(zip(fields.split(","), line.split("|")))
+        job = dict(zip(fields.split(","), line.split("|"), strict=True))
         if job["WorkDir"] != str(workdir):
             continue
         m = re.match(r"rule_(\w+?)(_wildcards_.*)?$", job["Comment"])
@@ -289,6 +288,7 @@ class TestBadInput:
     @pytest.mark.parametrize("var,field", [("GIWT_SLURM_ACCOUNT", "account"),
                                            ("GIWT_SLURM_PARTITION", "partition")])
     def test_missing_account_or_partition(self, cluster, tmp_path, var, field):
+        """No account (or partition) variable: the message names it; nothing submitted."""
         env = slurm_env(tmp_path)
         env.pop(var)
         since = time.strftime("%Y-%m-%dT%H:%M:%S")
@@ -303,6 +303,7 @@ class TestBadInput:
         ("GIWT_SLURM_ACCOUNT", "nosuchaccount", "slurm_account='nosuchaccount' is not an account"),
         ("GIWT_SLURM_PARTITION", "nosuchpart", "slurm_partition='nosuchpart' is not a partition")])
     def test_unknown_account_or_partition(self, cluster, tmp_path, var, value, words):
+        """An account (or partition) the cluster does not know: named, nothing submitted."""
         since = time.strftime("%Y-%m-%dT%H:%M:%S")
         out = snakemake_slurm(tmp_path, "all", *CPU_ONLY, env=slurm_env(tmp_path, **{var: value}),
                               timeout=600)
