@@ -40,9 +40,9 @@ def _which(name):
     return shutil.which(name) or (Path("/usr/sbin") / name).exists()
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    """The running cluster (started here, and stopped after the module, when it was not up)."""
+def require_slurm():
+    """Skip, naming what is missing, when SLURM is not installed; fail under
+    GIWT_REQUIRE_SLURM=1 (CI)."""
     missing = [b for b in BINARIES if not _which(b)]
     if missing:
         reason = (f"SLURM not installed (missing {', '.join(missing)}): apt-get install "
@@ -50,6 +50,12 @@ def cluster():
         if os.environ.get("GIWT_REQUIRE_SLURM") == "1":
             pytest.fail(f"{reason}; GIWT_REQUIRE_SLURM=1 forbids skipping the SLURM tests")
         pytest.skip(reason)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """The running cluster (started here, and stopped after the module, when it was not up)."""
+    require_slurm()
     started = False
     if subprocess.run([str(CLUSTER_SH), "status"], capture_output=True).returncode != 0:
         up = subprocess.run([str(CLUSTER_SH), "up"], capture_output=True, text=True, timeout=600)
@@ -326,7 +332,7 @@ class TestBadInput:
         assert "cluster.sh up" in text
         assert not (tmp_path / "results").exists()
 
-    def test_plugin_not_installed(self, tmp_path):
+    def test_plugin_not_installed(self, tmp_path):  # needs no cluster
         """profiles/slurm with the executor plugin hidden from Snakemake's plugin discovery:
         Snakemake refuses the `slurm` executor before parsing the workflow."""
         code = ("import pkgutil, sys\n"
@@ -347,8 +353,7 @@ class TestBadInput:
     def test_status_names_stopped_daemons(self, tmp_path):
         """`cluster.sh status` on a cluster directory nothing runs from: every daemon is
         reported not running and the status fails."""
-        if not _which("sinfo"):
-            pytest.skip("SLURM not installed")
+        require_slurm()
         out = subprocess.run([str(CLUSTER_SH), "status"], capture_output=True, text=True,
                              env=dict(os.environ, GIWT_SLURM_DIR=str(tmp_path)), timeout=120)
         assert out.returncode == 3
