@@ -359,3 +359,12 @@ class TestBadInput:
         assert out.returncode == 3
         for daemon in ("mariadbd", "slurmdbd", "slurmctld", "slurmd"):
             assert f"{daemon}: not running" in out.stdout, out.stdout
+
+    def test_up_refuses_a_foreign_config(self, cluster, tmp_path):
+        """A second `cluster.sh up` from another directory finds /etc/slurm holding links it
+        did not make: it refuses, starting nothing, and the running cluster still answers."""
+        out = subprocess.run([str(CLUSTER_SH), "up"], capture_output=True, text=True,
+                             env=dict(os.environ, GIWT_SLURM_DIR=str(tmp_path)), timeout=120)
+        assert out.returncode != 0 and "is not cluster.sh's link" in out.stderr, out.stderr
+        assert not list((tmp_path / "run").glob("*.pid"))
+        assert subprocess.run(["scontrol", "ping"], capture_output=True, text=True).returncode == 0
