@@ -213,6 +213,7 @@ class TestPipelineOnSlurm:
         assert tres(job["ReqTRES"]).get("gres/gpu") == str(train["gpu"]), job
         assert tres(job["AllocTRES"]).get("gres/gpu") == str(train["gpu"]), job
         assert tres(job["ReqTRES"])["cpu"] == str(caps["cpus_per_task"]), job
+        assert job["Timelimit"] == f"{train['runtime'] // 60:02d}:{train['runtime'] % 60:02d}:00"
         metrics = json.loads((root / target).read_text())
         assert 0.0 <= metrics["test_acc"] <= 1.0
 
