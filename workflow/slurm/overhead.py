@@ -2,9 +2,10 @@
 
     python workflow/slurm/overhead.py WORKDIR [--since 2026-12-16T15:00:00] [--until ...]
 
-Per job: queue time (submit to start), elapsed time in SLURM, and the in-job overhead
-(elapsed minus what the rule's own `benchmark:` measured: the job step's Snakemake start-up,
-srun and the plugin's wrapper). Measurement only; nothing here is read by the workflow.
+Per job: queue time (submit to start), elapsed time in SLURM, the in-job overhead (elapsed
+minus what the rule's own `benchmark:` measured: the job step's Snakemake start-up, srun and
+the plugin's wrapper); and how busy the cluster's CPUs were over the run (idle time is the
+plugin's sacct polling, submission and waits for dependencies). Measurement only; nothing here is read by the workflow.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import subprocess
 from datetime import datetime
 from pathlib import Path
 
-FIELDS = "JobID,State,WorkDir,Submit,Start,End,ElapsedRaw"
+FIELDS = "JobID,State,WorkDir,Submit,Start,End,ElapsedRaw,AllocCPUS"
 
 
 def sacct_jobs(workdir: Path, since: str, until: str | None) -> list[dict]:
@@ -57,12 +58,17 @@ def main() -> None:
     queued = sum((t(j["Start"]) - t(j["Submit"])).total_seconds() for j in jobs)
     span = (max(t(j["End"]) for j in jobs) - min(t(j["Submit"]) for j in jobs)).total_seconds()
     bench = benchmark_seconds(args.workdir.resolve())
+    cpus = int(subprocess.run(["sinfo", "-h", "-o", "%C"], capture_output=True, text=True,
+                              check=True).stdout.split("/")[-1])
+    used = sum(int(j["ElapsedRaw"]) * int(j["AllocCPUS"]) for j in jobs)
     n = len(jobs)
     print(f"jobs: {n} ({sum(j['State'] == 'COMPLETED' for j in jobs)} COMPLETED)")
     print(f"first submit to last end: {span:.0f} s")
     print(f"elapsed in SLURM: {elapsed} s total, {elapsed / n:.1f} s per job")
     print(f"rules' own time (benchmark files): {bench:.0f} s total, {bench / n:.1f} s per job")
     print(f"in-job overhead (elapsed - benchmark): {(elapsed - bench) / n:.1f} s per job")
+    print(f"cluster busy: {100 * used / (span * cpus):.0f} % of {cpus} CPUs x {span:.0f} s "
+          "(the rest: sacct polling, submission, DAG waits)")
     print(f"queue time (submit to start, waiting for a free CPU included): {queued / n:.1f} s "
           "per job")
 
