@@ -5,7 +5,8 @@
 Per job: queue time (submit to start), elapsed time in SLURM, the in-job overhead (elapsed
 minus what the rule's own `benchmark:` measured: the job step's Snakemake start-up, srun and
 the plugin's wrapper); and how busy the cluster's CPUs were over the run (idle time is the
-plugin's sacct polling, submission and waits for dependencies). Measurement only; nothing here is read by the workflow.
+plugin's sacct polling, submission and waits for dependencies). Measurement only; nothing
+here is read by the workflow.
 """
 
 from __future__ import annotations
