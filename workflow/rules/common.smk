@@ -14,6 +14,9 @@ from giwt.report.paper import latexmk_path
 validate(config, schema="../schemas/config.schema.yaml")
 
 
+include: "../slurm/preflight.smk"
+
+
 def get_base_overrides():
     """Hydra overrides every job receives: the profile and the user's extra overrides."""
     base = [f"profile={config['profile']}"] if "profile" in config else []
@@ -244,6 +247,11 @@ def get_figure_sources():
         },
         "model_input": {"split": get_model_input_split()},
     }
+
+
+def get_figure_caption(wildcards):
+    """The caption of one figure (its registry entry)."""
+    return FIGURES[wildcards.figure].caption
 
 
 def get_figure_inputs(wildcards):

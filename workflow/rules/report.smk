@@ -15,7 +15,7 @@ rule figure:
     params:
         overrides=get_overrides(),
         digest=get_figure_digest,
-        caption=lambda wildcards: FIGURES[wildcards.figure].caption,
+        caption=get_figure_caption,
     script:
         "../scripts/figure.py"
 
