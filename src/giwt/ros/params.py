@@ -10,17 +10,7 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 
-
-def flatten(params: Mapping, prefix: str = "") -> dict[str, object]:
-    """Nested parameter dict -> {"section.key": value}."""
-    out: dict[str, object] = {}
-    for key, value in params.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            out.update(flatten(value, name + "."))
-        else:
-            out[name] = value
-    return out
+from giwt.tracking import flatten  # nested ROS params -> dotted conf names
 
 
 def to_overrides(params: Mapping) -> list[str]:
