@@ -11,6 +11,7 @@ include: "workflow/rules/train.smk"
 include: "workflow/rules/eval.smk"
 include: "workflow/rules/fov.smk"
 include: "workflow/rules/arena.smk"
+include: "workflow/rules/planner.smk"
 include: "workflow/rules/report.smk"
 
 

@@ -39,6 +39,19 @@ class TestWorkflowStatic:
         out = snakemake(["-n", "-q", "--config", f"profile={profile}"], tmp_path, repo_env)
         assert out.returncode == 0, out.stderr[-3000:]
 
+    def test_dagger_chain_dry_run(self, tmp_path, repo_env):
+        """`dagger` chains planner-key-point data (SPEC D12) into data.dagger_rounds rounds
+        of roll-out, label and retrain (SPEC D13) on both task pools, every model."""
+        out = snakemake(["-n", "dagger", "--config", "profile=tiny",
+                         "overrides=[data.dagger_rounds=2]"], tmp_path, repo_env)
+        assert out.returncode == 0, out.stderr[-3000:]
+        counts = dict(line.split()[:2] for line in out.stdout.splitlines()
+                      if line.split()[:1] and line.split()[0] in (
+                          "planner_dataset", "train_planner", "dagger_round", "train_dagger"))
+        # 6 datasets; 2 pools x 4 models; two rounds each
+        assert counts == {"planner_dataset": "6", "train_planner": "8", "dagger_round": "16",
+                          "train_dagger": "16"}, out.stdout[-2000:]
+
     def test_unknown_profile(self, tmp_path, repo_env):
         """An unknown profile is refused by the schema before any job runs."""
         out = snakemake(["-n", "--config", "profile=huge"], tmp_path, repo_env)

@@ -345,3 +345,92 @@ def get_final_output():
             file=sys.stderr,
         )
     return targets
+
+
+# ---- planner key points and DAgger (SPEC D12, D13; workflow/rules/planner.smk) ----
+wildcard_constraints:
+    round=r"[1-9][0-9]*",
+
+
+def get_planner_overrides(wildcards):
+    """Overrides of a planner-key-point data job (SPEC D12)."""
+    return get_fov_overrides(wildcards) + ["data.keypoints=planner"]
+
+
+def get_planner_shards(wildcards):
+    """All planner-key-point shard files of one dataset at one perception radius."""
+    return expand(rules.planner_shard.output.shard, dataset=wildcards.dataset,
+                  fov=wildcards.fov, shard=range(CFG.data.shards))
+
+
+def get_planner_split_files(datasets, fov_dir):
+    """The train/test/val files and manifests of the given planner-key-point datasets."""
+    out = rules.planner_dataset.output
+    return expand([out.train, out.test, out.val, out.manifest], dataset=datasets, fov=fov_dir)
+
+
+def get_planner_train_inputs(wildcards):
+    """The planner-key-point splits of every dataset pooled by the ``data`` wildcard."""
+    return get_planner_split_files(get_pool(wildcards.data), get_fov_tag())
+
+
+def get_planner_train_overrides(wildcards, output):
+    """Hydra CLI arguments of a training run on planner-key-point data."""
+    return f"{get_train_overrides(wildcards, output)} data.keypoints=planner"
+
+
+def get_dagger_checkpoint(wildcards):
+    """The policy DAgger round k rolls out: trained on planner data (k = 1) or on round k-1."""
+    seed, k = CFG.trainer.seeds[0], int(wildcards.round)
+    if k == 1:
+        return expand(rules.train_planner.output.checkpoint, data=wildcards.data,
+                      model=wildcards.model, seed=seed)
+    return expand(rules.train_dagger.output.checkpoint, data=wildcards.data,
+                  model=wildcards.model, round=k - 1, seed=seed)
+
+
+def get_dagger_previous_dir(wildcards):
+    """Root of the data round k aggregates onto: the planner datasets, or round k-1."""
+    k = int(wildcards.round)
+    if k == 1:
+        return os.path.dirname(os.path.dirname(os.path.dirname(
+            rules.planner_dataset.output.manifest)))
+    (root,) = expand(rules.dagger_round.output.root, data=wildcards.data,
+                     model=wildcards.model, round=k - 1)
+    return root
+
+
+def get_dagger_previous(wildcards):
+    """Input files of that data: the pool's planner splits and manifests, or round k-1."""
+    if int(wildcards.round) == 1:
+        return get_planner_split_files(get_pool(wildcards.data), get_fov_tag())
+    return get_dagger_previous_dir(wildcards)
+
+
+def get_dagger_scenes(wildcards):
+    """The scene directories of the pool's datasets, in pool order."""
+    return expand(rules.scenes.output.scenes, dataset=get_pool(wildcards.data))
+
+
+def get_dagger_overrides(wildcards):
+    """Overrides of one DAgger round: the policy's model."""
+    return get_overrides(f"model={wildcards.model}", "data.keypoints=planner")
+
+
+def get_dagger_train_overrides(wildcards, input, output):
+    """Hydra CLI arguments of the training run on DAgger round k's aggregated data."""
+    extra = get_shell_args(["data.keypoints=planner", f"data.dagger_dir={input.root}"])
+    return f"{get_train_overrides(wildcards, output)} {extra}"
+
+
+def get_dagger_targets():
+    """The last DAgger round's checkpoint of every model on both task pools (data.dagger_rounds
+    rounds; none when it is 0), and the planner-data checkpoints it starts from."""
+    seed = CFG.trainer.seeds[0]
+    models = list(CFG.report.models)
+    out = expand(rules.train_planner.output.checkpoint, data=list(TASK_POOLS.values()),
+                 model=models, seed=seed)
+    if CFG.data.dagger_rounds > 0:
+        out += expand(rules.train_dagger.output.checkpoint, data=list(TASK_POOLS.values()),
+                      model=models, round=CFG.data.dagger_rounds, seed=seed)
+    return out
