@@ -76,7 +76,7 @@ need_binaries() {
   [[ $(id -u) == 0 ]] || die "needs root (the daemons run as root or switch users)"
 }
 
-fill() {  # fill TEMPLATE OUT: substitute the @VAR@ placeholders
+fill() {  # fill TEMPLATE OUT: substitute the @VAR@ template tokens
   sed -e "s|@DIR@|$DIR|g" -e "s|@HOST@|$HOST|g" -e "s|@CLUSTER@|$CLUSTER|g" \
       -e "s|@PARTITION@|$PARTITION|g" -e "s|@CTLD_PORT@|$CTLD_PORT|g" \
       -e "s|@SLURMD_PORT@|$SLURMD_PORT|g" -e "s|@DBD_PORT@|$DBD_PORT|g" \
