@@ -140,15 +140,17 @@ TASK_POOLS = {"I": "task1", "II": "task2"}
 
 
 def get_policy_checkpoint(wildcards):
-    """The per-task pooled checkpoint of a model policy (SPEC 6); none for the others."""
+    """The per-task pooled checkpoint of a model policy (SPEC 6), one path; none for the
+    others (a one-file list would reach the script as a list on a cluster's job step)."""
     if wildcards.policy not in model_policies():
         return []
-    return expand(
+    (path,) = expand(
         rules.train.output.checkpoint,
         data=TASK_POOLS[wildcards.task],
         model=wildcards.policy,
         seed=CFG.trainer.seeds[0],
     )
+    return path
 
 
 def get_rollout_files(kind):
@@ -213,19 +215,21 @@ def get_gallery_datasets():
 
 
 def get_tsne_checkpoint():
-    """The Table I GIWT checkpoint whose test split feeds the t-SNE figure."""
-    return expand(
+    """The Table I GIWT checkpoint whose test split feeds the t-SNE figure (one path)."""
+    (path,) = expand(
         rules.train.output.checkpoint,
         data=CFG.report.tsne_checkpoint_data,
         model="giwt",
         seed=CFG.trainer.seeds[0],
     )
+    return path
 
 
 def get_tsne_split():
-    """The test split of the t-SNE dataset."""
-    return expand(rules.dataset.output.test, dataset=CFG.report.tsne_checkpoint_data,
-                  fov=get_fov_tag())
+    """The test split of the t-SNE dataset (one path)."""
+    (path,) = expand(rules.dataset.output.test, dataset=CFG.report.tsne_checkpoint_data,
+                     fov=get_fov_tag())
+    return path
 
 
 def get_figure_sources():
@@ -383,10 +387,12 @@ def get_dagger_checkpoint(wildcards):
     """The policy DAgger round k rolls out: trained on planner data (k = 1) or on round k-1."""
     seed, k = CFG.trainer.seeds[0], int(wildcards.round)
     if k == 1:
-        return expand(rules.train_planner.output.checkpoint, data=wildcards.data,
-                      model=wildcards.model, seed=seed)
-    return expand(rules.train_dagger.output.checkpoint, data=wildcards.data,
-                  model=wildcards.model, round=k - 1, seed=seed)
+        (path,) = expand(rules.train_planner.output.checkpoint, data=wildcards.data,
+                         model=wildcards.model, seed=seed)
+    else:
+        (path,) = expand(rules.train_dagger.output.checkpoint, data=wildcards.data,
+                         model=wildcards.model, round=k - 1, seed=seed)
+    return path
 
 
 def get_dagger_previous_dir(wildcards):
