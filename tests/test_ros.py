@@ -375,9 +375,10 @@ class TestLive:
         q = ros_world.giwt("node1", "planner", "--ns", "robot1", "--checkpoint", str(good),
                            "_sensor/r_fov:=2.0")
         assert p.wait(timeout=120) == 2 and q.wait(timeout=120) == 2
-        assert "trained with r_fov=2.0 but the lidar has sensor.r_fov=2.5" in ros_world.log(
+        # r_fov sets the map size (2.0 m: 81 cells, 2.5 m: 101), which the check names
+        assert "trained with map_size=81 but the lidar has sensor.map_size=101" in ros_world.log(
             "node0")
-        assert "trained with r_fov=2.5 but the lidar has sensor.r_fov=2.0" in ros_world.log(
+        assert "trained with map_size=101 but the lidar has sensor.map_size=81" in ros_world.log(
             "node1")
         _, subs, _ = ros_world.master.getSystemState()
         assert not any("giwt_planner" in n for _, names in subs for n in names)
