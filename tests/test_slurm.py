@@ -243,7 +243,7 @@ class TestPipelineOnSlurm:
         assert "JSON" in (root / "logs/report/table1.log").read_text() or \
             "json" in (root / "logs/report/table1.log").read_text().lower()
         # fov_sweep does not depend on table1: it ran in the failing run and stays done
-        assert {j["rule"] for j in jobs if j["State"] == "COMPLETED"} >= {"fov_sweep", "fov_figure"}
+        assert {j["rule"] for j in jobs if j["State"] == "COMPLETED"} >= {"fov_sweep", "figure"}
         assert (root / "results/figures/fov_sweep.pdf").stat().st_size > 0
         victim.write_text(good)  # the fix
         since = time.strftime("%Y-%m-%dT%H:%M:%S")
