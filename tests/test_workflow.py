@@ -111,20 +111,20 @@ class TestWorkflowStatic:
 #: whose params change first: a job whose upstream job reruns anyway shows that reason
 #: instead, so each set holds the most upstream readers of the value.
 RERUNS = [
-    ("world/default.yaml", "mix_box_prob", "0.4", {"scenes", "eval_scenes"}),
-    ("robot/default.yaml", "a_max", "0.6", {"scenes", "eval_scenes"}),
-    ("task/default.yaml", "goal_jitter", "0.2", {"scenes", "eval_scenes"}),
-    ("sensor/default.yaml", "height", "0.25", {"expert_shard", "rollout"}),
-    ("comm/default.yaml", "require_los", "false", {"expert_shard", "rollout"}),
+    ("world/default.yaml", "mix_box_prob", "0.4", {"scenes", "eval_scenes", "arena_scenes"}),
+    ("robot/default.yaml", "a_max", "0.6", {"scenes", "eval_scenes", "arena_scenes"}),
+    ("task/default.yaml", "goal_jitter", "0.2", {"scenes", "eval_scenes", "arena_scenes"}),
+    ("sensor/default.yaml", "height", "0.25", {"expert_shard", "rollout", "arena_rollout"}),
+    ("comm/default.yaml", "require_los", "false", {"expert_shard", "rollout", "arena_rollout"}),
     # labels of the rollouts go through the expert too (issue 8)
-    ("expert/default.yaml", "label_dist", "1.1", {"expert_shard", "rollout"}),
+    ("expert/default.yaml", "label_dist", "1.1", {"expert_shard", "rollout", "arena_rollout"}),
     ("data/default.yaml", "splits", "[2, 2, 1]", {"dataset"}),
     ("data/default.yaml", "batch_size", "32", {"train", "fov_train"}),
     ("model/shared/turnnet.yaml", "mapper_hidden", "8", {"train", "fov_train"}),
     ("trainer/default.yaml", "lr", "2.0e-3", {"train", "fov_train"}),
-    ("planner/default.yaml", "k", "1.1", {"rollout"}),
-    ("sim/default.yaml", "max_time", "200.0", {"rollout"}),
-    ("eval/default.yaml", "trajectories", "2", {"rollout"}),
+    ("planner/default.yaml", "k", "1.1", {"rollout", "arena_rollout"}),
+    ("sim/default.yaml", "max_time", "200.0", {"rollout", "arena_rollout"}),
+    ("eval/default.yaml", "trajectories", "2", {"rollout", "arena_rollout"}),
     ("eval/default.yaml", "seed", "900000001", {"eval_scenes"}),
     # bootstrap and table sizes are read by the tables only: no episode reruns
     ("report/default.yaml", "table3_policies", "[left, right, giwt]", {"rollout_tables"}),
@@ -174,7 +174,7 @@ def touched(tmp_path_factory):
     for row in summary.stdout.splitlines()[1:]:
         path, _, rule = row.split("\t")[:3]
         target = work / path
-        if rule in ("scenes", "eval_scenes"):  # directory() outputs
+        if rule in ("scenes", "eval_scenes", "arena_scenes"):  # directory() outputs
             target.mkdir(parents=True, exist_ok=True)
         else:
             target.parent.mkdir(parents=True, exist_ok=True)
