@@ -105,6 +105,20 @@ def sacct_jobs(workdir, since):
     return jobs
 
 
+ACTIVE_STATES = {"PENDING", "CONFIGURING", "RUNNING", "COMPLETING", "SUSPENDED", "REQUEUED"}
+
+
+def settled_jobs(workdir, since, timeout=180.0):
+    """``sacct_jobs`` once none of them is still pending, running or completing: submitit hands
+    back a result as soon as the job has written it, a moment before SLURM ends the job."""
+    deadline = time.monotonic() + timeout
+    while True:
+        jobs = sacct_jobs(workdir, since)
+        if not any(j["State"].split()[0] in ACTIVE_STATES for j in jobs) or time.monotonic() > deadline:
+            return jobs
+        time.sleep(2.0)
+
+
 def tres(text):
     """A TRES string (``cpu=1,mem=4000M,gres/gpu=1``) as a dict."""
     return dict(kv.split("=", 1) for kv in text.split(",") if kv)
@@ -278,7 +292,7 @@ def test_hydra_multirun_through_submitit(tiny_run):
     for model in ("cnn", "giwt"):
         [path] = [p for p in sweep.glob("*/metrics.json") if f"model={model}" in p.parent.name]
         assert 0.0 <= json.loads(path.read_text())["test_acc"] <= 1.0, path
-    jobs = sacct_jobs(root, since)
+    jobs = settled_jobs(root, since)
     assert len(jobs) == 2 and {j["State"] for j in jobs} == {"COMPLETED"}, jobs
     from mlflow import MlflowClient
 
@@ -294,6 +308,7 @@ class TestBadInput:
 
     @pytest.mark.parametrize("var,field", [("GIWT_SLURM_ACCOUNT", "account"),
                                            ("GIWT_SLURM_PARTITION", "partition")])
+    @pytest.mark.slow  # needs the live cluster (CI runs it; the developer loop does not)
     def test_missing_account_or_partition(self, cluster, tmp_path, var, field):
         """No account (or partition) variable: the message names it; nothing submitted."""
         env = slurm_env(tmp_path)
@@ -306,6 +321,7 @@ class TestBadInput:
         assert not sacct_jobs(tmp_path, since)
         assert not (tmp_path / "results").exists()
 
+    @pytest.mark.slow  # needs the live cluster (CI runs it; the developer loop does not)
     @pytest.mark.parametrize("var,value,words", [
         ("GIWT_SLURM_ACCOUNT", "nosuchaccount", "slurm_account='nosuchaccount' is not an account"),
         ("GIWT_SLURM_PARTITION", "nosuchpart", "slurm_partition='nosuchpart' is not a partition")])
@@ -318,6 +334,7 @@ class TestBadInput:
         assert out.returncode != 0 and words in text, text[-3000:]
         assert not sacct_jobs(tmp_path, since)
 
+    @pytest.mark.slow  # needs the live cluster (CI runs it; the developer loop does not)
     @pytest.mark.parametrize("key,daemon", [("SlurmctldPort", "slurmctld"),
                                             ("AccountingStoragePort", "slurmdbd")])
     def test_cluster_not_running(self, cluster, tmp_path, key, daemon):
@@ -361,6 +378,7 @@ class TestBadInput:
         for daemon in ("mariadbd", "slurmdbd", "slurmctld", "slurmd"):
             assert f"{daemon}: not running" in out.stdout, out.stdout
 
+    @pytest.mark.slow  # needs the live cluster (CI runs it; the developer loop does not)
     def test_up_refuses_a_foreign_config(self, cluster, tmp_path):
         """A second `cluster.sh up` from another directory finds /etc/slurm holding links it
         did not make: it refuses, starting nothing, and the running cluster still answers."""

@@ -93,6 +93,31 @@ class TestWorkflowStatic:
                         path.name, name)
                 assert "get_config_digest" not in block
 
+    def test_source_reads_match_the_decorators(self):
+        """The reads each rule's digest takes from the entry point's source (the workflow
+        parses without importing torch) are exactly what the imported ``@reads`` records."""
+        import importlib
+        import re
+
+        from giwt.config import declared_reads
+
+        rules = "".join(p.read_text() for p in (ROOT / "workflow" / "rules").glob("*.smk"))
+        entries = sorted(set(re.findall(r'get_digest\("([\w.]+:\w+)"', rules)))
+        assert len(entries) >= 15, entries
+        for entry in entries:
+            module, _, name = entry.partition(":")
+            imported = getattr(importlib.import_module(module), name).config_reads
+            assert declared_reads(entry) == imported, entry
+
+    def test_source_reads_refuse_a_missing_declaration(self):
+        """An entry point without ``@reads``, or one that does not exist, is named."""
+        from giwt.config import ConfigError, declared_reads
+
+        with pytest.raises(ConfigError, match="declares no config reads"):
+            declared_reads("giwt.sim.evaluate:policy_metrics")
+        with pytest.raises(ConfigError, match="defines no function nosuch"):
+            declared_reads("giwt.sim.evaluate:nosuch")
+
     def test_pdf_without_latexmk(self, tmp_path, repo_env):
         """Asking for the paper PDF without latexmk fails before any job, naming latexmk;
         `all` then still resolves (it builds main.tex and says it skips the PDF)."""
