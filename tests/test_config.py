@@ -160,9 +160,9 @@ class TestRegistries:
 
     def test_policy_table_models_match_conf(self):
         """The model rows of the policy table are exactly the files in conf/model/."""
-        from giwt.registry import POLICY_TABLE, KINDS, model_names, model_policies
+        from giwt.registry import POLICY_TABLE, KINDS, model_names, snapshot_models
 
-        assert sorted(model_policies()) == model_names()
+        assert sorted(snapshot_models()) == model_names()
         assert all(p.kind in KINDS for p in POLICY_TABLE)
         assert len({p.name for p in POLICY_TABLE}) == len(POLICY_TABLE)
         assert len({p.colour for p in POLICY_TABLE}) == len(POLICY_TABLE)

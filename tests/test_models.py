@@ -189,7 +189,9 @@ class TestBuildModel:
 
     def test_unknown_name(self):
         """An unknown name lists the valid ones."""
-        with pytest.raises(ValueError, match="cnn, gat, giwt, giwt_root, giwt_skip, sage"):
+        from giwt.registry import model_names
+
+        with pytest.raises(ValueError, match=", ".join(model_names())):
             build_model("transformer")
 
     def test_unknown_override(self):
@@ -423,10 +425,14 @@ class TestDemo:
         from giwt.models.__main__ import main
 
         out = main(["--widths", "4", "8", "8"])
-        from giwt.registry import model_policies
+        from giwt.registry import snapshot_models
 
-        models = model_policies()  # every registered model, the D11 variants included
+        models = snapshot_models()  # every registered model, the D11 variants included
         assert set(out) == set(models)
         assert len(capsys.readouterr().out.splitlines()) == len(models)
-        for probs in out.values():
+        skipped = {name for name, r in out.items() if "skipped" in r}
+        assert skipped <= {"giwt_best"}  # only the val-chosen variant needs a choice file
+        if skipped:
+            assert "giwt_best.json does not exist" in out["giwt_best"]["skipped"]
+        for probs in (r for r in out.values() if "skipped" not in r):
             np.testing.assert_allclose(np.add(probs["p_left"], probs["p_right"]), 1.0, rtol=1e-6)

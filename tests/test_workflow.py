@@ -41,16 +41,20 @@ class TestWorkflowStatic:
 
     def test_dagger_chain_dry_run(self, tmp_path, repo_env):
         """`dagger` chains planner-key-point data (SPEC D12) into data.dagger_rounds rounds
-        of roll-out, label and retrain (SPEC D13) on both task pools, every model."""
+        of roll-out, label and retrain (SPEC D13) on both task pools, for every model that
+        eval.policies lists with a planner-data or DAgger policy."""
+        policies = "[left,right,giwt,cnn_dagger,giwt_best_planner,giwt_best_dagger,astar]"
         out = snakemake(["-n", "dagger", "--config", "profile=tiny",
-                         "overrides=[data.dagger_rounds=2]"], tmp_path, repo_env)
+                         f"overrides=['data.dagger_rounds=2','eval.policies={policies}']"],
+                        tmp_path, repo_env)
         assert out.returncode == 0, out.stderr[-3000:]
         counts = dict(line.split()[:2] for line in out.stdout.splitlines()
                       if line.split()[:1] and line.split()[0] in (
                           "planner_dataset", "train_planner", "dagger_round", "train_dagger"))
-        # 6 datasets; 2 pools x 4 models; two rounds each
-        assert counts == {"planner_dataset": "6", "train_planner": "8", "dagger_round": "16",
-                          "train_dagger": "16"}, out.stdout[-2000:]
+        # 6 datasets; 2 pools x the 2 models with a planner or DAgger policy; DAgger for both
+        # (a DAgger policy starts from its model's planner-data checkpoint), two rounds each
+        assert counts == {"planner_dataset": "6", "train_planner": "4", "dagger_round": "8",
+                          "train_dagger": "8"}, out.stdout[-2000:]
 
     def test_unknown_profile(self, tmp_path, repo_env):
         """An unknown profile is refused by the schema before any job runs."""
@@ -135,21 +139,29 @@ class TestWorkflowStatic:
 #: One changed value per config section (file under conf/, key, new value) and the rules
 #: whose params change first: a job whose upstream job reruns anyway shows that reason
 #: instead, so each set holds the most upstream readers of the value.
+#: Rule groups that read the same sections.
+ROLLOUTS = {"rollout", "arena_rollout"}
+PLANNER_DATA = {"planner_shard", "dagger_round"}
+TRAINING = {"train", "fov_train", "ablation_train", "train_planner", "train_dagger"}
 RERUNS = [
-    ("world/default.yaml", "mix_box_prob", "0.4", {"scenes", "eval_scenes", "arena_scenes"}),
-    ("robot/default.yaml", "a_max", "0.6", {"scenes", "eval_scenes", "arena_scenes"}),
-    ("task/default.yaml", "goal_jitter", "0.2", {"scenes", "eval_scenes", "arena_scenes"}),
-    ("sensor/default.yaml", "height", "0.25", {"expert_shard", "rollout", "arena_rollout"}),
-    ("comm/default.yaml", "require_los", "false", {"expert_shard", "rollout", "arena_rollout"}),
+    # the planner-key-point data and the DAgger rounds roll DHbug out on the datasets' maps
+    ("world/default.yaml", "mix_box_prob", "0.4", {"scenes", "eval_scenes", "arena_scenes",
+                                                   *PLANNER_DATA}),
+    ("robot/default.yaml", "a_max", "0.6", {"scenes", "eval_scenes", "arena_scenes",
+                                            *PLANNER_DATA}),
+    ("task/default.yaml", "goal_jitter", "0.2", {"scenes", "eval_scenes", "arena_scenes",
+                                                 *PLANNER_DATA}),
+    ("sensor/default.yaml", "height", "0.25", {"expert_shard", *ROLLOUTS, *PLANNER_DATA}),
+    ("comm/default.yaml", "require_los", "false", {"expert_shard", *ROLLOUTS, *PLANNER_DATA}),
     # labels of the rollouts go through the expert too (issue 8)
-    ("expert/default.yaml", "label_dist", "1.1", {"expert_shard", "rollout", "arena_rollout"}),
-    ("data/default.yaml", "splits", "[2, 2, 1]", {"dataset"}),
-    ("data/default.yaml", "batch_size", "32", {"train", "fov_train"}),
-    ("model/shared/turnnet.yaml", "mapper_hidden", "8", {"train", "fov_train"}),
-    ("trainer/default.yaml", "lr", "2.0e-3", {"train", "fov_train"}),
-    ("planner/default.yaml", "k", "1.1", {"rollout", "arena_rollout"}),
-    ("sim/default.yaml", "max_time", "200.0", {"rollout", "arena_rollout"}),
-    ("eval/default.yaml", "trajectories", "2", {"rollout", "arena_rollout"}),
+    ("expert/default.yaml", "label_dist", "1.1", {"expert_shard", *ROLLOUTS, *PLANNER_DATA}),
+    ("data/default.yaml", "splits", "[2, 2, 1]", {"dataset", "planner_dataset"}),
+    ("data/default.yaml", "batch_size", "32", TRAINING),
+    ("model/shared/turnnet.yaml", "mapper_hidden", "8", TRAINING),
+    ("trainer/default.yaml", "lr", "2.0e-3", TRAINING),
+    ("planner/default.yaml", "k", "1.1", {*ROLLOUTS, *PLANNER_DATA}),
+    ("sim/default.yaml", "max_time", "200.0", {*ROLLOUTS, *PLANNER_DATA}),
+    ("eval/default.yaml", "trajectories", "2", ROLLOUTS),
     ("eval/default.yaml", "seed", "900000001", {"eval_scenes"}),
     # bootstrap and table sizes are read by the tables only: no episode reruns
     ("report/default.yaml", "table3_policies", "[left, right, giwt]", {"rollout_tables"}),

@@ -24,5 +24,5 @@ batch_size: 64
 keypoints: snapshot         # snapshot|planner
 expert_mix: 0.5             # D12: exploration turn = the expert's with this probability, else a fair coin
 planner_episodes: {I: 12, II: 2}  # D12: episodes per map and task (episode 0: the map's own robots; later ones redrawn, D10)
-dagger_rounds: 0            # D13: DAgger rounds after the first training (0 = none)
+dagger_rounds: 1            # D13: DAgger rounds after the first training (0 = none)
 dagger_dir: null            # D13: aggregated DAgger data a training run reads (set per round by the workflow)

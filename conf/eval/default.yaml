@@ -3,5 +3,9 @@
 maps_per_task: 30
 shards: 2
 seed: 900000000
-policies: [left, right, random, cnn, sage, gat, giwt, astar]
+# Table II rows: the fixed turns, every Table I model, the models trained on the planner's own
+# key points (SPEC D12, suffix _planner) and after data.dagger_rounds DAgger rounds (D13,
+# suffix _dagger), and the A* oracle (giwt.registry lists every policy).
+policies: [left, right, random, cnn, sage, gat, giwt, giwt_best, cnn_planner, giwt_planner,
+           giwt_best_planner, giwt_best_dagger, astar]
 trajectories: 3            # episodes per policy whose full trajectories are kept (figures)

@@ -4,6 +4,6 @@
 # trained on them. Each sweep point is an MLflow run in the giwt-fov experiment.
 radii: [1.0, 1.5, 2.0, 2.5, 3.0]
 datasets: [ds4]
-models: [cnn, sage, gat, giwt]
+models: [cnn, sage, gat, giwt, giwt_best]
 seeds: [0]
 max_epochs: 10             # trainer.max_epochs of the sweep runs

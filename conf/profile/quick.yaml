@@ -1,15 +1,31 @@
 # @package _global_
-# quick (the default): every table and figure at reduced size, well under an hour on 2 cores.
+# quick (the default): every table and figure at reduced size on 2 cores, with the power
+# issue 10 asks for: 3 training seeds and at least 600 test graphs per dataset (100 maps x 14
+# snapshots gives 650-790). Cut to fit the time (issue 10): the FOV sweep runs one seed and
+# three models, the GIWT ablation 6 of its 30 cells, and the planner-key-point / DAgger rows
+# of Table II cover CNN and the val-chosen GIWT.
 profile: quick
 data:
-  scenes: 60
-  snapshots_per_scene: 8
+  scenes: 100
+  snapshots_per_scene: 14
   shards: 2
 trainer:
-  max_epochs: 15
-  patience: 4
+  max_epochs: 10
+  patience: 3          # validation accuracy peaks within 2-5 epochs at these sizes
+  seeds: [0, 1, 2]
 model:
   encoder_channels: [4, 8, 16]
 eval:
   maps_per_task: 60
   shards: 2
+  policies: [left, right, random, cnn, sage, gat, giwt, giwt_best, cnn_planner,
+             giwt_best_planner, giwt_best_dagger, astar]
+report:
+  ablation:
+    grid:
+      self_term: [paper, skip, root]
+      beta: [paper, learned]
+      pos_embedding: [true]
+fov:
+  models: [cnn, giwt, giwt_best]
+  seeds: [0]

@@ -13,12 +13,20 @@ model:
 eval:
   maps_per_task: 3
   shards: 1
+  policies: [left, right, random, cnn, sage, gat, giwt, giwt_best, giwt_best_planner,
+             giwt_best_dagger, astar]
 report:
   bootstrap: 200
   table3_maps: 3
+  ablation:
+    grid:
+      self_term: [paper, root]
+      beta: [learned]
+      pos_embedding: [true]
 fov:
   radii: [1.5, 2.5]
   datasets: [ds4]
+  models: [cnn, giwt, giwt_best]
   max_epochs: 2
 arena:
   maps: 3

@@ -2,10 +2,14 @@
 formats: [pdf, png]
 tsne_samples: 400
 tsne_perplexity: 30
-models: [cnn, sage, gat, giwt]   # rows of Table I, in order
+models: [cnn, sage, gat, giwt, giwt_best]   # rows of Table I, in order (giwt_best: the ablation's val choice)
 trajectory_policies: [right, giwt]   # the two policies drawn in the trajectories figure
 tsne_checkpoint_data: ds1            # Table I run whose GIWT checkpoint and test split feed t-SNE
 bootstrap: 1000                      # Table II: bootstrap resamples of the 95 % intervals
 table3_maps: 10                      # Table III: first Task II evaluation maps listed
 table3_policies: [left, right, random, cnn, giwt]   # Table III columns, in order
 model_input_data: ds4                 # test split of the model-input figure (Fig. 3b): Task II, wide graphs
+ablation:                             # the GIWT ablation (issue 10): its table and the variant
+  data: ds4                           #   giwt_best trains, chosen on validation accuracy only
+  seeds: [0]
+  grid: null                          # null: the full grid of +experiment=giwt_ablation

@@ -385,7 +385,7 @@ def _check_sim(cfg: DictConfig) -> None:
 
 @section_check("eval")
 def _check_eval(cfg: DictConfig) -> None:
-    from giwt.registry import policy_names
+    from giwt.registry import policy, policy_names
 
     e = cfg.eval
     for key in ("maps_per_task", "shards"):
@@ -397,6 +397,10 @@ def _check_eval(cfg: DictConfig) -> None:
     for name in e.policies:
         _check(name in known, "eval.policies", list(e.policies),
                f"unknown policy {name!r}; known: {list(known)}")
+        if name in known and policy(name).source == "dagger":
+            _check(cfg.data.dagger_rounds >= 1, "eval.policies", list(e.policies),
+                   f"{name!r} rolls out the last DAgger round, but data.dagger_rounds="
+                   f"{cfg.data.dagger_rounds}")
 
 
 @section_check("fov")
@@ -438,6 +442,14 @@ def _check_report(cfg: DictConfig) -> None:
     _check(r.tsne_perplexity > 0, "report.tsne_perplexity", r.tsne_perplexity, "must be > 0")
     _check(len(r.formats) >= 1 and "pdf" in r.formats, "report.formats", list(r.formats),
            "must include pdf (the paper includes the PDFs)")
+    a = r.ablation
+    _check(a.data in cfg.data.catalog, "report.ablation.data", a.data,
+           f"must be one of {list(cfg.data.catalog)}")
+    _check(len(a.seeds) >= 1 and all(isinstance(s, int) for s in a.seeds),
+           "report.ablation.seeds", list(a.seeds), "must be a non-empty list of integer seeds")
+    from giwt.report.ablation import ablation_grid
+
+    ablation_grid(cfg)  # names a bad axis or value
 
 
 @section_check("profile")

@@ -7,7 +7,9 @@ model option before any job starts without importing the models stage.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from giwt.config import BETA_VARIANTS, ConfigError
@@ -38,3 +40,44 @@ def validate_model_cfg(model_cfg: Mapping[str, Any]) -> None:
     if "pos_embedding" in model_cfg and not isinstance(model_cfg["pos_embedding"], bool):
         raise ConfigError(f"config field model.pos_embedding={model_cfg['pos_embedding']!r}: "
                           "must be true or false")
+
+
+#: The GIWT options the ablation chooses among (SPEC D9, D11; ``+experiment=giwt_ablation``).
+VARIANT_KEYS = ("self_term", "beta", "pos_embedding")
+
+
+def read_variant(path: str | Path) -> dict[str, Any]:
+    """The GIWT variant chosen on validation accuracy, from the ablation's choice file (JSON
+    with a ``variant`` object of :data:`VARIANT_KEYS`), checked like any model option.
+
+    Raises:
+        ConfigError: a missing or unreadable file, or a variant with other keys or a bad
+            value; the message names the file and the field.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"model.variant_file={path} does not exist: the workflow's "
+                          f"giwt_ablation rule writes it (snakemake -j2 {path})")
+    try:
+        choice = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ConfigError(f"model.variant_file={path}: not a JSON choice file ({err})") from err
+    variant = choice.get("variant") if isinstance(choice, dict) else None
+    if not isinstance(variant, dict) or set(variant) != set(VARIANT_KEYS):
+        raise ConfigError(f"model.variant_file={path}: field 'variant' must be an object with "
+                          f"exactly the keys {', '.join(VARIANT_KEYS)}, got {variant!r}")
+    try:
+        validate_model_cfg(variant)
+    except ConfigError as err:
+        raise ConfigError(f"model.variant_file={path}: {err}") from err
+    return dict(variant)
+
+
+def resolve_variant(model_cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """``model_cfg`` with its ``variant_file`` (``model=giwt_best``) replaced by the variant
+    it names, so that the network and its checkpoint hold concrete options only."""
+    cfg = dict(model_cfg)
+    path = cfg.pop("variant_file", None)
+    if path is not None:
+        cfg.update(read_variant(path))
+    return cfg

@@ -32,7 +32,7 @@ MLFLOW_READY = f"{os.path.relpath(CFG.paths.mlflow_dir)}/.initialized"
 DATASETS = list(CFG.data.catalog)
 
 
-from giwt.registry import model_names, model_policies
+from giwt.registry import model_names, model_policies, policy
 from giwt.report.figure_registry import FIGURES
 
 
@@ -140,16 +140,22 @@ TASK_POOLS = {"I": "task1", "II": "task2"}
 
 
 def get_policy_checkpoint(wildcards):
-    """The per-task pooled checkpoint of a model policy (SPEC 6), one path; none for the
-    others (a one-file list would reach the script as a list on a cluster's job step)."""
+    """The per-task pooled checkpoint of a model policy (SPEC 6), one path: trained on the
+    snapshot datasets, on the planner's key points (D12) or after the last DAgger round (D13);
+    none for the others (a one-file list would reach the script as a list on a cluster's
+    job step)."""
     if wildcards.policy not in model_policies():
         return []
-    (path,) = expand(
-        rules.train.output.checkpoint,
-        data=TASK_POOLS[wildcards.task],
-        model=wildcards.policy,
-        seed=CFG.trainer.seeds[0],
-    )
+    entry, data, seed = policy(wildcards.policy), TASK_POOLS[wildcards.task], CFG.trainer.seeds[0]
+    if entry.source == "planner":
+        paths = expand(rules.train_planner.output.checkpoint, data=data, model=entry.model,
+                       seed=seed)
+    elif entry.source == "dagger":
+        paths = expand(rules.train_dagger.output.checkpoint, data=data, model=entry.model,
+                       round=CFG.data.dagger_rounds, seed=seed)
+    else:
+        paths = expand(rules.train.output.checkpoint, data=data, model=entry.model, seed=seed)
+    (path,) = paths
     return path
 
 
@@ -293,7 +299,7 @@ def get_arena_files():
 def get_paper_tables():
     """Every LaTeX table of the paper, in order."""
     return [rules.table1.output.tex, rules.table1.output.paired_tex,
-            rules.rollout_tables.output.table2,
+            rules.giwt_ablation.output.tex, rules.rollout_tables.output.table2,
             rules.rollout_tables.output.table3, rules.table4.output.tex]
 
 
@@ -334,6 +340,7 @@ def get_final_output():
     targets = (
         get_dataset_files()
         + rules.table1.output
+        + rules.giwt_ablation.output
         + rules.rollout_tables.output
         + rules.fov_sweep.output
         + rules.table4.output
@@ -354,6 +361,7 @@ def get_final_output():
 # ---- planner key points and DAgger (SPEC D12, D13; workflow/rules/planner.smk) ----
 wildcard_constraints:
     round=r"[1-9][0-9]*",
+    cell=r"[a-z]+-[a-z]+-(pos|nopos)",
 
 
 def get_planner_overrides(wildcards):
@@ -430,13 +438,55 @@ def get_dagger_train_overrides(wildcards, input, output):
 
 
 def get_dagger_targets():
-    """The last DAgger round's checkpoint of every model on both task pools (data.dagger_rounds
-    rounds; none when it is 0), and the planner-data checkpoints it starts from."""
-    seed = CFG.trainer.seeds[0]
-    models = list(CFG.report.models)
-    out = expand(rules.train_planner.output.checkpoint, data=list(TASK_POOLS.values()),
-                 model=models, seed=seed)
-    if CFG.data.dagger_rounds > 0:
-        out += expand(rules.train_dagger.output.checkpoint, data=list(TASK_POOLS.values()),
-                      model=models, round=CFG.data.dagger_rounds, seed=seed)
+    """The checkpoints of every planner-key-point and DAgger policy that eval.policies rolls
+    out, on both task pools (a DAgger policy starts from its model's planner checkpoint)."""
+    out = []
+    for name in CFG.eval.policies:
+        if name in model_policies() and policy(name).source != "snapshot":
+            out += get_policy_checkpoint_all_tasks(name)
     return out
+
+
+def get_policy_checkpoint_all_tasks(name):
+    """The checkpoint of one model policy on each task pool."""
+    from types import SimpleNamespace
+
+    return [get_policy_checkpoint(SimpleNamespace(task=task, policy=name)) for task in TASK_POOLS]
+
+
+# ---- the GIWT ablation and its val-chosen variant (issue 10; workflow/rules/ablation.smk) ----
+from giwt.report.ablation import ablation_cells, cell_overrides
+
+#: The model trained with the ablation's choice, and where that choice is written (its
+#: model config's variant_file, so that the path is kept in one place).
+BEST_MODEL = "giwt_best"
+BEST_VARIANT_FILE = os.path.relpath(
+    compose_cfg(get_base_overrides() + [f"model={BEST_MODEL}"]).model.variant_file)
+
+
+def get_ablation_train_inputs(wildcards):
+    """The three splits of the ablation's dataset."""
+    return get_split_files([wildcards.data], get_fov_tag())
+
+
+def get_ablation_train_overrides(wildcards, output):
+    """Hydra CLI arguments of one ablation run: GIWT with one cell's options."""
+    args = get_overrides(
+        f"data={wildcards.data}",
+        *cell_overrides(CFG, wildcards.cell),
+        f"seed={wildcards.seed}",
+        f"trainer.group=ablation-{CFG.profile}",
+        f"hydra.run.dir={os.path.dirname(output.metrics)}",
+    )
+    return get_shell_args(args)
+
+
+def get_ablation_metrics():
+    """Metrics of every ablation cell and seed (report.ablation)."""
+    return expand(rules.ablation_train.output.metrics, data=CFG.report.ablation.data,
+                  cell=list(ablation_cells(CFG)), seed=list(CFG.report.ablation.seeds))
+
+
+def get_variant_choice(wildcards):
+    """The ablation's choice file for a job that trains giwt_best; none for other models."""
+    return [BEST_VARIANT_FILE] if wildcards.model == BEST_MODEL else []

@@ -5,6 +5,7 @@ rule fov_train:
     input:
         ready=rules.mlflow_init.output.ready,
         splits=get_fov_train_inputs,
+        variant=get_variant_choice,
     output:
         metrics=f"{RUNS}/fov/{{dataset}}/{{fov}}/{{model}}/seed{{seed}}/metrics.json",
         checkpoint=f"{RUNS}/fov/{{dataset}}/{{fov}}/{{model}}/seed{{seed}}/checkpoint.pt",

@@ -44,6 +44,7 @@ rule train_planner:
     input:
         ready=rules.mlflow_init.output.ready,
         splits=get_planner_train_inputs,
+        variant=get_variant_choice,
     output:
         metrics=f"{RUNS}/train_planner/{{data}}/{{model}}/seed{{seed}}/metrics.json",
         checkpoint=f"{RUNS}/train_planner/{{data}}/{{model}}/seed{{seed}}/checkpoint.pt",
@@ -82,6 +83,7 @@ rule train_dagger:
     input:
         ready=rules.mlflow_init.output.ready,
         root=rules.dagger_round.output.root,
+        variant=get_variant_choice,
     output:
         metrics=f"{RUNS}/train_dagger/{{data}}/{{model}}/round{{round}}/seed{{seed}}/metrics.json",
         checkpoint=f"{RUNS}/train_dagger/{{data}}/{{model}}/round{{round}}/seed{{seed}}/checkpoint.pt",

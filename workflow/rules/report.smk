@@ -42,6 +42,7 @@ rule figures:
     # fov_sweep` it redraws them all from the saved results alone.
     input:
         rules.table1.output,
+        rules.giwt_ablation.output,
         rules.rollout_tables.output,
         rules.fov_sweep.output,
         get_figure_files(),
@@ -60,6 +61,8 @@ rule paper_tex:
         tables=get_paper_tables(),
         figures=get_paper_figures(),
         manifests=get_manifests(),
+        paired_csv=rules.table1.output.paired_csv,
+        table2_csv=rules.rollout_tables.output.table2_csv,
     output:
         tex=f"{RESULTS}/paper/main.tex",
     log:

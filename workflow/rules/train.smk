@@ -5,6 +5,7 @@ rule train:
     input:
         ready=rules.mlflow_init.output.ready,
         splits=get_train_inputs,
+        variant=get_variant_choice,
     output:
         metrics=f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/metrics.json",
         checkpoint=f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/checkpoint.pt",

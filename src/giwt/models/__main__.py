@@ -1,7 +1,8 @@
 """``python -m giwt.models [--bench] [--threads N] [--widths 8 16 32]``.
 
-Without ``--bench``: builds the four networks on a tiny hard-coded batch of star graphs
-and prints their (left, right) probabilities. With ``--bench``: prints the CPU training
+Without ``--bench``: builds every network of ``conf/model/`` on a tiny hard-coded batch of star graphs
+and prints their (left, right) probabilities (``giwt_best`` is skipped, with the reason,
+until the ablation's choice file exists). With ``--bench``: prints the CPU training
 throughput of each network along the old fp32 path
 (:func:`giwt.bench.train.benchmark_throughput`), one JSON line each.
 """
@@ -16,9 +17,10 @@ import numpy as np
 import torch
 from torch_geometric.data import Batch
 
+from giwt.config import ConfigError
 from giwt.models.build import build_model
 from giwt.models.synthetic_graphs import star_graph
-from giwt.registry import model_policies
+from giwt.registry import snapshot_models
 
 
 def demo_batch(map_size: int = 21, r_fov: float = 2.5) -> Batch:
@@ -43,7 +45,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     torch.set_num_threads(args.threads)
     overrides = {} if args.widths is None else {"encoder_channels": args.widths}
     results: dict[str, Any] = {}
-    for name in model_policies():  # every model, in display order
+    for name in snapshot_models():  # every model, in display order
+        try:
+            build_model(name, map_size=21, **overrides)
+        except ConfigError as err:  # giwt_best before the ablation has chosen its variant
+            results[name] = {"skipped": str(err)}
+            print(json.dumps({name: results[name]}), flush=True)
+            continue
         if args.bench:
             from giwt.bench.train import benchmark_throughput
 

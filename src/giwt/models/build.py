@@ -80,9 +80,11 @@ def build_model_from_cfg(cfg: Mapping[str, Any] | DictConfig) -> nn.Module:
     """
     from hydra.utils import get_class, instantiate
 
+    from giwt.model_options import resolve_variant
+
     if isinstance(cfg, DictConfig):
         cfg = OmegaConf.to_container(cfg, resolve=True)
-    cfg = dict(cfg)
+    cfg = resolve_variant(cfg)  # model=giwt_best: the variant the ablation chose on val
     target = cfg.get("_target_")
     if not target:
         raise ValueError(f"model config has no _target_: {cfg}")

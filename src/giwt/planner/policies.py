@@ -206,7 +206,7 @@ class ModelTurn(TurnPolicy):
     """A trained turn model (cnn, sage, gat or giwt) on the live star graph.
 
     Args:
-        name: the model name; the checkpoint must hold this model.
+        name: the model policy's name; the checkpoint must hold its registry model.
         checkpoint: path of a ``giwt-checkpoint/1`` file.
         cfg: composed config (``sensor`` builds the graphs).
     """
@@ -215,10 +215,13 @@ class ModelTurn(TurnPolicy):
         from giwt.train.checkpoint import CheckpointError, load_checkpoint
         from giwt.train.runtime import resolve_device
 
+        from giwt.registry import policy
+
         self.name = name
         self.cfg = cfg
-        try:
-            self.model, self.model_cfg = load_checkpoint(checkpoint, expected_model=name)
+        try:  # a policy trained on planner key points or DAgger data holds its base model
+            self.model, self.model_cfg = load_checkpoint(checkpoint,
+                                                         expected_model=policy(name).model)
         except CheckpointError as err:
             raise PolicyError(f"policy {name!r}: {err}") from err
         self.device = resolve_device(cfg)  # the rollout runs the model where training did

@@ -51,10 +51,13 @@ def tsne_features_file(cfg: DictConfig, checkpoint: str, store_files: Sequence[s
 @reads("data.scenes", "data.snapshots_per_scene", "trainer.seeds", "trainer.max_epochs",
        "eval.maps_per_task", "fov.radii", "profile")
 def build_paper(cfg: DictConfig, tables: Sequence[str], figures: Mapping[str, str],
-                manifests: Sequence[str], out_tex: str | Path) -> Path:
+                manifests: Sequence[str], out_tex: str | Path,
+                verdict_csvs: tuple[str, str] | None = None) -> Path:
     """Write ``results/paper/main.tex`` with every table and figure (captions from the
-    figure registry), stating the profile and the sizes."""
+    figure registry), stating the profile and the sizes, and, given the paired Table I and
+    the Table II CSVs, the verdicts written from their numbers."""
     from giwt.report.paper import write_paper
+    from giwt.report.verdicts import verdict_paragraphs
 
     graphs = {Path(m).parent.parent.name: json.loads(Path(m).read_text())["total"]["graphs"]
               for m in manifests}
@@ -68,5 +71,7 @@ def build_paper(cfg: DictConfig, tables: Sequence[str], figures: Mapping[str, st
         "FOV radii": ", ".join(f"{r:g}" for r in cfg.fov.radii),
     }
     figs = [(path, figure(name).caption) for name, path in figures.items()]
+    verdicts = verdict_paragraphs(*verdict_csvs) if verdict_csvs else []
     return write_paper(out_tex, list(tables), figs,
-                       "GIWT reproduction: tables and figures", str(cfg.profile), sizes)
+                       "GIWT reproduction: tables and figures", str(cfg.profile), sizes,
+                       verdicts)

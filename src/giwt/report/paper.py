@@ -89,7 +89,7 @@ def figure_block(path: str, caption: str, label: str, note: str) -> str:
 
 def write_paper(out_tex: str | os.PathLike, tables: Sequence[str | os.PathLike],
                 figures: Sequence[tuple[str | os.PathLike, str]], title: str, profile: str,
-                sizes: Mapping[str, object]) -> Path:
+                sizes: Mapping[str, object], verdicts: Sequence[str] = ()) -> Path:
     """Write the results document that inputs every table and includes every figure.
 
     Args:
@@ -102,6 +102,8 @@ def write_paper(out_tex: str | os.PathLike, tables: Sequence[str | os.PathLike],
         profile: the scale profile the results come from (tiny, quick, paper).
         sizes: what the profile's sizes were, e.g. ``{"eval maps per task": 30}``
             (plain text, escaped), listed in the text and in every figure caption.
+        verdicts: LaTeX paragraphs answering the paper's questions from the numbers
+            (:mod:`giwt.report.verdicts`), set before the tables.
 
     Returns:
         The path of the written ``.tex``.
@@ -125,6 +127,9 @@ def write_paper(out_tex: str | os.PathLike, tables: Sequence[str | os.PathLike],
         lines += ["\\begin{itemize}"]
         lines += [f"\\item {latex_escape(k)}: {latex_escape(v)}" for k, v in sizes.items()]
         lines += ["\\end{itemize}"]
+    if verdicts:
+        lines += ["", "\\section*{Verdicts}"]
+        lines += [f"{v}\n" for v in verdicts]
     if tables:
         lines += ["", "\\section*{Tables}"]
         lines += [f"\\input{{{relative_path(t, base)}}}" for t in tables]

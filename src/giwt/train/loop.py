@@ -27,11 +27,21 @@ from giwt.utils import write_json, write_text
 log = logging.getLogger(__name__)
 
 
+def batch_bounds(n: int, batch_size: int, merge_short: bool = False) -> list[tuple[int, int]]:
+    """(start, stop) of each batch of ``n`` items; with ``merge_short``, a last batch of fewer
+    than half ``batch_size`` items joins the one before it (a step on a few graphs is noise)."""
+    bounds = [(start, min(start + batch_size, n)) for start in range(0, n, batch_size)]
+    if merge_short and len(bounds) > 1 and bounds[-1][1] - bounds[-1][0] < batch_size / 2:
+        bounds[-2:] = [(bounds[-2][0], n)]
+    return bounds
+
+
 def iterate(batcher: GraphBatcher, batch_size: int, rng: np.random.Generator | None = None):
-    """Yield batches over the store, shuffled when ``rng`` is given."""
+    """Yield batches over the store; shuffled, with a short last batch merged, when ``rng``
+    is given (training)."""
     order = rng.permutation(len(batcher)) if rng is not None else np.arange(len(batcher))
-    for start in range(0, len(order), batch_size):
-        yield batcher.batch(order[start:start + batch_size])
+    for start, stop in batch_bounds(len(order), batch_size, merge_short=rng is not None):
+        yield batcher.batch(order[start:stop])
 
 
 def _as_batcher(store: GraphStore | GraphBatcher, device: torch.device) -> GraphBatcher:
@@ -127,6 +137,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
     Writes ``checkpoint.pt``, ``metrics.json``, ``config.yaml`` and ``confusion.png``
     into ``run_dir`` and, when ``logger.enabled``, an MLflow run in the train experiment.
     """
+    from giwt.model_options import VARIANT_KEYS, resolve_variant
     from giwt.models import build_model_from_cfg
 
     t0 = time.perf_counter()
@@ -137,7 +148,8 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
         torch.set_num_threads(int(cfg.trainer.threads))
         tune_cpu_allocator()
     seed_everything(int(cfg.seed))
-    model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
+    # model=giwt_best: the ablation's choice, so the checkpoint holds concrete options
+    model_cfg = resolve_variant(OmegaConf.to_container(cfg.model, resolve=True))
     expected = {"r_fov": cfg.model.get("r_fov", cfg.sensor.r_fov), "map_size": cfg.model.map_size}
     # SPEC D8 splits; every split must exist, be non-empty and match the model config
     splits = {name: GraphBatcher(load_split(cfg, name, expected).store, rt.pin_memory)
@@ -182,6 +194,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
                    "train_graphs": len(splits["train"]), "val_graphs": len(splits["val"]),
                    "test_graphs": len(splits["test"]), "confusion": te["confusion"],
                    "dataset": cfg.data.name, "model": cfg.model.name, "seed": int(cfg.seed),
+                   "variant": {k: model_cfg[k] for k in VARIANT_KEYS if k in model_cfg},
                    "r_fov": float(cfg.sensor.r_fov),
                    "seconds": time.perf_counter() - t0, **rt.describe(), "batch_size": bs,
                    "history": history}

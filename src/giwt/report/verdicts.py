@@ -1,0 +1,147 @@
+"""The paper's three questions answered from the tables' numbers (issue 10, "Verdicts").
+
+Every sentence is generated from the CSVs the tables are drawn from, so the text can never
+disagree with them: a difference counts as shown only when its 95 % interval excludes 0.
+1. Does neighbour fusion (GIWT) beat the robot's own view (CNN), dataset by dataset?
+2. Does training on the planner's own key points (and DAgger) close the gap between offline
+   test accuracy and key-point agreement in rollouts?
+3. How much of the turn-left to A* path-length gap does the best policy close?
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import pandas as pd
+
+from giwt.registry import labels, model_policies, policy
+
+#: Rollout agreement within this much of offline accuracy counts as closed (issue 10).
+AGREEMENT_TOLERANCE = 0.03
+#: The share of the turn-left to A* APL gap the issue asks of the best policy, and what the
+#: paper's GIWT closes (its Table II: Task I 62 %, Task II 70 %).
+GAP_TARGET = 0.75
+PAPER_GAP = {"I": 0.62, "II": 0.70}
+#: The GIWT rows the fusion verdict is about.
+FUSION_MODELS = ("giwt", "giwt_best")
+
+
+def _num(value: float, fmt: str) -> str:
+    """A number for LaTeX text (a real minus sign)."""
+    return "--" if value is None or math.isnan(value) else format(value, fmt).replace("-", "$-$")
+
+
+def _interval(row, est: str, lo: str, hi: str, fmt: str) -> str:
+    return f"{_num(row[est], fmt)} [{_num(row[lo], fmt)}, {_num(row[hi], fmt)}]"
+
+
+def _sign(lo: float, hi: float) -> str:
+    """What a 95 % interval of a difference shows: better, worse, or no difference."""
+    if lo > 0:
+        return "better"
+    if hi < 0:
+        return "worse"
+    return "indistinguishable"
+
+
+def fusion_verdict(paired: pd.DataFrame) -> str:
+    """Question 1 from ``table1_paired.csv``: each GIWT row minus CNN, per dataset."""
+    label = labels()
+    parts = []
+    for model in FUSION_MODELS:
+        rows = paired[paired.model == model]
+        if rows.empty:
+            continue
+        counts = {"better": 0, "worse": 0, "indistinguishable": 0}
+        cells = []
+        for r in rows.itertuples():
+            counts[_sign(r.ci_lo, r.ci_hi)] += 1
+            cells.append(f"{r.dataset.removeprefix('ds')}: "
+                         f"{_num(r.diff_mean, '+.3f')} [{_num(r.ci_lo, '+.3f')}, "
+                         f"{_num(r.ci_hi, '+.3f')}]")
+        n = len(rows)
+        parts.append(
+            f"{label[model]} minus CNN (test accuracy, paired on seeds and test graphs): "
+            f"{'; '.join(cells)}. It beats CNN on {counts['better']} of {n} datasets, is worse "
+            f"on {counts['worse']}, and the data cannot tell the two apart on "
+            f"{counts['indistinguishable']}.")
+    if not parts:
+        return "No GIWT row was paired with CNN."
+    best = paired[paired.model.isin(FUSION_MODELS)]
+    shown = bool((best.ci_lo > 0).any())
+    head = ("\\textbf{Does fusing teammates' perception beat the robot's own view?} " +
+            ("On some datasets, yes. " if shown else
+             "Not on any dataset at this profile's power. "))
+    return head + " ".join(parts)
+
+
+def agreement_verdict(table2: pd.DataFrame) -> str:
+    """Question 2 from ``table2_rollouts.csv``: offline accuracy minus rollout agreement of
+    each model policy, the snapshot-trained ones beside planner-key-point and DAgger ones."""
+    label = labels()
+    rows = table2[table2.policy.isin(model_policies()) & table2.offline_acc.notna()]
+    if rows.empty:
+        return "No model policy was rolled out."
+    parts = []
+    for task in ("I", "II"):
+        cells = []
+        for r in rows[rows.task == task].itertuples():
+            gap = r.offline_acc - r.acc
+            cells.append(f"{label[r.policy]} {_num(r.offline_acc, '.3f')} offline against "
+                         f"{_num(r.acc, '.3f')} in rollouts (gap {_num(gap, '+.3f')})")
+        if cells:
+            parts.append(f"Task {task}: " + "; ".join(cells) + ".")
+    gaps = rows.offline_acc - rows.acc
+    by_source = {}
+    for r, g in zip(rows.itertuples(), gaps, strict=True):
+        by_source.setdefault(policy(r.policy).source, []).append(abs(g))
+    summary = "; ".join(f"{source} data: mean |gap| {_num(sum(v) / len(v), '.3f')}"
+                        for source, v in by_source.items())
+    closed = [label[r.policy] + f" (Task {r.task})" for r, g in
+              zip(rows.itertuples(), gaps, strict=True) if abs(g) <= AGREEMENT_TOLERANCE]
+    return ("\\textbf{Do planner key points and DAgger close the gap between offline accuracy "
+            "and rollout agreement?} " + " ".join(parts) + f" By label source, {summary}. "
+            f"Within {AGREEMENT_TOLERANCE:.2f} of offline accuracy: "
+            f"{', '.join(closed) if closed else 'none'}.")
+
+
+def gap_verdict(table2: pd.DataFrame, designated: str = "giwt_best") -> str:
+    """Question 3 from ``table2_rollouts.csv``: the share of the turn-left to A* APL gap that
+    the val-chosen GIWT closes, and the largest share any learned policy closes (that one is
+    picked on the evaluation maps, so it is optimistic)."""
+    label = labels()
+    parts = []
+    for task in ("I", "II"):
+        rows = table2[(table2.task == task) & table2.policy.isin(model_policies())
+                      & table2.gap_closed.notna()]
+        if rows.empty:
+            continue
+        text = f"Task {task}:"
+        own = rows[rows.policy == designated]
+        if not own.empty:
+            r = own.iloc[0]
+            text += (f" {label[designated]} closes "
+                     f"{_interval(r, 'gap_closed', 'gap_closed_lo', 'gap_closed_hi', '.0%')} "
+                     f"of the gap (APL reduction against turn-left "
+                     f"{_interval(r, 'apl_red', 'apl_red_lo', 'apl_red_hi', '.1%')});")
+        top = rows.loc[rows.gap_closed.idxmax()]
+        text += (f" the most any learned policy closes is "
+                 f"{_interval(top, 'gap_closed', 'gap_closed_lo', 'gap_closed_hi', '.0%')} "
+                 f"({label[top.policy]}, picked on these maps). The target is "
+                 f"{GAP_TARGET:.0%}; the paper's GIWT closes {PAPER_GAP[task]:.0%}.")
+        parts.append(text.replace("%", "\\%"))
+    if not parts:
+        return "No policy has a paired gap (turn-left and A* must both be rolled out)."
+    return ("\\textbf{How much of the turn-left to A* path-length gap does the best policy "
+            "close?} Paired on the same maps, 95\\% bootstrap over maps. " + " ".join(parts))
+
+
+def verdict_paragraphs(paired_csv: str | os.PathLike, table2_csv: str | os.PathLike
+                       ) -> list[str]:
+    """The three verdicts as LaTeX paragraphs, from the two tables' CSVs."""
+    paired = pd.read_csv(Path(paired_csv))
+    table2 = pd.read_csv(Path(table2_csv))
+    return [fusion_verdict(paired), agreement_verdict(table2), gap_verdict(table2)]
+

@@ -1,0 +1,67 @@
+"""The verdicts of the results document come from the tables' numbers (issue 10)."""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+
+from giwt.report.verdicts import agreement_verdict, fusion_verdict, gap_verdict, verdict_paragraphs
+
+
+def _paired():
+    rows = [("giwt", "ds1", -0.10, -0.15, -0.05), ("giwt", "ds4", -0.02, -0.05, 0.01),
+            ("giwt_best", "ds1", 0.04, 0.01, 0.07), ("giwt_best", "ds4", 0.00, -0.02, 0.02),
+            ("sage", "ds1", 0.5, 0.4, 0.6)]
+    return pd.DataFrame(rows, columns=["model", "dataset", "diff_mean", "ci_lo", "ci_hi"])
+
+
+def _table2():
+    nan = math.nan
+    rows = [  # task, policy, acc, offline, apl_red (lo, hi), gap (lo, hi)
+        ("I", "left", nan, nan, nan, nan, nan, nan, nan, nan),
+        ("I", "giwt_best", 0.70, 0.80, 0.10, 0.05, 0.15, 0.50, 0.30, 0.70),
+        ("I", "giwt_best_planner", 0.78, 0.80, 0.12, 0.06, 0.18, 0.60, 0.40, 0.80),
+        ("I", "astar", 1.0, nan, 0.2, 0.15, 0.25, 1.0, 1.0, 1.0),
+        ("II", "giwt_best", 0.60, 0.75, 0.05, 0.00, 0.10, 0.25, 0.00, 0.50),
+    ]
+    cols = ["task", "policy", "acc", "offline_acc", "apl_red", "apl_red_lo", "apl_red_hi",
+            "gap_closed", "gap_closed_lo", "gap_closed_hi"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def test_fusion_counts_only_intervals_that_exclude_zero():
+    text = fusion_verdict(_paired())
+    assert "On some datasets, yes." in text
+    published, best = text.split("GIWT (best on val) minus CNN")
+    assert "beats CNN on 0 of 2 datasets, is worse on 1" in published
+    assert "beats CNN on 1 of 2 datasets, is worse on 0" in best
+    assert "1: +0.040 [+0.010, +0.070]" in best
+    assert "GraphSAGE" not in text  # only the GIWT rows answer the fusion question
+
+
+def test_fusion_negative_verdict():
+    paired = _paired()
+    paired.loc[paired.model == "giwt_best", ["ci_lo", "ci_hi"]] = [[-0.01, 0.05], [-0.02, 0.02]]
+    assert "Not on any dataset" in fusion_verdict(paired)
+
+
+def test_agreement_lists_the_gaps_and_what_is_within_tolerance():
+    text = agreement_verdict(_table2())
+    assert "GIWT (best on val) 0.800 offline against 0.700 in rollouts (gap +0.100)" in text
+    assert "Within 0.03 of offline accuracy: GIWT (best on val), planner key points (Task I)." in text
+    assert "A*" not in text  # the oracle has no offline accuracy
+
+
+def test_gap_reports_the_designated_policy_and_the_top_one():
+    text = gap_verdict(_table2())
+    assert "GIWT (best on val) closes 50\\% [30\\%, 70\\%] of the gap" in text
+    assert "most any learned policy closes is 60\\% [40\\%, 80\\%]" in text
+    assert "the paper's GIWT closes 62\\%" in text and "70\\%" in text
+
+
+def test_paragraphs_from_csv_files(tmp_path):
+    _paired().to_csv(tmp_path / "paired.csv", index=False)
+    _table2().to_csv(tmp_path / "t2.csv", index=False)
+    paragraphs = verdict_paragraphs(tmp_path / "paired.csv", tmp_path / "t2.csv")
+    assert len(paragraphs) == 3 and all(p.startswith("\\textbf{") for p in paragraphs)
