@@ -139,18 +139,18 @@ class TestWorkflowStatic:
 #: One changed value per config section (file under conf/, key, new value) and the rules
 #: whose params change first: a job whose upstream job reruns anyway shows that reason
 #: instead, so each set holds the most upstream readers of the value.
-#: Rule groups that read the same sections.
+#: Rule groups that read the same sections. A job whose inputs another rerun job rewrites is
+#: reported with that reason, not its params, so the rules below a rerun do not show: the
+#: DAgger rounds follow the planner shards, and at tiny the planner-data and DAgger
+#: trainings are giwt_best's, which follow the ablation's choice.
 ROLLOUTS = {"rollout", "arena_rollout"}
-PLANNER_DATA = {"planner_shard", "dagger_round"}
-TRAINING = {"train", "fov_train", "ablation_train", "train_planner", "train_dagger"}
+PLANNER_DATA = {"planner_shard"}
+TRAINING = {"train", "fov_train", "ablation_train"}
 RERUNS = [
-    # the planner-key-point data and the DAgger rounds roll DHbug out on the datasets' maps
-    ("world/default.yaml", "mix_box_prob", "0.4", {"scenes", "eval_scenes", "arena_scenes",
-                                                   *PLANNER_DATA}),
-    ("robot/default.yaml", "a_max", "0.6", {"scenes", "eval_scenes", "arena_scenes",
-                                            *PLANNER_DATA}),
-    ("task/default.yaml", "goal_jitter", "0.2", {"scenes", "eval_scenes", "arena_scenes",
-                                                 *PLANNER_DATA}),
+    ("world/default.yaml", "mix_box_prob", "0.4", {"scenes", "eval_scenes", "arena_scenes"}),
+    ("robot/default.yaml", "a_max", "0.6", {"scenes", "eval_scenes", "arena_scenes"}),
+    ("task/default.yaml", "goal_jitter", "0.2", {"scenes", "eval_scenes", "arena_scenes"}),
+    # the planner-key-point data roll DHbug out on the datasets' maps
     ("sensor/default.yaml", "height", "0.25", {"expert_shard", *ROLLOUTS, *PLANNER_DATA}),
     ("comm/default.yaml", "require_los", "false", {"expert_shard", *ROLLOUTS, *PLANNER_DATA}),
     # labels of the rollouts go through the expert too (issue 8)
@@ -211,7 +211,7 @@ def touched(tmp_path_factory):
     for row in summary.stdout.splitlines()[1:]:
         path, _, rule = row.split("\t")[:3]
         target = work / path
-        if rule in ("scenes", "eval_scenes", "arena_scenes"):  # directory() outputs
+        if rule in ("scenes", "eval_scenes", "arena_scenes", "dagger_round"):  # directory()
             target.mkdir(parents=True, exist_ok=True)
         else:
             target.parent.mkdir(parents=True, exist_ok=True)
