@@ -440,3 +440,20 @@ def get_dagger_targets():
         out += expand(rules.train_dagger.output.checkpoint, data=list(TASK_POOLS.values()),
                       model=models, round=CFG.data.dagger_rounds, seed=seed)
     return out
+
+
+# ---- Table II offline accuracy (issue 10; workflow/rules/eval.smk, rule rollout_tables) ----
+def get_offline_metrics():
+    """The training metrics.json beside the checkpoint that each model policy rolls out,
+    keyed ``task:policy`` (e.g. ``I:cnn``), for Table II's offline accuracy."""
+    from types import SimpleNamespace
+
+    name = os.path.basename(rules.train.output.metrics)
+    out = {}
+    for task in TASK_POOLS:
+        for policy in CFG.eval.policies:
+            # (not named `checkpoint`: at a line's start Snakemake reads that as a keyword)
+            weights = get_policy_checkpoint(SimpleNamespace(task=task, policy=policy))
+            if weights:
+                out[f"{task}:{policy}"] = os.path.join(os.path.dirname(weights), name)
+    return out

@@ -39,6 +39,7 @@ rule rollout:
 rule rollout_tables:
     input:
         episodes=get_rollout_files("episodes"),
+        offline=list(get_offline_metrics().values()),
     output:
         table2=f"{RESULTS}/tables/table2_rollouts.tex",
         table2_csv=report(f"{RESULTS}/tables/table2_rollouts.csv", caption="../report/table2.rst", category="Tables"),
@@ -52,5 +53,6 @@ rule rollout_tables:
     params:
         overrides=get_overrides(),
         digest=get_digest("giwt.report.rollouts:write_rollout_tables"),
+        offline_keys=list(get_offline_metrics()),
     script:
         "../scripts/rollout_tables.py"

@@ -10,6 +10,7 @@ import json
 import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -201,17 +202,60 @@ def _ci(point: float, lo: float, hi: float, fmt: str) -> str:
     return f"{point:{fmt}} {{\\scriptsize [{lo:{fmt}}, {hi:{fmt}}]}}"
 
 
-def table2(metrics: pd.DataFrame, profile: str = "", episodes: int | None = None) -> str:
-    """Table II: Acc / APL / SR per policy on Tasks I and II with 95 % bootstrap intervals.
+class _Column(NamedTuple):
+    """One Table II column per task, and how its cells are shown and ranked.
 
-    ``metrics`` is :func:`giwt.sim.evaluate.policy_metrics` output. A* (the oracle) is
-    shown but never bold.
+    Attributes: header, metrics key, number format, scale of the shown value, whether
+    higher is better, whether it has an interval, and the policies never bold in it
+    besides the oracle.
+    """
+
+    header: str
+    key: str
+    fmt: str
+    scale: float = 1.0
+    higher: bool = True
+    interval: bool = True
+    unranked: tuple[str, ...] = ()
+
+
+#: Table II's columns per task, in order (issue 10: agreement beside offline accuracy,
+#: and the paired APL statistics against turn-left, which is their reference).
+TABLE2_COLUMNS = (
+    _Column("Acc", "acc", ".3f"),
+    _Column("offline Acc", "offline_acc", ".3f", interval=False),
+    _Column("APL [m]", "apl", ".2f", higher=False),
+    _Column("APL red. [%]", "apl_red", ".1f", scale=100.0, unranked=("left",)),
+    _Column("gap closed", "gap_closed", ".2f", unranked=("left",)),
+    _Column("SR", "sr", ".3f"),
+)
+
+
+def _table2_cell(row: pd.Series, col: _Column) -> tuple[str, float]:
+    """The shown text and the ranked value of one Table II cell ("--" when missing)."""
+    point = float(row.get(col.key, np.nan)) * col.scale
+    if not col.interval:
+        return ("--" if np.isnan(point) else f"{point:{col.fmt}}"), point
+    lo, hi = (float(row.get(f"{col.key}_{e}", np.nan)) * col.scale for e in ("lo", "hi"))
+    return _ci(point, lo, hi, col.fmt), point
+
+
+def table2(metrics: pd.DataFrame, profile: str = "", episodes: int | None = None) -> str:
+    """Table II: per policy and task, agreement, offline Acc, APL, APL red., gap, SR.
+
+    The columns are the rollout agreement with A*, the offline test accuracy, APL, the
+    paired APL reduction against turn-left, the share of the left-to-A* gap closed, SR.
+
+    ``metrics`` is :func:`giwt.sim.evaluate.policy_metrics` output, with the columns of
+    :func:`giwt.report.rollouts.paired_apl_metrics` and ``offline_acc`` merged in (a
+    missing column shows as "--"). A* (the oracle) is shown but never bold; turn-left is
+    not ranked in the columns it is the reference of.
     """
     label = labels()
     policies = [p for p in label if p in set(metrics.policy)]
     tasks = [t for t in ("I", "II") if t in set(metrics.task)]
-    cols = pd.MultiIndex.from_tuples([(f"Task {t}", k) for t in tasks
-                                      for k in ("Acc", "APL [m]", "SR")])
+    cols = pd.MultiIndex.from_tuples([(f"Task {t}", c.header) for t in tasks
+                                      for c in TABLE2_COLUMNS])
     rows = [label[p] for p in policies]
     cells = pd.DataFrame("--", index=rows, columns=cols, dtype=object)
     means = pd.DataFrame(np.nan, index=rows, columns=cols)
@@ -220,19 +264,28 @@ def table2(metrics: pd.DataFrame, profile: str = "", episodes: int | None = None
             r = metrics[(metrics.policy == p) & (metrics.task == t)]
             if r.empty:
                 continue
-            r = r.iloc[0]
-            for key, name, fmt in (("acc", "Acc", ".3f"), ("apl", "APL [m]", ".2f"),
-                                   ("sr", "SR", ".3f")):
-                cells.loc[label[p], (f"Task {t}", name)] = _ci(
-                    r[key], r[f"{key}_lo"], r[f"{key}_hi"], fmt)
-                means.loc[label[p], (f"Task {t}", name)] = r[key]
+            for c in TABLE2_COLUMNS:
+                text, value = _table2_cell(r.iloc[0], c)
+                cells.loc[label[p], (f"Task {t}", c.header)] = text
+                means.loc[label[p], (f"Task {t}", c.header)] = value
     bold = pd.DataFrame(False, index=rows, columns=cols)
-    for col in cols:
-        hib = col[1] != "APL [m]"
-        bold[col] = best_mask(means[[col]], hib, exclude=["A*"])[col]
+    for (task, header), c in zip(cols, TABLE2_COLUMNS * len(tasks), strict=True):
+        unranked = [label[q] for q in ("astar", *c.unranked)]
+        bold[(task, header)] = best_mask(means[[(task, header)]], c.higher,
+                                         exclude=unranked)[(task, header)]
     n = f", {episodes} episodes per task and policy" if episodes else ""
-    caption = (f"DHbug with each turn policy on new maps (profile {profile or 'unknown'}{n}; "
-               "95\\% bootstrap intervals in brackets; A* is the oracle and not ranked).")
+    caption = (f"DHbug with each turn policy on new maps (profile {profile or 'unknown'}{n}). "
+               "Acc: agreement of the rollout's key-point decisions with the A* label; "
+               "offline Acc: test accuracy of the same checkpoint on the test split of its "
+               "task's pooled expert datasets; APL [m]: the observed robot's path over each "
+               "policy's successful episodes. APL red.: (APL$_\\mathrm{left}$ $-$ APL) / "
+               "APL$_\\mathrm{left}$ in percent; gap closed: the share of the turn-left to "
+               "A* APL gap that a policy closes (0: as turn left, 1: as A*). Both are paired "
+               "by map, with APL over the moving robots that both policies (for the gap, all "
+               "three) brought home, and a 95\\% percentile bootstrap interval that "
+               "resamples the maps with replacement; the other intervals are 95\\% bootstrap "
+               "intervals over episodes. Intervals in brackets; A* is the oracle and not "
+               "ranked; bold is the best of each column.")
     return latex_table(cells, bold, caption, "table:ros_test")
 
 

@@ -1,0 +1,230 @@
+"""Table II (issue 10): paired APL statistics and offline accuracy on hand-built episodes."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pandas as pd
+import pytest
+from omegaconf import OmegaConf
+
+from giwt.report.paper import compile_paper, latexmk_available, write_paper
+from giwt.report.rollouts import (
+    offline_inputs,
+    paired_apl_metrics,
+    write_rollout_tables,
+)
+from giwt.sim.evaluate import policy_metrics
+
+#: Turn-left's robot path lengths [m] per scene: robots per scene differ (ragged rows).
+LEFT = {0: [10.0, 20.0], 1: [30.0, 40.0, 50.0], 2: [12.0]}
+#: A*'s: shorter than turn-left by a different share on every robot.
+ASTAR = {0: [8.0, 13.0], 1: [29.0, 30.0, 41.0], 2: [11.5]}
+
+
+def _episode(task, policy, scene, lengths, reached=None, decisions=((1, 1),)):
+    """One episode row as :func:`giwt.sim.evaluate.read_episodes` gives it."""
+    reached = [True] * len(lengths) if reached is None else list(reached)
+    return {"task": task, "policy": policy, "scene": scene, "map_type": "A", "seed": scene,
+            "observed": 0, "reached": reached[0], "unreachable": False,
+            "path_length": lengths[0], "time": 1.0, "collisions": 0, "sim_time": 1.0,
+            "decisions": [{"choice": c, "expert": e} for c, e in decisions],
+            "moving_reached": reached, "moving_lengths": list(lengths)}
+
+
+def _policy(task, policy, lengths_by_scene, failed=()):
+    """Episodes of one policy; ``failed`` holds (scene, robot) pairs that did not arrive."""
+    return [_episode(task, policy, s, lengths,
+                     [(s, k) not in failed for k in range(len(lengths))])
+            for s, lengths in lengths_by_scene.items()]
+
+
+def _scaled(by_scene, factor):
+    return {s: [factor * v for v in lengths] for s, lengths in by_scene.items()}
+
+
+def _halfway(a, b):
+    return {s: [(x + y) / 2 for x, y in zip(a[s], b[s], strict=True)] for s in a}
+
+
+@pytest.fixture
+def episodes():
+    """Task II: left, CNN 10 % shorter, GraphSAGE halfway to A*, A*; scenes shuffled."""
+    rows = (_policy("II", "cnn", _scaled(LEFT, 0.9)) + _policy("II", "left", LEFT)
+            + _policy("II", "sage", _halfway(LEFT, ASTAR)) + _policy("II", "astar", ASTAR))
+    return pd.DataFrame(rows).sample(frac=1.0, random_state=0).reset_index(drop=True)
+
+
+def _row(frame, policy, task="II"):
+    return frame[(frame.task == task) & (frame.policy == policy)].iloc[0]
+
+
+class TestPairedApl:
+    """APL reduction and gap closed, paired by map, with the bootstrap over maps."""
+
+    def test_ten_percent_shorter(self, episodes):
+        """10 % shorter on every map: 0.1, and every resample of maps gives 0.1 again."""
+        r = _row(paired_apl_metrics(episodes, n_boot=200, seed=0), "cnn")
+        assert r.apl_red == pytest.approx(0.1)
+        assert r.apl_red_lo == pytest.approx(0.1) and r.apl_red_hi == pytest.approx(0.1)
+        assert r.paired_robots == 6
+        total_left, total_astar = sum(map(sum, LEFT.values())), sum(map(sum, ASTAR.values()))
+        assert r.gap_closed == pytest.approx(0.1 * total_left / (total_left - total_astar))
+
+    def test_halfway_closes_half_the_gap(self, episodes):
+        """Halfway to A* on every robot: gap closed 0.5 in every draw; A* closes 1.
+
+        Turn-left has no row: it is the reference.
+        """
+        m = paired_apl_metrics(episodes, n_boot=200, seed=0)
+        r = _row(m, "sage")
+        assert r.gap_closed == pytest.approx(0.5)
+        assert r.gap_closed_lo == pytest.approx(0.5) and r.gap_closed_hi == pytest.approx(0.5)
+        assert _row(m, "astar").gap_closed == pytest.approx(1.0)
+        assert set(m.policy) == {"cnn", "sage", "astar"}
+        assert 0 < r.apl_red_lo < r.apl_red < r.apl_red_hi  # not proportional: a real spread
+
+    def test_pairing_drops_a_robot_one_policy_failed(self):
+        """A robot that turn-left failed leaves both APLs: CNN is still 10 % shorter.
+
+        Turn-left's robot 1 of scene 1 fails after 400 m; CNN's arrives after 3 m.
+        """
+        df = pd.DataFrame(
+            _policy("II", "left", {**LEFT, 1: [30.0, 400.0, 50.0]}, failed={(1, 1)})
+            + _policy("II", "cnn", {**_scaled(LEFT, 0.9), 1: [27.0, 3.0, 45.0]}))
+        r = _row(paired_apl_metrics(df, n_boot=100, seed=0), "cnn")
+        assert r.apl_red == pytest.approx(0.1) and r.paired_robots == 5
+        assert np.isnan(r.gap_closed)  # no A* in this task
+
+    def test_no_gap_to_close(self, episodes):
+        """A* no shorter than turn-left (as on tiny maps): gap closed is undefined, NaN."""
+        df = pd.concat([episodes[episodes.policy != "astar"],
+                        pd.DataFrame(_policy("II", "astar", LEFT))])
+        m = paired_apl_metrics(df, n_boot=50, seed=0)
+        assert m.gap_closed.isna().all() and _row(m, "astar").apl_red == pytest.approx(0.0)
+
+    def test_task_without_left_or_astar(self, episodes):
+        """No turn-left in Task I: NaN columns, no error; no A* in Task II: no gap."""
+        task1 = pd.DataFrame(_policy("I", "cnn", LEFT) + _policy("I", "astar", ASTAR))
+        df = pd.concat([episodes[episodes.policy != "astar"], task1])
+        m = paired_apl_metrics(df, n_boot=50, seed=0)
+        stats = ["apl_red", "apl_red_lo", "apl_red_hi", "gap_closed", "gap_closed_lo",
+                 "gap_closed_hi"]
+        assert m[m.task == "I"][stats].isna().all().all()
+        assert set(m[m.task == "I"].policy) == {"cnn", "astar"}
+        assert m[m.task == "II"].gap_closed.isna().all()
+        assert _row(m, "cnn").apl_red == pytest.approx(0.1)
+
+    @pytest.mark.parametrize("change, what", [
+        ({2: None}, r"scenes \[2\] are not shared"),
+        ({0: [9.0, 18.0, 5.0]}, "a scene is repeated or has a different number of robots"),
+    ])
+    def test_unpaired_maps_refused(self, episodes, change, what):
+        """Other maps (or robots on a map) than turn-left's: an error naming task, policy."""
+        cnn = {s: v for s, v in {**_scaled(LEFT, 0.9), **change}.items() if v is not None}
+        df = pd.concat([episodes[episodes.policy != "cnn"],
+                        pd.DataFrame(_policy("II", "cnn", cnn))])
+        with pytest.raises(ValueError, match=f"task II, policy cnn: {what}"):
+            paired_apl_metrics(df, n_boot=10, seed=0)
+
+
+@pytest.fixture
+def written(tmp_path, episodes):
+    """Both tasks' episodes as rollout files, and ``write(offline)`` -> (metrics, outputs)."""
+    both = pd.concat([episodes, episodes.assign(task="I")], ignore_index=True)
+    files = []
+    for (task, policy), g in both.groupby(["task", "policy"]):
+        f = tmp_path / "runs" / f"{task}_{policy}.jsonl"
+        f.parent.mkdir(exist_ok=True)
+        f.write_text("".join(json.dumps(e) + "\n" for e in g.to_dict("records")))
+        files.append(f)
+    cfg = OmegaConf.create({"report": {"bootstrap": 100, "table3_maps": 2,
+                                       "table3_policies": ["left", "cnn"]},
+                            "seed": 0, "profile": "tiny"})
+    out = SimpleNamespace(**{k: tmp_path / "tables" / f"{k}.out" for k in (
+        "table2", "table2_csv", "table3", "table3_csv", "episodes")})
+
+    def write(offline):
+        return write_rollout_tables(cfg, files, out, offline)["metrics"], out
+    return SimpleNamespace(write=write, episodes=both)
+
+
+def _metrics_json(path, model, **extra):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"model": model, "dataset": "task2", "seed": 0, **extra}))
+    return path
+
+
+class TestOfflineAccuracy:
+    """The offline test accuracy of each rolled-out checkpoint beside the agreement."""
+
+    def test_column_csv_and_tex(self, tmp_path, written):
+        """offline_acc is read from metrics.json; the CSV and tex gain the new columns.
+
+        Rules and the oracle get NaN; the CSV keeps every policy_metrics column first.
+        """
+        offline = {(t, p): _metrics_json(tmp_path / t / p / "metrics.json", p,
+                                         test_acc=acc)
+                   for t in ("I", "II") for p, acc in (("cnn", 0.812), ("sage", 0.7))}
+        metrics, out = written.write(offline)
+        assert _row(metrics, "cnn", "I").offline_acc == pytest.approx(0.812)
+        assert _row(metrics, "sage", "II").offline_acc == pytest.approx(0.7)
+        assert metrics[metrics.policy.isin(["left", "astar"])].offline_acc.isna().all()
+        header = out.table2_csv.read_text().splitlines()[0].split(",")
+        old = list(policy_metrics(written.episodes, n_boot=1).columns)
+        assert header[:len(old)] == old
+        assert {"offline_acc", "paired_robots", "apl_red", "apl_red_lo", "apl_red_hi",
+                "gap_closed", "gap_closed_lo", "gap_closed_hi"} <= set(header)
+        tex = out.table2.read_text()
+        for head in ("& Acc &", "& offline Acc &", "& APL [m] &", "& APL red. [\\%] &",
+                     "& gap closed &", "& SR"):
+            assert head in tex
+        assert "\\textbf{0.812}" in tex and "& 0.700 &" in tex  # offline: the highest bold
+        # APL red. in percent: CNN's 10 % is bold, A*'s 18.2 % is not ranked
+        assert "\\textbf{10.0 {\\scriptsize [10.0, 10.0]}}" in tex
+        assert "18.2 {\\scriptsize" in tex and "\\textbf{18.2" not in tex
+        gap_cnn = 0.1 * 162.0 / (162.0 - 132.5)  # the sums of LEFT and ASTAR
+        assert f"\\textbf{{{gap_cnn:.2f} {{\\scriptsize [" in tex
+        assert "& 0.50 {\\scriptsize [0.50, 0.50]} &" in tex  # GraphSAGE: halfway
+        assert "maps with replacement" in tex and "95\\% percentile bootstrap" in tex
+
+    def test_without_offline(self, written):
+        """No checkpoints given: the column is there and empty; the cells show "--"."""
+        metrics, _ = written.write(None)
+        assert metrics.offline_acc.isna().all()
+
+    def test_missing_test_acc(self, tmp_path, written):
+        """A metrics.json without test_acc is refused, naming the file."""
+        bad = _metrics_json(tmp_path / "bad" / "metrics.json", "cnn", val_acc=0.5)
+        with pytest.raises(ValueError, match=f"{bad}: metrics.json has no test_acc"):
+            written.write({("I", "cnn"): bad})
+
+    def test_wrong_model_or_policy(self, tmp_path, written):
+        """Metrics of another model, or for a policy that did not roll out, are refused."""
+        gat = _metrics_json(tmp_path / "gat" / "metrics.json", "gat", test_acc=0.5)
+        with pytest.raises(ValueError, match="model 'gat', given for policy 'cnn'"):
+            written.write({("I", "cnn"): gat})
+        with pytest.raises(ValueError, match=r"\('I', 'gat'\).*no rollout episodes"):
+            written.write({("I", "gat"): gat})
+
+    def test_offline_inputs(self):
+        """The workflow's ``task:policy`` keys become the (task, policy) mapping."""
+        assert offline_inputs(["I:cnn", "II:giwt"], ["a.json", "b.json"]) == {
+            ("I", "cnn"): "a.json", ("II", "giwt"): "b.json"}
+        with pytest.raises(ValueError, match="one 'task:policy' key per path"):
+            offline_inputs(["I:cnn"], ["a.json", "b.json"])
+
+
+@pytest.mark.skipif(not latexmk_available(), reason="latexmk is not installed")
+def test_table2_compiles(tmp_path, written):
+    """The wide Table II compiles in the results paper (scaled to the line width)."""
+    offline = {("II", "cnn"): _metrics_json(tmp_path / "m" / "metrics.json", "cnn",
+                                            test_acc=0.8)}
+    _, out = written.write(offline)
+    table = out.table2.with_suffix(".tex")
+    table.write_text(out.table2.read_text())
+    pdf = compile_paper(write_paper(tmp_path / "paper" / "main.tex", [table], [], "t",
+                                    "tiny", {}), require=True)
+    assert pdf.read_bytes().startswith(b"%PDF")
