@@ -490,3 +490,31 @@ def get_ablation_metrics():
 def get_variant_choice(wildcards):
     """The ablation's choice file for a job that trains giwt_best; none for other models."""
     return [BEST_VARIANT_FILE] if wildcards.model == BEST_MODEL else []
+
+
+# ---- Table II offline accuracy (issue 10; workflow/rules/eval.smk, rule rollout_tables) ----
+def get_offline_metrics():
+    """The training metrics.json beside the checkpoint that each model policy rolls out,
+    keyed ``task:policy`` (e.g. ``I:cnn``), for Table II's offline accuracy."""
+    from types import SimpleNamespace
+
+    name = os.path.basename(rules.train.output.metrics)
+    out = {}
+    for task in TASK_POOLS:
+        for rolled in CFG.eval.policies:
+            # (not named `checkpoint`: at a line's start Snakemake reads that as a keyword)
+            weights = get_policy_checkpoint(SimpleNamespace(task=task, policy=rolled))
+            if weights:
+                out[f"{task}:{rolled}"] = os.path.join(os.path.dirname(weights), name)
+    return out
+
+
+def get_offline_metric_files(wildcards):
+    """The metrics files of :func:`get_offline_metrics`, in key order (an input function:
+    the planner and DAgger rules are defined after the rollout rules)."""
+    return list(get_offline_metrics().values())
+
+
+def get_offline_metric_keys(wildcards):
+    """The ``task:policy`` keys of :func:`get_offline_metrics`, in the files' order."""
+    return list(get_offline_metrics())
