@@ -28,8 +28,18 @@ FINAL = [
     "results/tables/table1_paired.tex", "results/tables/table1_paired.csv",
     "results/tables/table4_arena.tex", "results/tables/table4_arena.csv",
     "results/figures/model_input.pdf", "results/figures/model_input.png",
+    "results/tables/giwt_ablation.tex", "results/tables/giwt_ablation.csv",
+    "results/tables/giwt_best.json",
     "results/paper/main.tex",
 ]
+
+
+def tiny_models(stage: str) -> set[str]:
+    """The models the tiny profile trains in a stage's MLflow experiment (train, fov)."""
+    from giwt.config import compose_cfg
+
+    cfg = compose_cfg(["profile=tiny"])
+    return set(cfg.report.models if stage == "giwt-train" else cfg.fov.models)
 
 
 def _cmd(tmp_path, *args):
@@ -76,7 +86,7 @@ class TestTinyPipeline:
             assert (tmp_path / "results" / "paper" / "main.pdf").stat().st_size > 0
         tex = (tmp_path / "results" / "paper" / "main.tex").read_text()
         for name in ("table1_accuracy", "table2_rollouts", "table3_maps", "fov_sweep", "tsne",
-                     "ft_hist", "trajectories"):
+                     "ft_hist", "trajectories", "giwt_ablation", "section*{Verdicts}"):
             assert name in tex, name
         table1 = (tmp_path / "results" / "tables" / "table1_accuracy.tex").read_text()
         assert all(m in table1 for m in ("CNN", "GraphSAGE", "GAT", "GIWT"))
@@ -90,7 +100,7 @@ class TestTinyPipeline:
             assert runs, name
             if name in ("giwt-train", "giwt-fov"):
                 assert all("test_acc" in r.data.metrics for r in runs)
-                assert {r.data.tags["model"] for r in runs} == {"cnn", "sage", "gat", "giwt"}
+                assert {r.data.tags["model"] for r in runs} == tiny_models(name)
         train = client.get_experiment_by_name("giwt-train")
         assert len(client.search_runs([train.experiment_id], "tags.profile = 'tiny'")) >= 32
 

@@ -209,6 +209,17 @@ class TestOfflineAccuracy:
         with pytest.raises(ValueError, match=r"\('I', 'gat'\).*no rollout episodes"):
             written.write({("I", "gat"): gat})
 
+    def test_planner_and_dagger_policies_read_their_base_model(self, tmp_path):
+        """A planner-key-point or DAgger policy's checkpoint holds its base model."""
+        from giwt.report.rollouts import offline_accuracy
+
+        path = _metrics_json(tmp_path / "p" / "metrics.json", "giwt_best", test_acc=0.75)
+        frame = offline_accuracy({("I", "giwt_best_planner"): path,
+                                  ("II", "giwt_best_dagger"): path})
+        assert list(frame.offline_acc) == [0.75, 0.75]
+        with pytest.raises(ValueError, match="given for policy 'cnn_planner' \\(model 'cnn'\\)"):
+            offline_accuracy({("I", "cnn_planner"): path})
+
     def test_offline_inputs(self):
         """The workflow's ``task:policy`` keys become the (task, policy) mapping."""
         assert offline_inputs(["I:cnn", "II:giwt"], ["a.json", "b.json"]) == {

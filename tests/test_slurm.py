@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from test_pipeline import FINAL
+from test_pipeline import FINAL, tiny_models
 
 ROOT = Path(__file__).resolve().parents[1]
 CLUSTER_SH = ROOT / "workflow" / "slurm" / "cluster.sh"
@@ -136,7 +136,7 @@ def check_mlflow(root):
         assert runs, name
         if name in ("giwt-train", "giwt-fov"):
             assert all("test_acc" in r.data.metrics for r in runs), name
-            assert {r.data.tags["model"] for r in runs} == {"cnn", "sage", "gat", "giwt"}
+            assert {r.data.tags["model"] for r in runs} == tiny_models(name)
     ids = [e.experiment_id for e in client.search_experiments()]
     failed = client.search_runs(ids, "attributes.status = 'FAILED'")
     assert not failed, [(r.info.experiment_id, r.info.run_name) for r in failed]

@@ -165,7 +165,7 @@ def write_ablation(cfg: DictConfig, metrics_files: Iterable[str | os.PathLike], 
         "pos. emb.": np.where(frame.pos_embedding, "yes", "no"),
         "val Acc": [f"{v:.3f}" for v in frame.val_acc],
         "test Acc": [_ci(r.test_acc, r.test_lo, r.test_hi, ".3f") for r in frame.itertuples()],
-        "chosen": np.where(frame.chosen, "$\\checkmark$", ""),
+        "chosen": np.where(frame.chosen, "yes", ""),
     })
     bold = pd.DataFrame(False, index=shown.index, columns=shown.columns)
     bold.loc[best.cell, "val Acc"] = True

@@ -93,12 +93,13 @@ def agreement_verdict(table2: pd.DataFrame) -> str:
                          f"{_num(r.acc, '.3f')} in rollouts (gap {_num(gap, '+.3f')})")
         if cells:
             parts.append(f"Task {task}: " + "; ".join(cells) + ".")
-    gaps = rows.offline_acc - rows.acc
+    gaps = rows.offline_acc - rows.acc  # NaN where a task had no key-point decision
     by_source = {}
     for r, g in zip(rows.itertuples(), gaps, strict=True):
-        by_source.setdefault(policy(r.policy).source, []).append(abs(g))
+        if not math.isnan(g):
+            by_source.setdefault(policy(r.policy).source, []).append(abs(g))
     summary = "; ".join(f"{source} data: mean |gap| {_num(sum(v) / len(v), '.3f')}"
-                        for source, v in by_source.items())
+                        for source, v in by_source.items()) or "no gap measured"
     closed = [label[r.policy] + f" (Task {r.task})" for r, g in
               zip(rows.itertuples(), gaps, strict=True) if abs(g) <= AGREEMENT_TOLERANCE]
     return ("\\textbf{Do planner key points and DAgger close the gap between offline accuracy "
