@@ -77,3 +77,11 @@ def fake_training_run(tmp_path):
             "test_acc": float(correct.mean())}))
         return str(run / "metrics.json")
     return write
+
+
+def skip_or_fail(reason: str, require_var: str) -> None:
+    """Skip with ``reason``, or fail when ``require_var=1`` (CI sets it, so that a missing
+    service can never pass as a silent skip)."""
+    if os.environ.get(require_var) == "1":
+        pytest.fail(f"{reason}; {require_var}=1 forbids skipping these tests")
+    pytest.skip(reason)

@@ -1,5 +1,6 @@
 """The GIWT ablation, the variant chosen on validation accuracy, and ``model=giwt_best``
-(issue 10, SPEC D11): the grid, the choice, the choice file and its bad input."""
+(issue 10, SPEC D11): the grid, the choice, the choice file and its bad input.
+"""
 
 from __future__ import annotations
 
@@ -12,15 +13,22 @@ import pytest
 
 from giwt.config import ConfigError, compose_cfg, validate_cfg
 from giwt.model_options import VARIANT_KEYS, read_variant, resolve_variant
-from giwt.report.ablation import (ablation_cells, cell_name, cell_overrides, choose_variant,
-                                  experiment_grid, write_ablation)
+from giwt.report.ablation import (
+    ablation_cells,
+    cell_name,
+    cell_overrides,
+    choose_variant,
+    experiment_grid,
+    write_ablation,
+)
 from giwt.train.predictions import FILE_NAME, write_predictions
 
 
 class TestGrid:
     def test_full_grid_is_the_experiments_sweep(self):
         """With no profile cut, the cells are the 3 x 5 x 2 sweep of +experiment=giwt_ablation,
-        the literal equations first."""
+        the literal equations first.
+        """
         grid = experiment_grid()
         assert grid == {"self_term": ["paper", "skip", "root"],
                         "beta": ["paper", "learned", "taylor", "geometric", "none"],
@@ -29,7 +37,7 @@ class TestGrid:
         assert len(cells) == 30 and next(iter(cells)) == "paper-paper-pos"
 
     def test_profile_cut(self):
-        """quick cuts the grid to self_term x {paper, learned} with the embedding on."""
+        """Quick cuts the grid to self_term x {paper, learned} with the embedding on."""
         cells = ablation_cells(compose_cfg(["profile=quick"]))
         assert list(cells) == ["paper-paper-pos", "paper-learned-pos", "skip-paper-pos",
                                "skip-learned-pos", "root-paper-pos", "root-learned-pos"]
@@ -73,7 +81,8 @@ def _run(root, cell, seed, val_acc, correct):
 class TestChoice:
     def test_choice_reads_validation_only(self, tmp_path):
         """The cell with the higher mean validation accuracy is chosen even though the other
-        one is better on the test split; the table shows both and marks the choice."""
+        one is better on the test split; the table shows both and marks the choice.
+        """
         cfg = compose_cfg(["profile=tiny"])  # grid: paper and root, beta learned, pos on
         rng = np.random.default_rng(0)
         files = [_run(tmp_path, ("paper", "learned", True), s, 0.70 + 0.01 * s,
@@ -114,7 +123,8 @@ class TestChoice:
 class TestVariantFile:
     def test_giwt_best_builds_the_chosen_variant(self, tmp_path):
         """model=giwt_best with a choice file builds GIWT with those options, and the
-        resolved config (what the checkpoint keeps) names no file."""
+        resolved config (what the checkpoint keeps) names no file.
+        """
         from giwt.models import build_model_from_cfg
 
         path = tmp_path / "best.json"
@@ -152,7 +162,8 @@ class TestVariantFile:
 class TestPolicies:
     def test_planner_and_dagger_policies_hold_their_base_model(self):
         """Every model has a planner-key-point and a DAgger policy that loads its checkpoint;
-        Table I's rows are the snapshot models only."""
+        Table I's rows are the snapshot models only.
+        """
         from giwt.registry import model_labels, model_names, policy, snapshot_models
 
         for model in snapshot_models():
@@ -169,13 +180,14 @@ class TestPolicies:
 
 def test_short_last_batch_is_merged():
     """Training batches cover every graph once; a last batch under half the batch size
-    joins the one before; evaluation batches are left as they are."""
+    joins the one before; evaluation batches are left as they are.
+    """
     from giwt.train.loop import batch_bounds
 
     for n in (1, 10, 63, 64, 65, 95, 96, 97, 128, 150):
         bounds = batch_bounds(n, 64, merge_short=True)
         assert bounds[0][0] == 0 and bounds[-1][1] == n
-        assert all(a[1] == b[0] for a, b in zip(bounds, bounds[1:]))
+        assert all(a[1] == b[0] for a, b in zip(bounds, bounds[1:], strict=False))
         sizes = [b - a for a, b in bounds]
         assert len(sizes) == 1 or min(sizes) >= 32, (n, sizes)
     assert batch_bounds(150, 64) == [(0, 64), (64, 128), (128, 150)]

@@ -25,6 +25,7 @@ import pytest
 from giwt.config import compose_cfg
 from giwt.planner import PolicyError
 from giwt.ros import TeamState, pack_team, ros_available, unpack_team
+from conftest import skip_or_fail
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.ros
@@ -36,9 +37,7 @@ def need_ros():
     if not ros_available():
         reason = ("ROS 1 not importable or roscore not on PATH (apt-get install ros-core "
                   "python3-rospy ...; python -m giwt.ros setup)")
-        if os.environ.get("GIWT_REQUIRE_ROS") == "1":
-            pytest.fail(f"{reason}; GIWT_REQUIRE_ROS=1 forbids skipping the ROS tests")
-        pytest.skip(reason)
+        skip_or_fail(reason, "GIWT_REQUIRE_ROS")
 
 
 @pytest.fixture(scope="module")

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import skip_or_fail
 from test_pipeline import FINAL, tiny_models
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,9 +48,7 @@ def require_slurm():
     if missing:
         reason = (f"SLURM not installed (missing {', '.join(missing)}): apt-get install "
                   "slurm-wlm slurmdbd munge mariadb-server")
-        if os.environ.get("GIWT_REQUIRE_SLURM") == "1":
-            pytest.fail(f"{reason}; GIWT_REQUIRE_SLURM=1 forbids skipping the SLURM tests")
-        pytest.skip(reason)
+        skip_or_fail(reason, "GIWT_REQUIRE_SLURM")
 
 
 @pytest.fixture(scope="module")

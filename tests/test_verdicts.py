@@ -49,7 +49,8 @@ def test_fusion_negative_verdict():
 def test_agreement_lists_the_gaps_and_what_is_within_tolerance():
     text = agreement_verdict(_table2())
     assert "GIWT (best on val) 0.800 offline against 0.700 in rollouts (gap +0.100)" in text
-    assert "Within 0.03 of offline accuracy: GIWT (best on val), planner key points (Task I)." in text
+    within = "Within 0.03 of offline accuracy: GIWT (best on val), planner key points (Task I)."
+    assert within in text
     assert "A*" not in text  # the oracle has no offline accuracy
 
 

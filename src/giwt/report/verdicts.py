@@ -79,7 +79,8 @@ def fusion_verdict(paired: pd.DataFrame) -> str:
 
 def agreement_verdict(table2: pd.DataFrame) -> str:
     """Question 2 from ``table2_rollouts.csv``: offline accuracy minus rollout agreement of
-    each model policy, the snapshot-trained ones beside planner-key-point and DAgger ones."""
+    each model policy, the snapshot-trained ones beside planner-key-point and DAgger ones.
+    """
     label = labels()
     rows = table2[table2.policy.isin(model_policies()) & table2.offline_acc.notna()]
     if rows.empty:
@@ -111,7 +112,8 @@ def agreement_verdict(table2: pd.DataFrame) -> str:
 def gap_verdict(table2: pd.DataFrame, designated: str = "giwt_best") -> str:
     """Question 3 from ``table2_rollouts.csv``: the share of the turn-left to A* APL gap that
     the val-chosen GIWT closes, and the largest share any learned policy closes (that one is
-    picked on the evaluation maps, so it is optimistic)."""
+    picked on the evaluation maps, so it is optimistic).
+    """
     label = labels()
     parts = []
     for task in ("I", "II"):
