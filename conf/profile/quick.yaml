@@ -1,13 +1,15 @@
 # @package _global_
 # quick (the default): every table and figure at reduced size on 2 cores, with the power
-# issue 10 asks for: 3 training seeds and at least 600 test graphs per dataset (100 maps x 14
-# snapshots gives 650-790). Cut to fit the time (issue 10): the FOV sweep runs one seed and
+# issue 10 asks for: 3 training seeds and at least 600 test graphs per dataset. 100 maps x 14
+# robot redraws gave 516 (ds5) to 744 (ds1) test graphs on 2026-12-16: each redraw adds 37
+# (ds5) to 53 (ds1) test graphs, so 17 redraws give about 630 and more. Cut to fit the time
+# (issue 10): the FOV sweep runs one seed and
 # three models, the GIWT ablation 6 of its 30 cells, and the planner-key-point / DAgger rows
 # of Table II cover CNN and the val-chosen GIWT.
 profile: quick
 data:
   scenes: 100
-  snapshots_per_scene: 14
+  snapshots_per_scene: 17
   shards: 2
 trainer:
   max_epochs: 10
