@@ -280,8 +280,12 @@ class TestDagger:
     def test_round_out_of_range(self, planner_ds, cnn_checkpoint, tmp_path):
         """A round beyond data.dagger_rounds is refused, naming the field."""
         cfg, scenes, _, base, _ = planner_ds
-        with pytest.raises(DaggerError, match="data.dagger_rounds=0"):
-            dagger_round(cfg, "ds1", 1, "cnn", cnn_checkpoint, {"ds1": scenes},
+        rounds = int(cfg.data.dagger_rounds)
+        with pytest.raises(DaggerError, match=f"data.dagger_rounds={rounds}"):
+            dagger_round(cfg, "ds1", rounds + 1, "cnn", cnn_checkpoint, {"ds1": scenes},
+                         base.parents[1], tmp_path / "r")
+        with pytest.raises(DaggerError, match="DAgger round 0: must be in"):
+            dagger_round(cfg, "ds1", 0, "cnn", cnn_checkpoint, {"ds1": scenes},
                          base.parents[1], tmp_path / "r")
 
     def test_no_key_point(self, cfg_global, cnn_checkpoint, tmp_path):
