@@ -498,12 +498,21 @@ def _module_source(module: str) -> Path:
 
 
 @functools.lru_cache(maxsize=None)
+def _module_tree(module: str):
+    """The parsed source of ``module`` (an ``ast.Module``), parsed once."""
+    import ast
+
+    path = _module_source(module)
+    return ast.parse(path.read_text(), filename=str(path))
+
+
+@functools.lru_cache(maxsize=None)
 def _module_names(module: str) -> dict:
     """The module-level ``NAME = ...`` statements and ``from giwt... import NAME`` sources of
     a module, from its source (the names a ``@reads`` declaration may use)."""
     import ast
 
-    tree = ast.parse(_module_source(module).read_text())
+    tree = _module_tree(module)
     names: dict = {}
     for node in tree.body:
         if isinstance(node, ast.Assign):
@@ -562,13 +571,12 @@ def declared_reads(entry: str) -> tuple[str, ...]:
     import ast
 
     module, _, name = entry.partition(":")
-    path = _module_source(module)
-    tree = ast.parse(path.read_text(), filename=str(path))
-    for node in tree.body:
+    for node in _module_tree(module).body:
         if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and node.name == name:
             break
     else:
-        raise ConfigError(f"entry point {entry}: {path} defines no function {name}")
+        raise ConfigError(f"entry point {entry}: {_module_source(module)} defines no function "
+                          f"{name}")
     for deco in node.decorator_list:
         func = deco.func if isinstance(deco, ast.Call) else None
         if (isinstance(func, ast.Name) and func.id == "reads") or (
