@@ -16,3 +16,8 @@ model:
 eval:
   maps_per_task: 500
   shards: 20
+report:
+  ablation:
+    seeds: [0, 1, 2]       # the full 30-cell grid, 3 seeds: the choice of giwt_best averages them
+fov:
+  seeds: [0, 1, 2]
