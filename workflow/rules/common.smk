@@ -139,14 +139,14 @@ def get_table1_metrics():
 TASK_POOLS = {"I": "task1", "II": "task2"}
 
 
-def get_policy_checkpoint(wildcards):
-    """The per-task pooled checkpoint of a model policy (SPEC 6), one path: trained on the
-    snapshot datasets, on the planner's key points (D12) or after the last DAgger round (D13);
-    none for the others (a one-file list would reach the script as a list on a cluster's
-    job step)."""
-    if wildcards.policy not in model_policies():
+def policy_checkpoint(task, name):
+    """The per-task pooled checkpoint of model policy ``name`` (SPEC 6), one path: trained on
+    the snapshot datasets, on the planner's key points (D12) or after the last DAgger round
+    (D13); none for the others (a one-file list would reach the script as a list on a
+    cluster's job step)."""
+    if name not in model_policies():
         return []
-    entry, data, seed = policy(wildcards.policy), TASK_POOLS[wildcards.task], CFG.trainer.seeds[0]
+    entry, data, seed = policy(name), TASK_POOLS[task], CFG.trainer.seeds[0]
     if entry.source == "planner":
         paths = expand(rules.train_planner.output.checkpoint, data=data, model=entry.model,
                        seed=seed)
@@ -157,6 +157,11 @@ def get_policy_checkpoint(wildcards):
         paths = expand(rules.train.output.checkpoint, data=data, model=entry.model, seed=seed)
     (path,) = paths
     return path
+
+
+def get_policy_checkpoint(wildcards):
+    """:func:`policy_checkpoint` of a rollout job's task and policy wildcards."""
+    return policy_checkpoint(wildcards.task, wildcards.policy)
 
 
 def get_rollout_files(kind):
@@ -284,11 +289,9 @@ def get_model_input_split():
 def get_arena_checkpoint(wildcards):
     """The pooled checkpoint of an arena model policy: the pool of the arena's task (a
     traversal, giwt.sim.arena.TASK); none for the fixed policies."""
-    from types import SimpleNamespace
-
     from giwt.sim.arena import TASK as ARENA_TASK
 
-    return get_policy_checkpoint(SimpleNamespace(task=ARENA_TASK, policy=wildcards.policy))
+    return policy_checkpoint(ARENA_TASK, wildcards.policy)
 
 
 def get_arena_files():
@@ -449,9 +452,7 @@ def get_dagger_targets():
 
 def get_policy_checkpoint_all_tasks(name):
     """The checkpoint of one model policy on each task pool."""
-    from types import SimpleNamespace
-
-    return [get_policy_checkpoint(SimpleNamespace(task=task, policy=name)) for task in TASK_POOLS]
+    return [policy_checkpoint(task, name) for task in TASK_POOLS]
 
 
 # ---- the GIWT ablation and its val-chosen variant (issue 10; workflow/rules/ablation.smk) ----
@@ -496,14 +497,12 @@ def get_variant_choice(wildcards):
 def get_offline_metrics():
     """The training metrics.json beside the checkpoint that each model policy rolls out,
     keyed ``task:policy`` (e.g. ``I:cnn``), for Table II's offline accuracy."""
-    from types import SimpleNamespace
-
     name = os.path.basename(rules.train.output.metrics)
     out = {}
     for task in TASK_POOLS:
         for rolled in CFG.eval.policies:
             # (not named `checkpoint`: at a line's start Snakemake reads that as a keyword)
-            weights = get_policy_checkpoint(SimpleNamespace(task=task, policy=rolled))
+            weights = policy_checkpoint(task, rolled)
             if weights:
                 out[f"{task}:{rolled}"] = os.path.join(os.path.dirname(weights), name)
     return out

@@ -17,6 +17,7 @@ import pandas as pd
 from omegaconf import DictConfig
 
 from giwt.config import reads
+from giwt.registry import policy as registry_policy
 from giwt.registry import policy_names
 from giwt.report.stats import Interval, apl_reduction_interval, gap_closed_interval
 from giwt.report.tables import table2, table3
@@ -128,8 +129,6 @@ def paired_apl_metrics(df: pd.DataFrame, n_boot: int, seed: int) -> pd.DataFrame
 def _test_acc(path: str | Path, policy: str) -> float:
     """The test accuracy in a checkpoint's metrics.json, checked to be that policy's model
     (a planner-key-point or DAgger policy holds its base model, ``giwt.registry``)."""
-    from giwt.registry import policy as registry_policy
-
     m = json.loads(Path(path).read_text())
     if not isinstance(m, dict) or "test_acc" not in m:
         raise ValueError(f"{path}: metrics.json has no test_acc (is it a training run's?)")
