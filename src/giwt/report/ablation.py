@@ -136,7 +136,7 @@ def write_ablation(cfg: DictConfig, metrics_files: Iterable[str | os.PathLike], 
         ValueError: runs of a cell that is not in the grid, or a grid cell without runs.
     """
     from giwt.report.stats import accuracy_interval, correct_matrix
-    from giwt.report.tables import _ci, latex_table
+    from giwt.report.tables import _ci, _ds_col, latex_table
 
     cells = ablation_cells(cfg)
     runs = _runs(metrics_files)
@@ -170,7 +170,7 @@ def write_ablation(cfg: DictConfig, metrics_files: Iterable[str | os.PathLike], 
     bold = pd.DataFrame(False, index=shown.index, columns=shown.columns)
     bold.loc[best.cell, "val Acc"] = True
     seeds = int(frame.seeds.max())
-    caption = (f"GIWT ablation on dataset {_ds(best.dataset)} (profile {cfg.profile}, {seeds} "
+    caption = (f"GIWT ablation on dataset {_ds_col(best.dataset)} (profile {cfg.profile}, {seeds} "
                f"seed{'s' if seeds > 1 else ''}, {len(frame)} cells): the self term and "
                "information-gain weight of D11 and the positional embedding. The variant "
                "trained as ``GIWT (best on val)'' is the cell with the highest mean validation "
@@ -190,6 +190,3 @@ def _plain(value: Any) -> Any:
     """A numpy scalar as the plain Python value JSON needs."""
     return value.item() if hasattr(value, "item") else value
 
-
-def _ds(dataset: str) -> str:
-    return dataset[2:] if dataset.startswith("ds") else dataset
