@@ -54,6 +54,16 @@ def synthetic_store(n_graphs: int, nodes_per_graph: int, map_size: int, r_fov: f
     return store.finalize()
 
 
+def graph_r_fov(model: dict) -> float:
+    """The lidar range [m] of a model's synthetic graphs: its own ``r_fov``, or the
+    sensor's for a model that does not read one (the CNN sees node 0 only)."""
+    if "r_fov" in model:
+        return float(model["r_fov"])
+    from giwt.config import compose_cfg
+
+    return float(compose_cfg([]).sensor.r_fov)
+
+
 class _Path:
     """One model trained along one path: its collate, runtime and optimizer."""
 
@@ -100,7 +110,7 @@ def compare(name: str, widths: list[int], device: torch.device, precision: str =
         overrides["map_size"] = map_size
     cfg = model_cfg(name, **overrides)
     store = synthetic_store(batch_size * batches, nodes_per_graph, int(cfg["map_size"]),
-                            float(cfg["r_fov"]), seed)
+                            graph_r_fov(cfg), seed)
     rng = np.random.default_rng(seed)
     index_batches = [rng.permutation(len(store))[:batch_size] for _ in range(batches)]
     prec, why = resolve_precision(precision, device)
@@ -148,7 +158,7 @@ def benchmark_throughput(name: str, n_graphs: int = 256, batch_size: int = 64,
     cfg = model_cfg(name, **overrides)
     n_batches = max(1, math.ceil(n_graphs / batch_size))
     store = synthetic_store(batch_size * (n_batches + 1), nodes_per_graph,
-                            int(cfg["map_size"]), float(cfg["r_fov"]), seed)
+                            int(cfg["map_size"]), graph_r_fov(cfg), seed)
     idx = np.arange(len(store)).reshape(n_batches + 1, batch_size)
     path = _Path(name, cfg, store, Runtime(torch.device("cpu"), "fp32", False, "old path"),
                  True, seed)

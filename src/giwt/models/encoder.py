@@ -7,6 +7,8 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor, nn
 
+from giwt.models.fast_layers import NARROW_CHANNELS, LayoutBatchNorm2d, PairMaxPool2d
+
 
 class MiniVGG(nn.Module):
     r"""Mini VGG encoder of a local map: three blocks, a flatten and a linear layer.
@@ -15,7 +17,10 @@ class MiniVGG(nn.Module):
     The first half runs as ``Conv3x3-BN-MaxPool2-ReLU``: ReLU and max commute, so the
     output is identical and the ReLU touches a quarter of the cells. Convolutions run in
     the channels-last layout (:meth:`set_channels_last`), which oneDNN executes faster on
-    the CPU. uint8 maps are converted once, straight to the compute dtype (bf16 inside a
+    the CPU; a batch norm of fewer than :data:`NARROW_CHANNELS` channels runs on a
+    contiguous copy instead (:class:`LayoutBatchNorm2d`), and so does the max pooling
+    right after it (:class:`PairMaxPool2d`). Values and gradients are the same in every
+    layout. uint8 maps are converted once, straight to the compute dtype (bf16 inside a
     bf16 autocast region, else float32) and memory format, in one copy.
 
     Args:
@@ -52,11 +57,11 @@ class MiniVGG(nn.Module):
         for width in channels:
             layers += [
                 nn.Conv2d(width_in, width, 3, padding=1),
-                nn.BatchNorm2d(width),
-                nn.MaxPool2d(2),
+                LayoutBatchNorm2d(width),
+                PairMaxPool2d(),
                 nn.ReLU(inplace=True),
                 nn.Conv2d(width, width, 3, padding=1),
-                nn.BatchNorm2d(width),
+                LayoutBatchNorm2d(width),
                 nn.ReLU(inplace=True),
             ]
             width_in = width
@@ -67,10 +72,19 @@ class MiniVGG(nn.Module):
         self.set_channels_last(True)
 
     def set_channels_last(self, enabled: bool) -> MiniVGG:
-        """Run the convolutions (inputs and weights) channels-last, or contiguous."""
+        """Run the convolutions (inputs and weights) channels-last, or contiguous; narrow
+        batch norms (and a max pooling right after one) then run contiguous."""
         self.channels_last = bool(enabled)
         fmt = torch.channels_last if self.channels_last else torch.contiguous_format
         self.features.to(memory_format=fmt)
+        layers = list(self.features)
+        for layer, after in zip(layers, layers[1:] + [None], strict=True):
+            if isinstance(layer, LayoutBatchNorm2d):
+                narrow = self.channels_last and layer.num_features < NARROW_CHANNELS
+                layer.run_contiguous = narrow
+                layer.restore_channels_last = narrow and not isinstance(after, PairMaxPool2d)
+                if isinstance(after, PairMaxPool2d):
+                    after.use_pairs = narrow
         return self
 
     def input_tensor(self, x: Tensor) -> Tensor:
