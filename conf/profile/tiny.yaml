@@ -13,8 +13,10 @@ model:
 eval:
   maps_per_task: 3
   shards: 1
-  policies: [left, right, random, cnn, sage, gat, giwt, giwt_best, giwt_best_planner,
-             giwt_best_dagger, astar]
+  # GraphSAGE and GAT stay in Table I; their rollouts (and task pools) are the same rules
+  # as CNN's and GIWT's, so tiny leaves them out to keep CI short (issue 11)
+  policies: [left, right, random, cnn, giwt, giwt_best, giwt_best_planner, giwt_best_dagger,
+             astar]
 report:
   bootstrap: 200
   table3_maps: 3
@@ -26,7 +28,7 @@ report:
 fov:
   radii: [1.5, 2.5]
   datasets: [ds4]
-  models: [cnn, giwt, giwt_best]
+  models: [cnn, giwt_best]   # CNN and the val-chosen GIWT exercise both kinds of fov job
   max_epochs: 2
 arena:
   maps: 3
