@@ -44,6 +44,16 @@ class TestPairMaxPool:
         assert torch.equal(y_got, y_ref)
         assert torch.equal(got.grad, ref.grad)  # ties go to the same (first) cell
 
+    @pytest.mark.parametrize("side", [2, 7, 101])
+    def test_inference_equals_native(self, side):
+        """Without a gradient (evaluation, rollouts) the pair maxima keep no index."""
+        x = _tied((2, 4, side, side), torch.bfloat16, seed=1)
+        pool = PairMaxPool2d()
+        pool.use_pairs = True
+        with torch.no_grad():
+            assert torch.equal(pool(x), F.max_pool2d(x, 2))
+        assert torch.equal(pool(x), F.max_pool2d(x, 2))  # no grad needed: same path
+
     def test_rectangular_and_negative(self):
         x = torch.randn(2, 3, 7, 10) - 5.0
         pool = PairMaxPool2d()

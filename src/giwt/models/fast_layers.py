@@ -73,6 +73,15 @@ class LayoutBatchNorm2d(nn.BatchNorm2d):
         return y
 
 
+def _quarters(x: Tensor) -> tuple[tuple[Tensor, ...], tuple[Tensor, Tensor]]:
+    """The four strided cells of every 2 x 2 window (floor mode) and the top and bottom
+    pair maxima."""
+    h, w = x.shape[-2] // 2 * 2, x.shape[-1] // 2 * 2
+    a, b = x[..., 0:h:2, 0:w:2], x[..., 0:h:2, 1:w:2]
+    c, d = x[..., 1:h:2, 0:w:2], x[..., 1:h:2, 1:w:2]
+    return (a, b, c, d), (torch.maximum(a, b), torch.maximum(c, d))
+
+
 class _MaxPool2x2(torch.autograd.Function):
     """2 x 2, stride-2 max pooling (floor mode) of a contiguous tensor from strided pair
     maxima: the values, the chosen index (the first maximum in scan order, as
@@ -81,10 +90,7 @@ class _MaxPool2x2(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, x: Tensor) -> Tensor:
-        h, w = x.shape[-2] // 2 * 2, x.shape[-1] // 2 * 2
-        a, b = x[..., 0:h:2, 0:w:2], x[..., 0:h:2, 1:w:2]
-        c, d = x[..., 1:h:2, 0:w:2], x[..., 1:h:2, 1:w:2]
-        top, bottom = torch.maximum(a, b), torch.maximum(c, d)
+        (a, b, c, d), (top, bottom) = _quarters(x)
         out = torch.maximum(top, bottom)
         # flat index of the maximum in the (H, W) plane, as max_pool2d_with_indices keeps it
         width = x.shape[-1]
@@ -122,5 +128,7 @@ class PairMaxPool2d(nn.MaxPool2d):
     def forward(self, x: Tensor) -> Tensor:
         """Max-pool ``x`` 2 x 2 with stride 2 (floor mode)."""
         if self.use_pairs and x.dim() == 4 and x.is_contiguous() and min(x.shape[-2:]) >= 2:
-            return _MaxPool2x2.apply(x)
+            if torch.is_grad_enabled() and x.requires_grad:
+                return _MaxPool2x2.apply(x)
+            return torch.maximum(*_quarters(x)[1])  # no gradient: no index to keep
         return super().forward(x)
