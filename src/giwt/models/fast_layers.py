@@ -85,8 +85,9 @@ def _quarters(x: Tensor) -> tuple[tuple[Tensor, ...], tuple[Tensor, Tensor]]:
 class _MaxPool2x2(torch.autograd.Function):
     """2 x 2, stride-2 max pooling (floor mode) of a contiguous tensor from strided pair
     maxima: the values, the chosen index (the first maximum in scan order, as
-    ``max_pool2d``) and so the gradient are identical to ``max_pool2d``'s, at a third of
-    its forward time on narrow contiguous maps (its kernel loops per output cell)."""
+    ``max_pool2d``) and so the gradient are identical to ``max_pool2d``'s, in about two thirds
+    of its time, forward and backward, on narrow contiguous maps (measured 40 against 59 ms
+    at 192 x 4 x 101 x 101 in bf16: the native kernel loops per output cell)."""
 
     @staticmethod
     def forward(ctx, x: Tensor) -> Tensor:
@@ -112,8 +113,8 @@ class _MaxPool2x2(torch.autograd.Function):
 
 class PairMaxPool2d(nn.MaxPool2d):
     r"""``MaxPool2d(2)`` that, with :attr:`use_pairs` set, pools a contiguous 4-d input by
-    pair maxima (:class:`_MaxPool2x2`): identical values and gradients, a third of the
-    forward time on narrow contiguous maps. Channels-last input, whose native kernel is
+    pair maxima (:class:`_MaxPool2x2`): identical values and gradients, about two thirds of
+    the time on narrow contiguous maps (a fifth, without a gradient). Channels-last input, whose native kernel is
     fast, and the flag off go to ``MaxPool2d`` itself.
 
     Attributes:
