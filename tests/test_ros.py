@@ -174,6 +174,26 @@ class TestFaults:
         assert close.plan(0.0)[0].v == 0.0
 
 
+def test_bare_venv_imports_rospy_after_setup(tmp_path):
+    """A newcomer's ``python -m venv`` (no pip, no system site packages) imports rospy and the
+    message packages once the setup script has written its .pth, and nothing else of Debian's
+    (its numpy) becomes visible."""
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    python = venv / "bin" / "python"
+    setup = subprocess.run([str(python), str(ROOT / "src/giwt/ros/env.py")],
+                           capture_output=True, text=True, timeout=120)
+    assert setup.returncode == 0, setup.stderr
+    probe = ("import importlib.util, rospy, sensor_msgs.msg, geometry_msgs.msg, nav_msgs.msg, "
+             "std_msgs.msg; print(rospy.__file__); "
+             "print(importlib.util.find_spec('numpy') is None)")
+    out = subprocess.run([str(python), "-c", probe], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    where, no_numpy = out.stdout.split()
+    assert str(venv) in where and no_numpy == "True", out.stdout
+
+
 def test_ros_params_become_overrides():
     """Private parameters named like conf values override them; unknown names are refused."""
     from giwt.config import ConfigError
