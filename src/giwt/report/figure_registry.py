@@ -83,7 +83,8 @@ def _tsne_arguments(inputs: Mapping[str, Any], cfg: DictConfig) -> dict:
 FIGURES: dict[str, Figure] = {f.name: f for f in (
     Figure("fov_sweep", "giwt.report.figures:plot_fov_sweep", ("csv",), _only("csv", "csv"),
            "Test accuracy against perception radius $R_{FOV}$ (data regenerated at each "
-           "radius) for CNN, GraphSAGE, GAT and GIWT."),
+           "radius), one line per model of the sweep (\\texttt{fov.models}, named in the "
+           "legend)."),
     Figure("tsne", "giwt.report.tsne:plot_tsne", ("features",), _tsne_arguments,
            "t-SNE of a trained GIWT on a test split: raw input, encoder output, graph layer "
            "output and final layer, coloured by the expert label.",
