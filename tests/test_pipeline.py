@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from giwt.utils import default_sigint
+
 ROOT = Path(__file__).resolve().parents[1]
 
 FINAL = [
@@ -49,6 +51,21 @@ def _cmd(tmp_path, *args):
 
 
 @pytest.mark.slow
+def test_child_gets_ctrl_c_back_where_it_was_ignored():
+    """A run started from a background shell job inherits SIGINT ignored; the children the
+    kill-and-resume test (and giwt.ros.launch) start get the default Ctrl-C back."""
+    probe = [sys.executable, "-c", "import signal; print(signal.getsignal(signal.SIGINT))"]
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        ignored = subprocess.run(probe, capture_output=True, text=True).stdout.strip()
+        restored = subprocess.run(probe, capture_output=True, text=True,
+                                  preexec_fn=default_sigint).stdout.strip()
+    finally:
+        signal.signal(signal.SIGINT, old)
+    assert ignored == str(int(signal.SIG_IGN))
+    assert "default_int_handler" in restored
+
+
 class TestTinyPipeline:
     """`snakemake -j2 all --config profile=tiny` on a clean directory."""
 
@@ -57,7 +74,7 @@ class TestTinyPipeline:
         table, figure, the paper and every stage's MLflow runs are there."""
         first = subprocess.Popen(_cmd(tmp_path, "all"), cwd=tmp_path, env=repo_env,
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                 start_new_session=True)
+                                 start_new_session=True, preexec_fn=default_sigint)
         expert = tmp_path / "data" / "expert"
         deadline = time.time() + 300
         while time.time() < deadline and not list(expert.rglob("shard*.npz")):

@@ -60,3 +60,15 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         if tmp.exists():
             shutil.rmtree(tmp)
+
+
+def default_sigint() -> None:
+    """Give a child process the default Ctrl-C (SIGINT) action, as a ``Popen`` ``preexec_fn``.
+
+    A shell without job control starts background commands with SIGINT ignored, and an
+    ignored signal stays ignored across ``exec``: a child started from there would shrug
+    off the Ctrl-C that is meant to stop it.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

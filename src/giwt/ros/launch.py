@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+from giwt.utils import default_sigint
+
 SRC = Path(__file__).resolve().parents[2]
 
 
@@ -57,7 +59,7 @@ class RosWorld:
         """Start a child with this world's ROS environment."""
         log = open(self.logdir / f"{name}.log", "w")
         p = subprocess.Popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                             start_new_session=True)
+                             start_new_session=True, preexec_fn=default_sigint)
         self.procs.append((name, p))
         return p
 
