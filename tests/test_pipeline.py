@@ -50,7 +50,6 @@ def _cmd(tmp_path, *args):
             "-j2", *args, "--config", "profile=tiny"]
 
 
-@pytest.mark.slow
 def test_child_gets_ctrl_c_back_where_it_was_ignored():
     """A run started from a background shell job inherits SIGINT ignored; the children the
     kill-and-resume test (and giwt.ros.launch) start get the default Ctrl-C back."""
@@ -66,6 +65,7 @@ def test_child_gets_ctrl_c_back_where_it_was_ignored():
     assert "default_int_handler" in restored
 
 
+@pytest.mark.slow
 class TestTinyPipeline:
     """`snakemake -j2 all --config profile=tiny` on a clean directory."""
 
