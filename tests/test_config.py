@@ -174,3 +174,17 @@ class TestRegistries:
         cfg = compose_cfg()
         assert set(cfg.eval.policies) <= set(policy_names())
         assert set(cfg.report.models) <= set(model_names())
+
+
+@pytest.mark.parametrize("overrides", [[], ["profile=tiny"], ["profile=paper"]])
+def test_model_conf_value_equals_a_second_compose(overrides, tmp_path, monkeypatch):
+    """giwt_best's variant_file read from its model file and resolved against the composed
+    config is what composing with model=giwt_best gives (the workflow parses once)."""
+    from giwt.config import model_conf_value
+
+    monkeypatch.setenv("GIWT_ROOT", str(tmp_path))
+    cfg = compose_cfg(overrides)
+    assert model_conf_value(cfg, "giwt_best", "variant_file") == \
+        compose_cfg([*overrides, "model=giwt_best"]).model.variant_file
+    with pytest.raises(ConfigError, match="does not set 'no_such_key'"):
+        model_conf_value(cfg, "giwt_best", "no_such_key")

@@ -12,6 +12,7 @@ import os
 import random
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
@@ -74,6 +75,24 @@ def compose_cfg(overrides: Sequence[str] = (), validate: bool = True) -> DictCon
     if validate:
         validate_cfg(cfg)
     return cfg
+
+
+def model_conf_value(cfg: DictConfig, model: str, key: str) -> Any:
+    """``key`` as ``conf/model/<model>.yaml`` sets it, resolved against the composed ``cfg``.
+
+    For a key the model file sets itself (``giwt_best``'s ``variant_file``) this equals
+    ``compose_cfg(overrides + [f"model={model}"]).model[key]`` without a second compose,
+    which the workflow's parse, repeated in every SLURM job step, would pay again.
+
+    Raises:
+        ConfigError: the model file does not set ``key``.
+    """
+    path = CONF_DIR / "model" / f"{model}.yaml"
+    own = OmegaConf.to_container(OmegaConf.load(path), resolve=False)
+    if key not in own:
+        raise ConfigError(f"{path} does not set {key!r}")
+    probe = OmegaConf.create({**OmegaConf.to_container(cfg, resolve=True), "_probe": own[key]})
+    return probe._probe
 
 
 def _profile_override(overrides: Sequence[str]) -> str | None:

@@ -7,7 +7,7 @@ import sys
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-from giwt.config import compose_cfg, config_digest, declared_reads, fov_tag
+from giwt.config import compose_cfg, config_digest, declared_reads, fov_tag, model_conf_value
 from giwt.report.paper import latexmk_path
 
 
@@ -461,8 +461,7 @@ from giwt.report.ablation import ablation_cells, cell_overrides
 #: The model trained with the ablation's choice, and where that choice is written (its
 #: model config's variant_file, so that the path is kept in one place).
 BEST_MODEL = "giwt_best"
-BEST_VARIANT_FILE = os.path.relpath(
-    compose_cfg(get_base_overrides() + [f"model={BEST_MODEL}"]).model.variant_file)
+BEST_VARIANT_FILE = os.path.relpath(model_conf_value(CFG, BEST_MODEL, "variant_file"))
 
 
 def get_ablation_train_inputs(wildcards):

@@ -15,15 +15,17 @@ import json
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from giwt.config import CONF_DIR, ConfigError, reads
 from giwt.model_options import VARIANT_KEYS, validate_model_cfg
 from giwt.utils import write_json, write_text
+
+if TYPE_CHECKING:  # pandas is imported where a table is built, not when the workflow parses
+    import pandas as pd
 
 #: The ablation experiment whose sweep is the full grid.
 EXPERIMENT_FILE = CONF_DIR / "experiment" / "giwt_ablation.yaml"
@@ -135,6 +137,8 @@ def write_ablation(cfg: DictConfig, metrics_files: Iterable[str | os.PathLike], 
     Raises:
         ValueError: runs of a cell that is not in the grid, or a grid cell without runs.
     """
+    import pandas as pd
+
     from giwt.report.stats import accuracy_interval, correct_matrix
     from giwt.report.tables import _ci, _ds_col, latex_table
 
