@@ -106,7 +106,10 @@ class TestTinyPipeline:
                      "ft_hist", "trajectories", "giwt_ablation", "section*{Verdicts}"):
             assert name in tex, name
         table1 = (tmp_path / "results" / "tables" / "table1_accuracy.tex").read_text()
-        assert all(m in table1 for m in ("CNN", "GraphSAGE", "GAT", "GIWT"))
+        from giwt.config import compose_cfg
+        from giwt.registry import policy
+
+        assert all(policy(m).label in table1 for m in tiny_models("giwt-train"))
 
         from mlflow import MlflowClient
 
@@ -119,7 +122,10 @@ class TestTinyPipeline:
                 assert all("test_acc" in r.data.metrics for r in runs)
                 assert {r.data.tags["model"] for r in runs} == tiny_models(name)
         train = client.get_experiment_by_name("giwt-train")
-        assert len(client.search_runs([train.experiment_id], "tags.profile = 'tiny'")) >= 32
+        cfg = compose_cfg(["profile=tiny"])
+        table1_runs = len(cfg.data.catalog) * len(cfg.report.models) * len(cfg.trainer.seeds)
+        runs = client.search_runs([train.experiment_id], "tags.profile = 'tiny'")
+        assert len(runs) >= table1_runs
 
         # nothing left to do: the DAG is complete and consistent
         dry = subprocess.run(_cmd(tmp_path, "all", "-n"), cwd=tmp_path, env=repo_env,

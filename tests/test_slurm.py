@@ -239,7 +239,7 @@ class TestPipelineOnSlurm:
                     "results/figures/fov_sweep.csv", "results/figures/fov_sweep.pdf",
                     "results/figures/fov_sweep.png"):
             (root / rel).unlink()
-        victim = root / "results/runs/train/ds2/gat/seed0/metrics.json"
+        victim = root / "results/runs/train/ds2/cnn/seed0/metrics.json"
         good = victim.read_text()
         victim.write_text('{"test_acc": ')  # truncated JSON: only table1 reads this file
         since = time.strftime("%Y-%m-%dT%H:%M:%S")

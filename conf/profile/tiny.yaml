@@ -13,11 +13,14 @@ model:
 eval:
   maps_per_task: 3
   shards: 1
-  # GraphSAGE and GAT stay in Table I; their rollouts (and task pools) are the same rules
-  # as CNN's and GIWT's, so tiny leaves them out to keep CI short (issue 11)
+  # the learned policies of report.models, their planner-key-point and DAgger rows, fixed turns
   policies: [left, right, random, cnn, giwt, giwt_best, giwt_best_planner, giwt_best_dagger,
              astar]
 report:
+  # Table I rows: CNN and the two GIWT rows. GraphSAGE and GAT train by the same rules (and
+  # in the unit tests); tiny leaves them out because CI runs this DAG twice, locally and on
+  # SLURM, and every job there costs its start-up (issue 11). quick and paper keep all five.
+  models: [cnn, giwt, giwt_best]
   bootstrap: 200
   table3_maps: 3
   ablation:
