@@ -44,6 +44,15 @@ def tiny_models(stage: str) -> set[str]:
     return set(cfg.report.models if stage == "giwt-train" else cfg.fov.models)
 
 
+def tiny_table1_runs() -> int:
+    """Training runs of Table I in the tiny profile (datasets x models x seeds): the least
+    the MLflow train experiment of a tiny run must hold."""
+    from giwt.config import compose_cfg
+
+    cfg = compose_cfg(["profile=tiny"])
+    return len(cfg.data.catalog) * len(cfg.report.models) * len(cfg.trainer.seeds)
+
+
 def _cmd(tmp_path, *args):
     """snakemake on the repository with tmp_path as working directory, profile tiny."""
     return [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(tmp_path),
@@ -106,7 +115,6 @@ class TestTinyPipeline:
                      "ft_hist", "trajectories", "giwt_ablation", "section*{Verdicts}"):
             assert name in tex, name
         table1 = (tmp_path / "results" / "tables" / "table1_accuracy.tex").read_text()
-        from giwt.config import compose_cfg
         from giwt.registry import policy
 
         assert all(policy(m).label in table1 for m in tiny_models("giwt-train"))
@@ -122,10 +130,8 @@ class TestTinyPipeline:
                 assert all("test_acc" in r.data.metrics for r in runs)
                 assert {r.data.tags["model"] for r in runs} == tiny_models(name)
         train = client.get_experiment_by_name("giwt-train")
-        cfg = compose_cfg(["profile=tiny"])
-        table1_runs = len(cfg.data.catalog) * len(cfg.report.models) * len(cfg.trainer.seeds)
         runs = client.search_runs([train.experiment_id], "tags.profile = 'tiny'")
-        assert len(runs) >= table1_runs
+        assert len(runs) >= tiny_table1_runs()
 
         # nothing left to do: the DAG is complete and consistent
         dry = subprocess.run(_cmd(tmp_path, "all", "-n"), cwd=tmp_path, env=repo_env,

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import skip_or_fail
-from test_pipeline import FINAL, tiny_models
+from test_pipeline import FINAL, tiny_models, tiny_table1_runs
 
 ROOT = Path(__file__).resolve().parents[1]
 CLUSTER_SH = ROOT / "workflow" / "slurm" / "cluster.sh"
@@ -113,7 +113,8 @@ def settled_jobs(workdir, since, timeout=180.0):
     deadline = time.monotonic() + timeout
     while True:
         jobs = sacct_jobs(workdir, since)
-        if not any(j["State"].split()[0] in ACTIVE_STATES for j in jobs) or time.monotonic() > deadline:
+        active = any(j["State"].split()[0] in ACTIVE_STATES for j in jobs)
+        if not active or time.monotonic() > deadline:
             return jobs
         time.sleep(2.0)
 
@@ -178,7 +179,8 @@ class TestPipelineOnSlurm:
             assert name in tex, name
         client = check_mlflow(root)
         train = client.get_experiment_by_name("giwt-train")
-        assert len(client.search_runs([train.experiment_id], "tags.profile = 'tiny'")) >= 32
+        runs = client.search_runs([train.experiment_id], "tags.profile = 'tiny'")
+        assert len(runs) >= tiny_table1_runs()
 
     def test_every_job_completed_in_sacct(self, tiny_run):
         """Each rule's jobs ran on SLURM, as many as Snakemake planned, all COMPLETED, each with
