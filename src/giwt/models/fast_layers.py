@@ -114,8 +114,8 @@ class _MaxPool2x2(torch.autograd.Function):
 class PairMaxPool2d(nn.MaxPool2d):
     r"""``MaxPool2d(2)`` that, with :attr:`use_pairs` set, pools a contiguous 4-d input by
     pair maxima (:class:`_MaxPool2x2`): identical values and gradients, about two thirds of
-    the time on narrow contiguous maps (a fifth, without a gradient). Channels-last input, whose native kernel is
-    fast, and the flag off go to ``MaxPool2d`` itself.
+    the time on narrow contiguous maps (a fifth, without a gradient). Channels-last input,
+    whose native kernel is fast, and the flag off go to ``MaxPool2d`` itself.
 
     Attributes:
         use_pairs (bool): take the pair-maxima path for contiguous input.
