@@ -76,6 +76,7 @@ class TestValidation:
         ("trainer.seeds=[]", "trainer.seeds"),
         ("trainer.precision=fp8", "trainer.precision"),
         ("trainer.cuda_batch_size=0", "trainer.cuda_batch_size"),
+        ("trainer.batching=edges", "trainer.batching"),
         ("ros.stale_after=0", "ros.stale_after"),
         ("ros.team_topic=team", "ros.team_topic"),
         ("eval.policies=[left,telepathy]", "eval.policies"),

@@ -16,7 +16,7 @@ from giwt.data.dataset import GraphBatcher, pool_stores
 from giwt.data.store import GRAPH_FIELDS, GraphStore
 from giwt.models import build_model
 from giwt.train import runtime as rt_mod
-from giwt.train.loop import _train_epoch, evaluate, train
+from giwt.train.loop import _train_epoch, batch_bounds, evaluate, iterate, node_batches, train
 from giwt.train.runtime import Runtime, resolve_precision, resolve_runtime
 
 CPU = torch.device("cpu")
@@ -127,6 +127,60 @@ class TestCollate:
         assert np.array_equal(pooled.meta["y"], want.meta["y"])
         single = make_store(5, seed=6)
         assert pool_stores([single]).maps is single.maps  # no copy of a lone dataset
+
+
+class TestNodeBatches:
+    """Training batches of a fixed node count (``trainer.batching=nodes``): one buffer size
+    a step for the encoder, every graph once an epoch, CNN batches unchanged."""
+
+    @pytest.mark.parametrize("n, max_nodes, batch_size", [(2234, 5, 64), (500, 4, 32),
+                                                           (97, 3, 64), (40, 7, 8)])
+    def test_partition_with_one_node_count(self, n, max_nodes, batch_size):
+        sizes = np.random.default_rng(n).integers(1, max_nodes + 1, n)
+        batches = node_batches(sizes, batch_size, np.random.default_rng(1))
+        assert np.array_equal(np.sort(np.concatenate(batches)), np.arange(n))  # each once
+        target = max(round(batch_size * sizes.mean()), sizes.max())
+        counts = [int(sizes[b].sum()) for b in batches]
+        assert all(c <= target for c in counts[:-1])
+        # all but the tail (where the graphs left cannot fill a batch) hold exactly target
+        assert counts[:-2] == [target] * (len(counts) - 2), counts
+        assert len(counts) == 1 or counts[-1] >= target / 2  # a short tail was merged
+        graphs = [len(b) for b in batches[:-2]]
+        assert abs(np.mean(graphs) - batch_size) <= 0.1 * batch_size if graphs else True
+
+    def test_one_node_a_graph_is_batch_bounds(self):
+        """With one node a graph (CNN) the batches are the permutation's graph-count slices."""
+        for n in (1, 63, 64, 65, 95, 97, 150, 1000):
+            got = node_batches(np.ones(n, dtype=np.int64), 64, np.random.default_rng(n))
+            order = np.random.default_rng(n).permutation(n)
+            want = [order[a:b] for a, b in batch_bounds(n, 64, merge_short=True)]
+            assert len(got) == len(want) and all(
+                np.array_equal(g, w) for g, w in zip(got, want, strict=True)), n
+
+    def test_seeded(self):
+        sizes = np.random.default_rng(0).integers(1, 5, 300)
+        a = node_batches(sizes, 32, np.random.default_rng(7))
+        b = node_batches(sizes, 32, np.random.default_rng(7))
+        c = node_batches(sizes, 32, np.random.default_rng(8))
+        assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+        assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=False))
+
+    def test_graph_larger_than_a_batch(self):
+        """A graph with more nodes than batch_size x mean still gets a batch of its own."""
+        sizes = np.array([1] * 30 + [40])
+        batches = node_batches(sizes, 4, np.random.default_rng(0))
+        assert np.array_equal(np.sort(np.concatenate(batches)), np.arange(31))
+        assert all(len(b) for b in batches)
+        assert node_batches(np.zeros(0, dtype=np.int64), 4, np.random.default_rng(0)) == []
+
+    def test_iterate_nodes_feeds_fixed_node_batches(self):
+        store = make_store(200, seed=12)
+        batcher = GraphBatcher(store)
+        nodes = [b.num_nodes for b in iterate(batcher, 16, np.random.default_rng(0), "nodes")]
+        graphs = [b.num_graphs for b in iterate(batcher, 16, np.random.default_rng(0), "nodes")]
+        assert sum(graphs) == 200 and len(set(nodes[:-2])) == 1
+        evaluated = [b.num_graphs for b in iterate(batcher, 16, None, "nodes")]
+        assert evaluated == [16] * 12 + [8]  # evaluation keeps graph-count batches, in order
 
 
 def _logits(name: str, precision: str, channels_last: bool, train_mode: bool) -> torch.Tensor:

@@ -9,6 +9,9 @@ precision: bf16            # fp32|bf16 autocast of training steps; bf16 falls ba
 channels_last: true        # encoder convolutions in the channels-last layout (faster in oneDNN/cuDNN)
 cuda_batch_size: null      # graphs per batch on a GPU; null = data.batch_size
 threads: 1                 # torch intra-op threads on CPU
+batching: nodes            # nodes: training batches of a fixed node count (batch_size x mean nodes
+                           # per graph), so activation buffers keep one size and the CPU heap stays
+                           # bounded (issue 9); graphs: batch_size graphs a batch (node count varies)
 seeds: [0]                 # seeds trained per (dataset, model) by the workflow
 group: null                # MLflow tag grouping runs of one sweep (set by the workflow)
 experiment: train          # MLflow experiment (logger.experiments key): train, or fov for sweep points

@@ -27,6 +27,8 @@ LIDAR_BACKENDS = ("fast", "pybullet")
 TRAIN_DEVICES = ("auto", "cpu", "cuda")
 #: Training precisions (issue 9): bf16 autocast where the device supports it, else fp32.
 TRAIN_PRECISIONS = ("fp32", "bf16")
+#: Training batches (issue 9): a fixed node count (bounded CPU heap), or a fixed graph count.
+TRAIN_BATCHING = ("nodes", "graphs")
 #: Sections that say where files go or how runs are logged, never what a job computes:
 #: they are left out of every rule's rerun digest.
 BOOKKEEPING_SECTIONS = ("paths", "logger", "hydra", "debug", "local")
@@ -348,6 +350,8 @@ def _check_trainer(cfg: DictConfig) -> None:
     _check(t.device in TRAIN_DEVICES, "trainer.device", t.device,
            f"must be one of {TRAIN_DEVICES}")
     _check(t.threads >= 1, "trainer.threads", t.threads, "must be >= 1")
+    _check(t.batching in TRAIN_BATCHING, "trainer.batching", t.batching,
+           f"must be one of {TRAIN_BATCHING}")
     _check(t.precision in TRAIN_PRECISIONS, "trainer.precision", t.precision,
            f"must be one of {TRAIN_PRECISIONS}")
     _check(isinstance(t.channels_last, bool), "trainer.channels_last", t.channels_last,

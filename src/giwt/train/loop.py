@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import logging
 import time
+from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -36,9 +37,69 @@ def batch_bounds(n: int, batch_size: int, merge_short: bool = False) -> list[tup
     return bounds
 
 
-def iterate(batcher: GraphBatcher, batch_size: int, rng: np.random.Generator | None = None):
+def node_batches(sizes: np.ndarray, batch_size: int, rng: np.random.Generator
+                 ) -> list[np.ndarray]:
+    """One shuffled epoch of graph indices in batches of a fixed node count.
+
+    The target is ``batch_size`` times the mean nodes per graph (at least the largest
+    graph), so batches hold ``batch_size`` graphs on average. Graphs are taken in a random
+    order while they fit; the rest of a batch is filled with the earliest graph of the
+    largest size that still fits. Every batch but the last few then has the same node
+    count, so the encoder's activation buffers keep one size from step to step and the
+    kept heap is reused instead of fragmenting (issue 9). Every graph appears once; a last
+    batch of fewer than half the target nodes joins the one before it. With one node a
+    graph (CNN) this is exactly ``batch_bounds`` over the permutation.
+    """
+    sizes = np.asarray(sizes, dtype=np.int64)
+    n = len(sizes)
+    order = rng.permutation(n)
+    if n == 0:
+        return []
+    target = max(int(round(batch_size * float(sizes.mean()))), int(sizes.max()))
+    by_size = {int(s): deque(int(g) for g in order if sizes[g] == s) for s in np.unique(sizes)}
+    used = np.zeros(n, dtype=bool)
+    batches: list[list[int]] = []
+    pos, left = 0, n
+
+    def take(g: int, batch: list[int]) -> int:
+        used[g] = True
+        batch.append(g)
+        return int(sizes[g])
+
+    while left:
+        batch, total = [], 0
+        while pos < n and (used[order[pos]] or total + sizes[order[pos]] <= target):
+            if not used[order[pos]]:
+                total += take(int(order[pos]), batch)
+            pos += 1
+        while total < target:  # fill the rest: the largest size that fits, earliest first
+            fits = None
+            for s in sorted(by_size, reverse=True):
+                q = by_size[s]
+                while q and used[q[0]]:
+                    q.popleft()
+                if q and s <= target - total:
+                    fits = q
+                    break
+            if fits is None:
+                break
+            total += take(fits.popleft(), batch)
+        left -= len(batch)
+        batches.append(batch)
+    if len(batches) > 1 and int(sizes[batches[-1]].sum()) < target / 2:
+        batches[-2:] = [batches[-2] + batches[-1]]
+    return [np.asarray(b, dtype=np.int64) for b in batches]
+
+
+def iterate(batcher: GraphBatcher, batch_size: int, rng: np.random.Generator | None = None,
+            batching: str = "graphs"):
     """Yield batches over the store; shuffled, with a short last batch merged, when ``rng``
-    is given (training)."""
+    is given (training). ``batching="nodes"`` (training only) gives batches of a fixed node
+    count (:func:`node_batches`), ``"graphs"`` batches of ``batch_size`` graphs."""
+    if rng is not None and batching == "nodes":
+        for graphs in node_batches(np.diff(batcher.store.node_ptr), batch_size, rng):
+            yield batcher.batch(graphs)
+        return
     order = rng.permutation(len(batcher)) if rng is not None else np.arange(len(batcher))
     for start, stop in batch_bounds(len(order), batch_size, merge_short=rng is not None):
         yield batcher.batch(order[start:stop])
@@ -86,11 +147,12 @@ def train_step(model: torch.nn.Module, opt: torch.optim.Optimizer, batch, rt: Ru
     return loss.detach(), logits.detach()
 
 
-def _train_epoch(model, batcher, opt, batch_size, rt: Runtime, rng) -> dict[str, float]:
+def _train_epoch(model, batcher, opt, batch_size, rt: Runtime, rng, batching: str = "nodes"
+                 ) -> dict[str, float]:
     model.train()
     loss_sum = torch.zeros((), dtype=torch.float64, device=rt.device)
     correct = torch.zeros((), dtype=torch.int64, device=rt.device)
-    for batch in iterate(batcher, batch_size, rng):
+    for batch in iterate(batcher, batch_size, rng, batching):
         batch = batch.to(rt.device, non_blocking=True)
         loss, logits = train_step(model, opt, batch, rt)
         loss_sum += loss.double() * batch.num_graphs  # summed on the device: no sync a step
@@ -129,7 +191,7 @@ def _confusion_figure(cm, path: Path, title: str) -> None:
 # the model, the optimiser, the loader batch size and the runtime (precision, layout, device)
 @reads("model", "trainer.max_epochs", "trainer.patience", "trainer.lr", "trainer.weight_decay",
        "trainer.precision", "trainer.channels_last", "trainer.cuda_batch_size",
-       "trainer.device", "trainer.threads", "data.batch_size")
+       "trainer.device", "trainer.threads", "trainer.batching", "data.batch_size")
 def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
           ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Train ``cfg.model`` on ``cfg.data.datasets``; returns (metrics, objects).
@@ -170,7 +232,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
         if mlflow is not None:
             log_split_inputs(mlflow, cfg)
         for epoch in range(int(cfg.trainer.max_epochs)):
-            tr = _train_epoch(model, splits["train"], opt, bs, rt, rng)
+            tr = _train_epoch(model, splits["train"], opt, bs, rt, rng, str(cfg.trainer.batching))
             va = evaluate(model, splits["val"], bs, device)
             row = {"epoch": epoch, "train_loss": tr["loss"], "train_acc": tr["acc"],
                    "val_loss": va["loss"], "val_acc": va["acc"]}
