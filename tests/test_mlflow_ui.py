@@ -18,8 +18,8 @@ from giwt.config import compose_cfg
 from giwt.data.dataset import dataset_dir
 from giwt.data.generate import generate_scenes, generate_shard, merge_shards
 from giwt.data.store import GraphStore
-from giwt.tracking import (KIND_TAG, VIEW_TAG_PREFIX, cell_tags, init_store, split_dataset,
-                           view_key)
+from giwt.tracking import (KIND_TAG, VIEW_TAG_PREFIX, cell_tags, init_store, mlflow_run,
+                           split_dataset, view_key)
 from giwt.train import train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -104,6 +104,38 @@ class TestExperiments:
             mcfg.logger.ui.views.train.metric = ["test_acc"]
         with pytest.raises(ValueError, match="logger.ui.views.*metric"):
             init_store(mcfg)
+
+
+class TestRunOnThread:
+    """mlflow_run makes every MLflow call on its own thread (issue 9) and records the run's
+    end as a direct ``mlflow.start_run`` block does."""
+
+    def test_finished_run_made_on_the_mlflow_thread(self, mcfg):
+        import threading
+
+        with mlflow_run(mcfg, "train", "ok", params={"a": 1}, tags={"k": "v"}) as mlflow:
+            assert mlflow.call(lambda: threading.current_thread().name).startswith("giwt-mlflow")
+            mlflow.log_metrics({"m": 0.5}, step=3)
+            run_id = mlflow.active_run().info.run_id
+        run = _client(mcfg).get_run(run_id)
+        assert run.info.status == "FINISHED"
+        assert run.data.params["a"] == "1" and run.data.tags["k"] == "v"
+        assert [(m.step, m.value) for m in _client(mcfg).get_metric_history(run_id, "m")] == [(3, 0.5)]
+
+    def test_failed_run_is_marked_and_the_error_kept(self, mcfg):
+        with pytest.raises(RuntimeError, match="boom"):
+            with mlflow_run(mcfg, "train", "bad") as mlflow:
+                run_id = mlflow.active_run().info.run_id
+                raise RuntimeError("boom")
+        assert _client(mcfg).get_run(run_id).info.status == "FAILED"
+        with mlflow_run(mcfg, "train", "after") as mlflow:  # the next run starts cleanly
+            assert mlflow.active_run().info.run_id != run_id
+
+    def test_errors_of_a_call_reach_the_caller(self, mcfg):
+        with mlflow_run(mcfg, "train", "err") as mlflow:
+            with pytest.raises(Exception, match="(?i)param"):
+                mlflow.log_params({"a": 1})
+                mlflow.log_params({"a": 2})  # MLflow refuses to change a logged param
 
 
 @pytest.fixture(scope="module")

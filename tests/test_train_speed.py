@@ -16,7 +16,8 @@ from giwt.data.dataset import GraphBatcher, pool_stores
 from giwt.data.store import GRAPH_FIELDS, GraphStore
 from giwt.models import build_model
 from giwt.train import runtime as rt_mod
-from giwt.train.loop import _train_epoch, batch_bounds, evaluate, iterate, node_batches, train
+from giwt.train.loop import (_train_epoch, batch_bounds, evaluate, iterate, node_batches,
+                             node_target, train)
 from giwt.train.runtime import Runtime, resolve_precision, resolve_runtime
 
 CPU = torch.device("cpu")
@@ -139,7 +140,8 @@ class TestNodeBatches:
         sizes = np.random.default_rng(n).integers(1, max_nodes + 1, n)
         batches = node_batches(sizes, batch_size, np.random.default_rng(1))
         assert np.array_equal(np.sort(np.concatenate(batches)), np.arange(n))  # each once
-        target = max(round(batch_size * sizes.mean()), sizes.max())
+        target = node_target(sizes, batch_size)
+        assert target == max(round(batch_size * sizes.mean()), sizes.max())
         counts = [int(sizes[b].sum()) for b in batches]
         assert all(c <= target for c in counts[:-1])
         # all but the tail (where the graphs left cannot fill a batch) hold exactly target
@@ -179,8 +181,23 @@ class TestNodeBatches:
         nodes = [b.num_nodes for b in iterate(batcher, 16, np.random.default_rng(0), "nodes")]
         graphs = [b.num_graphs for b in iterate(batcher, 16, np.random.default_rng(0), "nodes")]
         assert sum(graphs) == 200 and len(set(nodes[:-2])) == 1
-        evaluated = [b.num_graphs for b in iterate(batcher, 16, None, "nodes")]
-        assert evaluated == [16] * 12 + [8]  # evaluation keeps graph-count batches, in order
+        assert [b.num_graphs for b in iterate(batcher, 16, None)] == [16] * 12 + [8]
+
+    @pytest.mark.parametrize("name", ["cnn", "giwt"])
+    def test_evaluation_does_not_depend_on_the_batches(self, name):
+        """In eval mode a graph's logits do not depend on its batch: node batches at the
+        training split's node count give the same loss, accuracy and per-graph predictions,
+        in store order, as batches of graphs."""
+        torch.manual_seed(0)
+        model = Runtime(CPU, "fp32", True, "test").prepare(build_model(name, **SMALL))
+        store = make_store(150, seed=13)
+        target = node_target(np.diff(make_store(300, seed=14).node_ptr), 16)
+        by_graphs = evaluate(model, store, 16, CPU)
+        by_nodes = evaluate(model, store, 16, CPU, "nodes", target)
+        assert np.array_equal(by_nodes["predicted"], by_graphs["predicted"])
+        assert by_nodes["acc"] == by_graphs["acc"]
+        assert by_nodes["confusion"] == by_graphs["confusion"]
+        assert by_nodes["loss"] == pytest.approx(by_graphs["loss"], rel=1e-5)
 
 
 def _logits(name: str, precision: str, channels_last: bool, train_mode: bool) -> torch.Tensor:

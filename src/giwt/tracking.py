@@ -9,6 +9,7 @@ runs-table view (``logger.ui``); training runs log their splits as dataset input
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import logging
 import os
@@ -16,7 +17,8 @@ import subprocess
 import time
 import warnings
 import zipfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +41,42 @@ def _mlflow():
     import mlflow
 
     return mlflow
+
+
+_WORKER: tuple[int, ThreadPoolExecutor] | None = None
+
+
+def _worker() -> ThreadPoolExecutor:
+    """The process's single MLflow thread (a new one after a fork)."""
+    global _WORKER
+    if _WORKER is None or _WORKER[0] != os.getpid():
+        _WORKER = (os.getpid(), ThreadPoolExecutor(1, thread_name_prefix="giwt-mlflow"))
+    return _WORKER[1]
+
+
+class MlflowOnThread:
+    """The ``mlflow`` module with every call run, synchronously, on one worker thread.
+
+    A training step's activation buffers are reused in the main thread's glibc heap.
+    MLflow's per-call allocations (SQLAlchemy sessions, caches) made on that thread land
+    between them and fragment it: about 30 MB more resident set per logged epoch (issue 9).
+    On a thread of its own MLflow allocates from another arena. The caller waits for each
+    call, so the order, return values and exceptions are those of a direct call; the
+    active run lives on the worker, where every call of :func:`mlflow_run` is made.
+    """
+
+    def __init__(self, module: Any) -> None:
+        self._module = module
+
+    def call(self, fn: Callable, *args: Any, **kwargs: Any) -> Any:
+        """``fn(*args, **kwargs)`` on the MLflow thread."""
+        return _worker().submit(fn, *args, **kwargs).result()
+
+    def __getattr__(self, name: str) -> Any:
+        value = getattr(self._module, name)
+        if callable(value) and not isinstance(value, type):
+            return functools.partial(self.call, value)
+        return value  # submodules, constants and classes as they are
 
 
 def store_path(cfg: DictConfig) -> Path:
@@ -229,24 +267,30 @@ def git_commit() -> str:
 @contextlib.contextmanager
 def mlflow_run(cfg: DictConfig, stage: str, run_name: str, params: Mapping | None = None,
                tags: Mapping | None = None, nested: bool = False) -> Iterator[Any]:
-    """Open an MLflow run in the stage's experiment; yields the ``mlflow`` module (or None
-    when ``logger.enabled`` is false, so callers can skip logging)."""
+    """Open an MLflow run in the stage's experiment; yields the ``mlflow`` module, its calls
+    run on the MLflow thread (:class:`MlflowOnThread`), or None when ``logger.enabled`` is
+    false, so callers can skip logging."""
     if not cfg.logger.enabled:
         yield None
         return
-    mlflow = _mlflow()
     if not store_path(cfg).exists():
         init_store(cfg)
+    mlflow = MlflowOnThread(_mlflow())
     mlflow.set_tracking_uri(cfg.logger.tracking_uri)
     mlflow.set_experiment(cfg.logger.experiments[stage])
     base_tags = {"stage": stage, "profile": str(cfg.get("profile", "")), "git_commit": git_commit()}
     base_tags.update({k: str(v) for k, v in (tags or {}).items()})
-    with mlflow.start_run(run_name=run_name, tags=base_tags, nested=nested):
+    mlflow.start_run(run_name=run_name, tags=base_tags, nested=nested)
+    status = "FAILED"  # what mlflow.start_run's context manager records on an exception
+    try:
         if params:
             items = {k: (str(v)[:6000]) for k, v in flatten(params).items()}
             for chunk in _chunks(list(items.items()), 90):
                 mlflow.log_params(dict(chunk))
         yield mlflow
+        status = "FINISHED"
+    finally:
+        mlflow.end_run(status=status)
 
 
 def _chunks(items: list, n: int) -> Iterator[list]:

@@ -37,25 +37,32 @@ def batch_bounds(n: int, batch_size: int, merge_short: bool = False) -> list[tup
     return bounds
 
 
-def node_batches(sizes: np.ndarray, batch_size: int, rng: np.random.Generator
-                 ) -> list[np.ndarray]:
-    """One shuffled epoch of graph indices in batches of a fixed node count.
+def node_target(sizes: np.ndarray, batch_size: int) -> int:
+    """Nodes a batch of :func:`node_batches` holds: ``batch_size`` times the mean nodes per
+    graph, at least the largest graph."""
+    sizes = np.asarray(sizes)
+    return max(int(round(batch_size * float(sizes.mean()))), int(sizes.max())) if len(sizes) else 1
 
-    The target is ``batch_size`` times the mean nodes per graph (at least the largest
-    graph), so batches hold ``batch_size`` graphs on average. Graphs are taken in a random
-    order while they fit; the rest of a batch is filled with the earliest graph of the
-    largest size that still fits. Every batch but the last few then has the same node
-    count, so the encoder's activation buffers keep one size from step to step and the
-    kept heap is reused instead of fragmenting (issue 9). Every graph appears once; a last
-    batch of fewer than half the target nodes joins the one before it. With one node a
-    graph (CNN) this is exactly ``batch_bounds`` over the permutation.
+
+def node_batches(sizes: np.ndarray, batch_size: int, rng: np.random.Generator | None = None,
+                 target: int | None = None) -> list[np.ndarray]:
+    """Graph indices of one epoch in batches of a fixed node count.
+
+    The target is :func:`node_target` unless given (evaluation passes use the training
+    split's, so every encoder call of a job has one size). Graphs are taken in a random
+    order (``rng``; store order without it) while they fit; the rest of a batch is filled
+    with the earliest graph of the largest size that still fits. Every batch but the last
+    few then has the same node count, so the encoder's activation buffers keep one size
+    from step to step and the kept heap is reused instead of fragmenting (issue 9). Every
+    graph appears once; a last batch of fewer than half the target nodes joins the one
+    before it. With one node a graph (CNN) this is exactly ``batch_bounds`` over the order.
     """
     sizes = np.asarray(sizes, dtype=np.int64)
     n = len(sizes)
-    order = rng.permutation(n)
+    order = rng.permutation(n) if rng is not None else np.arange(n)
     if n == 0:
         return []
-    target = max(int(round(batch_size * float(sizes.mean()))), int(sizes.max()))
+    target = max(int(target or node_target(sizes, batch_size)), int(sizes.max()))
     by_size = {int(s): deque(int(g) for g in order if sizes[g] == s) for s in np.unique(sizes)}
     used = np.zeros(n, dtype=bool)
     batches: list[list[int]] = []
@@ -91,18 +98,23 @@ def node_batches(sizes: np.ndarray, batch_size: int, rng: np.random.Generator
     return [np.asarray(b, dtype=np.int64) for b in batches]
 
 
-def iterate(batcher: GraphBatcher, batch_size: int, rng: np.random.Generator | None = None,
-            batching: str = "graphs"):
-    """Yield batches over the store; shuffled, with a short last batch merged, when ``rng``
-    is given (training). ``batching="nodes"`` (training only) gives batches of a fixed node
-    count (:func:`node_batches`), ``"graphs"`` batches of ``batch_size`` graphs."""
-    if rng is not None and batching == "nodes":
-        for graphs in node_batches(np.diff(batcher.store.node_ptr), batch_size, rng):
-            yield batcher.batch(graphs)
-        return
+def batch_indices(batcher: GraphBatcher, batch_size: int, rng: np.random.Generator | None = None,
+                  batching: str = "graphs", target: int | None = None) -> list[np.ndarray]:
+    """Graph indices of each batch of one pass: shuffled, with a short last batch merged,
+    when ``rng`` is given (training), else in store order. ``batching="nodes"`` gives
+    batches of a fixed node count (:func:`node_batches`, ``target`` nodes when given),
+    ``"graphs"`` batches of ``batch_size`` graphs."""
+    if batching == "nodes":
+        return node_batches(np.diff(batcher.store.node_ptr), batch_size, rng, target)
     order = rng.permutation(len(batcher)) if rng is not None else np.arange(len(batcher))
-    for start, stop in batch_bounds(len(order), batch_size, merge_short=rng is not None):
-        yield batcher.batch(order[start:stop])
+    return [order[a:b] for a, b in batch_bounds(len(order), batch_size, rng is not None)]
+
+
+def iterate(batcher: GraphBatcher, batch_size: int, rng: np.random.Generator | None = None,
+            batching: str = "graphs", target: int | None = None):
+    """Yield the batches of :func:`batch_indices`."""
+    for graphs in batch_indices(batcher, batch_size, rng, batching, target):
+        yield batcher.batch(graphs)
 
 
 def _as_batcher(store: GraphStore | GraphBatcher, device: torch.device) -> GraphBatcher:
@@ -113,25 +125,26 @@ def _as_batcher(store: GraphStore | GraphBatcher, device: torch.device) -> Graph
 
 @torch.no_grad()
 def evaluate(model: torch.nn.Module, store: GraphStore | GraphBatcher, batch_size: int,
-             device: torch.device) -> dict[str, Any]:
+             device: torch.device, batching: str = "graphs", target: int | None = None
+             ) -> dict[str, Any]:
     """Loss, accuracy, the 2 x 2 confusion matrix (rows true, cols predicted) and every
-    graph's predicted label in store order, in fp32."""
+    graph's predicted label in store order, in fp32 (batches as :func:`batch_indices`)."""
     model.eval()
     batcher = _as_batcher(store, device)
     loss, correct, cm = 0.0, 0, np.zeros((2, 2), dtype=np.int64)
-    predicted = []
+    predicted = np.zeros(len(batcher), dtype=np.int64)
     with torch.autocast(device.type, enabled=False):  # evaluation stays fp32
-        for batch in iterate(batcher, batch_size):
-            batch = batch.to(device, non_blocking=True)
+        for graphs in batch_indices(batcher, batch_size, None, batching, target):
+            batch = batcher.batch(graphs).to(device, non_blocking=True)
             logits = model(batch).float()
             loss += float(torch.nn.functional.cross_entropy(logits, batch.y, reduction="sum"))
             pred = logits.argmax(1)
             correct += int((pred == batch.y).sum())
             np.add.at(cm, (batch.y.cpu().numpy(), pred.cpu().numpy()), 1)
-            predicted.append(pred.cpu().numpy())
+            predicted[graphs] = pred.cpu().numpy()
     n = max(len(batcher), 1)
     return {"loss": loss / n, "acc": correct / n, "confusion": cm.tolist(),
-            "predicted": np.concatenate(predicted) if predicted else np.zeros(0, np.int64)}
+            "predicted": predicted}
 
 
 def train_step(model: torch.nn.Module, opt: torch.optim.Optimizer, batch, rt: Runtime
@@ -147,12 +160,12 @@ def train_step(model: torch.nn.Module, opt: torch.optim.Optimizer, batch, rt: Ru
     return loss.detach(), logits.detach()
 
 
-def _train_epoch(model, batcher, opt, batch_size, rt: Runtime, rng, batching: str = "nodes"
-                 ) -> dict[str, float]:
+def _train_epoch(model, batcher, opt, batch_size, rt: Runtime, rng, batching: str = "graphs",
+                 target: int | None = None) -> dict[str, float]:
     model.train()
     loss_sum = torch.zeros((), dtype=torch.float64, device=rt.device)
     correct = torch.zeros((), dtype=torch.int64, device=rt.device)
-    for batch in iterate(batcher, batch_size, rng, batching):
+    for batch in iterate(batcher, batch_size, rng, batching, target):
         batch = batch.to(rt.device, non_blocking=True)
         loss, logits = train_step(model, opt, batch, rt)
         loss_sum += loss.double() * batch.num_graphs  # summed on the device: no sync a step
@@ -221,6 +234,8 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
                            weight_decay=cfg.trainer.weight_decay)
     rng = np.random.default_rng(int(cfg.seed))
     bs = batch_size_for(cfg, device)
+    batching = str(cfg.trainer.batching)  # nodes: every pass at the training split's node count
+    target = node_target(np.diff(splits["train"].store.node_ptr), bs)
     tags = {"dataset": cfg.data.name, "model": cfg.model.name, "seed": int(cfg.seed),
             "group": group or "single"}
     run_name = f"{cfg.data.name}-{cfg.model.name}-seed{cfg.seed}"
@@ -232,8 +247,8 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
         if mlflow is not None:
             log_split_inputs(mlflow, cfg)
         for epoch in range(int(cfg.trainer.max_epochs)):
-            tr = _train_epoch(model, splits["train"], opt, bs, rt, rng, str(cfg.trainer.batching))
-            va = evaluate(model, splits["val"], bs, device)
+            tr = _train_epoch(model, splits["train"], opt, bs, rt, rng, batching, target)
+            va = evaluate(model, splits["val"], bs, device, batching, target)
             row = {"epoch": epoch, "train_loss": tr["loss"], "train_acc": tr["acc"],
                    "val_loss": va["loss"], "val_acc": va["acc"]}
             history.append(row)
@@ -250,7 +265,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
         model.load_state_dict(best_state)
         if device.type == "cpu":
             release_cpu_memory()  # the kept activation buffers would only add to peak RSS
-        te = evaluate(model, splits["test"], bs, device)
+        te = evaluate(model, splits["test"], bs, device, batching, target)
         metrics = {"test_acc": te["acc"], "test_loss": te["loss"], "val_acc": best,
                    "best_epoch": best_epoch, "epochs": len(history),
                    "train_graphs": len(splits["train"]), "val_graphs": len(splits["val"]),
