@@ -143,21 +143,21 @@ class TestNodeBatches:
         target = node_target(sizes, batch_size)
         assert target == max(round(batch_size * sizes.mean()), sizes.max())
         counts = [int(sizes[b].sum()) for b in batches]
-        assert all(c <= target for c in counts[:-1])
+        assert all(c <= target for c in counts)  # no batch needs a larger buffer
         # all but the tail (where the graphs left cannot fill a batch) hold exactly target
         assert counts[:-2] == [target] * (len(counts) - 2), counts
-        assert len(counts) == 1 or counts[-1] >= target / 2  # a short tail was merged
+        assert len(counts) == 1 or min(counts) >= target / 4  # a short tail was balanced
         graphs = [len(b) for b in batches[:-2]]
         assert abs(np.mean(graphs) - batch_size) <= 0.1 * batch_size if graphs else True
 
-    def test_one_node_a_graph_is_batch_bounds(self):
-        """With one node a graph (CNN) the batches are the permutation's graph-count slices."""
-        for n in (1, 63, 64, 65, 95, 97, 150, 1000):
+    def test_one_node_a_graph_slices_the_permutation(self):
+        """With one node a graph (CNN) the batches are consecutive slices of the permutation,
+        batch_size graphs each, but a short tail: it and the batch before are halved."""
+        for n, want in ((1, [1]), (63, [63]), (64, [64]), (65, [33, 32]), (95, [48, 47]),
+                        (96, [64, 32]), (150, [64, 43, 43]), (1000, [64] * 15 + [40])):
             got = node_batches(np.ones(n, dtype=np.int64), 64, np.random.default_rng(n))
-            order = np.random.default_rng(n).permutation(n)
-            want = [order[a:b] for a, b in batch_bounds(n, 64, merge_short=True)]
-            assert len(got) == len(want) and all(
-                np.array_equal(g, w) for g, w in zip(got, want, strict=True)), n
+            assert [len(b) for b in got] == want, n
+            assert np.array_equal(np.concatenate(got), np.random.default_rng(n).permutation(n))
 
     def test_seeded(self):
         sizes = np.random.default_rng(0).integers(1, 5, 300)

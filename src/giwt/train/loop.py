@@ -54,8 +54,10 @@ def node_batches(sizes: np.ndarray, batch_size: int, rng: np.random.Generator | 
     with the earliest graph of the largest size that still fits. Every batch but the last
     few then has the same node count, so the encoder's activation buffers keep one size
     from step to step and the kept heap is reused instead of fragmenting (issue 9). Every
-    graph appears once; a last batch of fewer than half the target nodes joins the one
-    before it. With one node a graph (CNN) this is exactly ``batch_bounds`` over the order.
+    graph appears once. A last batch of fewer than half the target nodes and the one before
+    it are cut into two halves by node count (each at least a quarter of the target), so no
+    batch is a few graphs (issue 10) and none is larger than the target, which would need a
+    larger buffer than any before it.
     """
     sizes = np.asarray(sizes, dtype=np.int64)
     n = len(sizes)
@@ -94,8 +96,15 @@ def node_batches(sizes: np.ndarray, batch_size: int, rng: np.random.Generator | 
         left -= len(batch)
         batches.append(batch)
     if len(batches) > 1 and int(sizes[batches[-1]].sum()) < target / 2:
-        batches[-2:] = [batches[-2] + batches[-1]]
+        batches[-2:] = _halves(batches[-2] + batches[-1], sizes)
     return [np.asarray(b, dtype=np.int64) for b in batches]
+
+
+def _halves(graphs: list[int], sizes: np.ndarray) -> list[list[int]]:
+    """``graphs`` in order, cut where the first part first holds half of their nodes."""
+    cum = np.cumsum(sizes[graphs])
+    cut = int(np.searchsorted(cum, cum[-1] / 2)) + 1
+    return [graphs[:cut], graphs[cut:]] if cut < len(graphs) else [graphs]
 
 
 def batch_indices(batcher: GraphBatcher, batch_size: int, rng: np.random.Generator | None = None,
@@ -249,6 +258,8 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
         for epoch in range(int(cfg.trainer.max_epochs)):
             tr = _train_epoch(model, splits["train"], opt, bs, rt, rng, batching, target)
             va = evaluate(model, splits["val"], bs, device, batching, target)
+            if device.type == "cpu":  # pages the pass touched beside training's buffers
+                release_cpu_memory()
             row = {"epoch": epoch, "train_loss": tr["loss"], "train_acc": tr["acc"],
                    "val_loss": va["loss"], "val_acc": va["acc"]}
             history.append(row)
