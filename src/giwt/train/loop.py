@@ -109,8 +109,9 @@ def _halves(graphs: list[int], sizes: np.ndarray) -> list[list[int]]:
 
 def batch_indices(batcher: GraphBatcher, batch_size: int, rng: np.random.Generator | None = None,
                   batching: str = "graphs", target: int | None = None) -> list[np.ndarray]:
-    """Graph indices of each batch of one pass: shuffled, with a short last batch merged,
-    when ``rng`` is given (training), else in store order. ``batching="nodes"`` gives
+    """Graph indices of each batch of one pass: shuffled when ``rng`` is given (training),
+    else in store order; a short last batch is merged (graphs, training only) or halved with
+    the one before (nodes, every pass). ``batching="nodes"`` gives
     batches of a fixed node count (:func:`node_batches`, ``target`` nodes when given),
     ``"graphs"`` batches of ``batch_size`` graphs."""
     if batching == "nodes":
