@@ -259,6 +259,41 @@ class TestBadInput:
 
 
 # ---------------------------------------------------------------------------- live
+LATE_TEAM_NODE = """
+import sys, time
+import rospy
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Float64MultiArray
+from giwt.config import compose_cfg
+from giwt.ros.convert import TeamState, stamp_of, team_to_msg
+
+cfg = compose_cfg([])
+rospy.init_node("late_team", disable_signals=True)
+cmd = rospy.Publisher("/robot0/cmd_vel", Twist, queue_size=10)
+team = rospy.Publisher(cfg.ros.team_topic, Float64MultiArray, queue_size=10)
+
+def on_scan(msg):
+    t = stamp_of(msg)
+    cmd.publish(Twist())
+    time.sleep(0.3)
+    team.publish(team_to_msg(TeamState(0, t, 1.0, 3.0, 0.0, 0.0, 2 if t >= 0.5 - 1e-6 else 0,
+                                       None)))
+
+subs = [rospy.Subscriber("/clock", Clock, lambda m: None),
+        rospy.Subscriber("/robot0/odom", Odometry, lambda m: None),
+        rospy.Subscriber("/robot0/goal", PoseStamped, lambda m: None),
+        rospy.Subscriber("/robot0/scan", LaserScan, on_scan, queue_size=10)]
+try:
+    while not rospy.is_shutdown():
+        time.sleep(0.05)
+except KeyboardInterrupt:
+    pass
+"""
+
+
 @pytest.fixture
 def ros_world(tmp_path):
     """A live roscore on a free port (:class:`giwt.ros.launch.RosWorld`) and its children."""
@@ -322,6 +357,31 @@ class TestLive:
             for d, e in zip(node["decisions"], r.decisions, strict=True):
                 assert np.allclose(d["pose"][:2], e["pose"][:2], atol=0.02)
         assert sum(len(r.decisions) for r in ref.robots) >= 2  # the test sees decisions
+
+    def test_team_message_after_cmd_vel_still_counts_for_its_tick(self, ros_world, tmp_path):
+        """The finish tick is read from the team message of that tick, however late it comes.
+
+        A scripted node answers each scan with a zero cmd_vel, then 0.3 s later with its team
+        message, which says "static" from t = 0.5 s on. The bridge must wait for it: the
+        robot finished at tick 5 - 1, so 0.4 s. Reading the states when the cmd_vel arrives
+        would see the message one tick late and record 0.5 s (the CI failure of stop 16).
+        """
+        from giwt.world import Box, Robot, Scene
+
+        Scene(size=(6.0, 6.0), obstacles=[Box((4.0, 3.0), (0.3, 1.0), 0.0)],
+              robots=[Robot(np.array([1.0, 3.0]), 0.0, np.array([5.0, 3.0]))]).save(
+            tmp_path / "scene.json")
+        script = tmp_path / "late_team.py"
+        script.write_text(LATE_TEAM_NODE)
+        node = ros_world.start("late", [sys.executable, str(script)])
+        sim = ros_world.giwt("sim", "sim", "--scene", str(tmp_path / "scene.json"),
+                             "--max-time", "5", "--record", str(tmp_path / "sim.json"))
+        assert sim.wait(timeout=300) == 0, ros_world.log("sim") + ros_world.log("late")
+        ros_world.interrupt(node)
+        rec = json.loads((tmp_path / "sim.json").read_text())
+        assert rec["robots"][0]["reached"], ros_world.log("late")
+        assert rec["robots"][0]["finish_time"] == pytest.approx(0.4, abs=1e-9)
+        assert rec["ticks"] == 5  # it ended on the tick that brought the message
 
     def test_model_node_shares_features_and_stops_on_ctrl_c(self, ros_world, tmp_path):
         """One node with a checkpoint shares real features; Ctrl-C sends a last zero Twist.

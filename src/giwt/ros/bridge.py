@@ -9,9 +9,9 @@ and the speeds) and, once and latched, ``/robot<i>/goal`` (geometry_msgs/PoseSta
 same unicycle, limits, sub-steps and collision checks as :func:`giwt.sim.run_episode`.
 
 It runs in lock-step on simulated time: each tick it publishes ``/clock``, the odometry
-and the scans of time t, waits for one cmd_vel from every robot, then advances
-1 / planner.rate. An episode ends as ``run_episode``'s does: when every robot's team
-message says it is done (state static), or at ``--max-time``. The record (``--record``)
+and the scans of time t, waits for one cmd_vel and one team message of t from every
+robot, then advances 1 / planner.rate. An episode ends as ``run_episode``'s does: when
+every robot's team message says it is done (state static), or at ``--max-time``. The record (``--record``)
 holds every trajectory up to the tick the last robot finished, the path lengths, the
 collisions, and the scan -> cmd_vel latency of every tick.
 """
@@ -126,6 +126,18 @@ class SimBridge:
             self.states[s.index] = (s.stamp, s.state)
             self.cond.notify_all()
 
+    def _tick_in(self, t: float) -> bool:
+        """Every driven robot's cmd_vel of tick t is in, and so is its team message of t.
+
+        A node publishes its team message before its cmd_vel, but on another connection, so
+        the cmd_vel can arrive first; reading the finish states then would see them one tick
+        late. A robot that has never sent a team message (a node of the user's own that only
+        drives) is waited for by its cmd_vel alone. Called under ``self.cond``.
+        """
+        if not all(i in self.cmds for i in self.driven):
+            return False
+        return all(self.states[i][0] >= t - 1e-6 for i in self.driven if i in self.states)
+
     # ------------------------------------------------------------------ run
     def wait_for_nodes(self) -> None:
         """Block until every driven robot's node subscribes to its scan, odometry and goal."""
@@ -181,14 +193,16 @@ class SimBridge:
                 self.scan_pub[i].publish(scan_to_msg(scans[i], sim.lidar, stamp,
                                                      f"robot{i}/base_link"))
                 sent[i] = time.perf_counter()
-            with self.cond:  # every node's cmd_vel of this tick
-                ok = self.cond.wait_for(lambda: all(i in self.cmds for i in self.driven),
-                                        timeout=self.timeout)
+            with self.cond:  # every node's cmd_vel and team message of this tick
+                ok = self.cond.wait_for(lambda: self._tick_in(t_now), timeout=self.timeout)
                 cmds, got = dict(self.cmds), dict(self.cmd_time)
                 states = dict(self.states)
             if not ok:
                 missing = [i for i in self.driven if i not in cmds]
-                raise TimeoutError(f"t={t_now:.1f} s: no cmd_vel from robots {missing} within "
+                late = [i for i in self.driven if i in states and states[i][0] < t_now - 1e-6]
+                what = (f"no cmd_vel from robots {missing}" if missing
+                        else f"no team message of this tick from robots {late}")
+                raise TimeoutError(f"t={t_now:.1f} s: {what} within "
                                    f"ros.lockstep_timeout={self.timeout} s")
             latency.append([got[i] - sent[i] for i in self.driven])
             for i in self.driven:  # the team message of tick t says who finished at t - 1
