@@ -260,7 +260,7 @@ class TestBadInput:
 
 # ---------------------------------------------------------------------------- live
 LATE_TEAM_NODE = """
-import sys, time
+import time
 import rospy
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry

@@ -11,9 +11,9 @@ same unicycle, limits, sub-steps and collision checks as :func:`giwt.sim.run_epi
 It runs in lock-step on simulated time: each tick it publishes ``/clock``, the odometry
 and the scans of time t, waits for one cmd_vel and one team message of t from every
 robot, then advances 1 / planner.rate. An episode ends as ``run_episode``'s does: when
-every robot's team message says it is done (state static), or at ``--max-time``. The record (``--record``)
-holds every trajectory up to the tick the last robot finished, the path lengths, the
-collisions, and the scan -> cmd_vel latency of every tick.
+every robot's team message says it is done (state static), or at ``--max-time``. The
+record (``--record``) holds every trajectory up to the tick the last robot finished, the
+path lengths, the collisions, and the scan -> cmd_vel latency of every tick.
 """
 
 from __future__ import annotations
@@ -126,17 +126,17 @@ class SimBridge:
             self.states[s.index] = (s.stamp, s.state)
             self.cond.notify_all()
 
-    def _tick_in(self, t: float) -> bool:
-        """Every driven robot's cmd_vel of tick t is in, and so is its team message of t.
+    def _missing(self, t: float) -> tuple[list[int], list[int]]:
+        """Driven robots whose cmd_vel of tick t, and those whose team message of t, is not in.
 
         A node publishes its team message before its cmd_vel, but on another connection, so
         the cmd_vel can arrive first; reading the finish states then would see them one tick
         late. A robot that has never sent a team message (a node of the user's own that only
         drives) is waited for by its cmd_vel alone. Called under ``self.cond``.
         """
-        if not all(i in self.cmds for i in self.driven):
-            return False
-        return all(self.states[i][0] >= t - 1e-6 for i in self.driven if i in self.states)
+        no_cmd = [i for i in self.driven if i not in self.cmds]
+        no_team = [i for i in self.driven if i in self.states and self.states[i][0] < t - 1e-6]
+        return no_cmd, no_team
 
     # ------------------------------------------------------------------ run
     def wait_for_nodes(self) -> None:
@@ -194,14 +194,14 @@ class SimBridge:
                                                      f"robot{i}/base_link"))
                 sent[i] = time.perf_counter()
             with self.cond:  # every node's cmd_vel and team message of this tick
-                ok = self.cond.wait_for(lambda: self._tick_in(t_now), timeout=self.timeout)
+                ok = self.cond.wait_for(lambda: not any(self._missing(t_now)),
+                                        timeout=self.timeout)
                 cmds, got = dict(self.cmds), dict(self.cmd_time)
                 states = dict(self.states)
+                no_cmd, no_team = self._missing(t_now)
             if not ok:
-                missing = [i for i in self.driven if i not in cmds]
-                late = [i for i in self.driven if i in states and states[i][0] < t_now - 1e-6]
-                what = (f"no cmd_vel from robots {missing}" if missing
-                        else f"no team message of this tick from robots {late}")
+                what = (f"no cmd_vel from robots {no_cmd}" if no_cmd
+                        else f"no team message of this tick from robots {no_team}")
                 raise TimeoutError(f"t={t_now:.1f} s: {what} within "
                                    f"ros.lockstep_timeout={self.timeout} s")
             latency.append([got[i] - sent[i] for i in self.driven])
