@@ -196,14 +196,14 @@ class SimBridge:
             with self.cond:  # every node's cmd_vel and team message of this tick
                 ok = self.cond.wait_for(lambda: not any(self._missing(t_now)),
                                         timeout=self.timeout)
+                if not ok:
+                    no_cmd, no_team = self._missing(t_now)
+                    what = (f"no cmd_vel from robots {no_cmd}" if no_cmd
+                            else f"no team message of this tick from robots {no_team}")
+                    raise TimeoutError(f"t={t_now:.1f} s: {what} within "
+                                       f"ros.lockstep_timeout={self.timeout} s")
                 cmds, got = dict(self.cmds), dict(self.cmd_time)
                 states = dict(self.states)
-                no_cmd, no_team = self._missing(t_now)
-            if not ok:
-                what = (f"no cmd_vel from robots {no_cmd}" if no_cmd
-                        else f"no team message of this tick from robots {no_team}")
-                raise TimeoutError(f"t={t_now:.1f} s: {what} within "
-                                   f"ros.lockstep_timeout={self.timeout} s")
             latency.append([got[i] - sent[i] for i in self.driven])
             for i in self.driven:  # the team message of tick t says who finished at t - 1
                 st = states.get(i)
