@@ -80,6 +80,61 @@ class TestTrainLoop:
             load_checkpoint(tmp_path / "junk.pt")
 
 
+    def test_test_split_not_resident_while_training(self, tcfg, tmp_path, monkeypatch):
+        """The test split is checked at start-up, released, and read again for the test
+        pass: no training step runs with its maps alive (issue 9's memory bound). The heap
+        is tuned only after the start-up reads."""
+        import gc
+        import weakref
+
+        from giwt.train import loop
+
+        loaded, alive_in_training = [], []
+        real_load, real_epoch = loop.load_split, loop._train_epoch
+
+        def load(cfg, split, expected=None):
+            ds = real_load(cfg, split, expected)
+            loaded.append((split, weakref.ref(ds.store.maps)))
+            return ds
+
+        def epoch(*args, **kwargs):
+            gc.collect()
+            alive_in_training.append([s for s, ref in loaded if ref() is not None])
+            return real_epoch(*args, **kwargs)
+
+        monkeypatch.setattr(loop, "load_split", load)
+        monkeypatch.setattr(loop, "_train_epoch", epoch)
+        monkeypatch.setattr(loop, "tune_cpu_allocator",  # the data keep mappings of their own
+                            lambda: loaded.append(("tune", lambda: None)))
+        metrics, _ = train(tcfg, tmp_path / "run")
+        assert [s for s, _ in loaded] == ["train", "val", "test", "tune", "test"]
+        assert alive_in_training and all(a == ["train", "val"] for a in alive_in_training)
+        assert metrics["test_graphs"] == len(real_load(tcfg, "test"))
+
+    def test_test_split_changed_during_training_is_refused(self, tcfg, tmp_path, monkeypatch):
+        """A test file replaced between the start-up check and the test pass names the file."""
+        import shutil
+
+        from giwt.train import loop
+
+        data = tmp_path / "data"
+        shutil.copytree(tcfg.paths.data_dir, data)
+        with open_dict(tcfg):
+            tcfg.paths.data_dir = str(data)
+        split_dir = dataset_dir(tcfg, "ds4")
+        assert len(loop.load_split(tcfg, "val")) != len(loop.load_split(tcfg, "test"))
+        real_epoch = loop._train_epoch
+
+        def epoch(*args, **kwargs):
+            shutil.copyfile(split_dir / "val.npz", split_dir / "test.npz")
+            return real_epoch(*args, **kwargs)
+
+        monkeypatch.setattr(loop, "_train_epoch", epoch)
+        with pytest.raises(DatasetMismatchError, match=r"test\.npz: the test split changed"):
+            train(tcfg, tmp_path / "run")
+        assert not (tmp_path / "run" / "metrics.json").exists()
+
+
 class TestBadInput:
     """Clear errors before any training."""
 

@@ -14,8 +14,10 @@ def tune_cpu_allocator(threshold_bytes: int = 1 << 30) -> bool:
 
     The encoder's activations (tens of MB a batch) are otherwise ``mmap``-ed and page-
     faulted afresh on every step, which costs about a fifth of a CPU training step.
-    Process-wide; call it once in a training or benchmark process. Returns whether glibc
-    accepted the settings (False on other C libraries, where it does nothing).
+    Process-wide; call it once in a training or benchmark process, after the data are read:
+    arrays allocated before keep mappings of their own, so a split freed later goes back to
+    the OS instead of leaving a hole in the heap. Returns whether glibc accepted the
+    settings (False on other C libraries, where it does nothing).
     """
     name = ctypes.util.find_library("c")
     try:

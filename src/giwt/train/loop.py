@@ -15,7 +15,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from giwt.config import reads, seed_everything
-from giwt.data.dataset import GraphBatcher, load_split
+from giwt.data.dataset import DatasetMismatchError, GraphBatcher, load_split
 from giwt.data.store import GraphStore
 from giwt.tracking import cell_tags, log_split_inputs, mlflow_run
 from giwt.train.allocator import release_cpu_memory, tune_cpu_allocator
@@ -183,6 +183,17 @@ def _train_epoch(model, batcher, opt, batch_size, rt: Runtime, rng, batching: st
     return {"loss": float(loss_sum) / len(batcher), "acc": int(correct) / len(batcher)}
 
 
+def _reload_test_split(cfg: DictConfig, expected: dict, graphs: int, pin_memory: bool
+                       ) -> GraphBatcher:
+    """The test split, read again for the test pass; it must be the one checked at start-up."""
+    split = load_split(cfg, "test", expected)
+    if len(split) != graphs:
+        files = ", ".join(str(f) for f in split.files)
+        raise DatasetMismatchError(f"{files}: the test split changed during training "
+                                   f"({graphs} graphs at start-up, {len(split)} now)")
+    return GraphBatcher(split.store, pin_memory)
+
+
 def batch_size_for(cfg: DictConfig, device: torch.device) -> int:
     """``data.batch_size``, or ``trainer.cuda_batch_size`` (when set) on a GPU."""
     cuda_bs = cfg.trainer.get("cuda_batch_size")
@@ -231,14 +242,18 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
     device = rt.device
     if device.type == "cpu":
         torch.set_num_threads(int(cfg.trainer.threads))
-        tune_cpu_allocator()
     seed_everything(int(cfg.seed))
     # model=giwt_best: the ablation's choice, so the checkpoint holds concrete options
     model_cfg = resolve_variant(OmegaConf.to_container(cfg.model, resolve=True))
     expected = {"r_fov": cfg.model.get("r_fov", cfg.sensor.r_fov), "map_size": cfg.model.map_size}
-    # SPEC D8 splits; every split must exist, be non-empty and match the model config
+    # SPEC D8 splits; every split must exist, be non-empty and match the model config. The
+    # test split is checked here and read again after training, so that its maps are not
+    # resident beside the training activations (issue 9's memory bound)
     splits = {name: GraphBatcher(load_split(cfg, name, expected).store, rt.pin_memory)
-              for name in ("train", "val", "test")}
+              for name in ("train", "val")}
+    test_graphs = len(load_split(cfg, "test", expected))
+    if device.type == "cpu":  # after the data, which keep their own mappings outside the heap
+        tune_cpu_allocator()
     model = rt.prepare(build_model_from_cfg(model_cfg))
     opt = torch.optim.Adam(model.parameters(), lr=cfg.trainer.lr,
                            weight_decay=cfg.trainer.weight_decay)
@@ -275,24 +290,27 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
                 if stale >= int(cfg.trainer.patience):
                     break
         model.load_state_dict(best_state)
+        split_graphs = {f"{name}_graphs": len(split) for name, split in splits.items()}
+        data_attrs = splits["train"].store.attrs
+        splits.clear()  # training's maps are done with; the test pass runs on its own
         if device.type == "cpu":
             release_cpu_memory()  # the kept activation buffers would only add to peak RSS
-        te = evaluate(model, splits["test"], bs, device, batching, target)
+        test = _reload_test_split(cfg, expected, test_graphs, rt.pin_memory)
+        te = evaluate(model, test, bs, device, batching, target)
         metrics = {"test_acc": te["acc"], "test_loss": te["loss"], "val_acc": best,
                    "best_epoch": best_epoch, "epochs": len(history),
-                   "train_graphs": len(splits["train"]), "val_graphs": len(splits["val"]),
-                   "test_graphs": len(splits["test"]), "confusion": te["confusion"],
+                   **split_graphs, "test_graphs": len(test), "confusion": te["confusion"],
                    "dataset": cfg.data.name, "model": cfg.model.name, "seed": int(cfg.seed),
                    "variant": {k: model_cfg[k] for k in VARIANT_KEYS if k in model_cfg},
                    "r_fov": float(cfg.sensor.r_fov),
                    "seconds": time.perf_counter() - t0, **rt.describe(), "batch_size": bs,
                    "history": history}
         meta = {k: metrics[k] for k in ("dataset", "seed", "test_acc", "val_acc", "best_epoch")}
-        meta["data_attrs"] = splits["train"].store.attrs
+        meta["data_attrs"] = data_attrs
         run_dir.mkdir(parents=True, exist_ok=True)
         save_checkpoint(run_dir / "checkpoint.pt", model, model_cfg, meta)
         write_predictions(run_dir / PREDICTIONS_FILE,  # per-graph, for the bootstraps
-                          test_predictions(te["predicted"], splits["test"].store))
+                          test_predictions(te["predicted"], test.store))
         write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
         _confusion_figure(te["confusion"], run_dir / "confusion.png",
                           f"{run_name} test acc {te['acc']:.3f}")
