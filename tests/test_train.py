@@ -79,7 +79,6 @@ class TestTrainLoop:
         with pytest.raises(CheckpointError, match="junk.pt"):
             load_checkpoint(tmp_path / "junk.pt")
 
-
     def test_test_split_not_resident_while_training(self, tcfg, tmp_path, monkeypatch):
         """The test split is checked at start-up, released, and read again for the test
         pass: no training step runs with its maps alive (issue 9's memory bound). The heap
@@ -113,6 +112,7 @@ class TestTrainLoop:
 
     def test_test_split_changed_during_training_is_refused(self, tcfg, tmp_path, monkeypatch):
         """A test file replaced between the start-up check and the test pass names the file."""
+        import os
         import shutil
 
         from giwt.train import loop
@@ -121,12 +121,12 @@ class TestTrainLoop:
         shutil.copytree(tcfg.paths.data_dir, data)
         with open_dict(tcfg):
             tcfg.paths.data_dir = str(data)
-        split_dir = dataset_dir(tcfg, "ds4")
-        assert len(loop.load_split(tcfg, "val")) != len(loop.load_split(tcfg, "test"))
+        test_file = dataset_dir(tcfg, "ds4") / "test.npz"
         real_epoch = loop._train_epoch
 
-        def epoch(*args, **kwargs):
-            shutil.copyfile(split_dir / "val.npz", split_dir / "test.npz")
+        def epoch(*args, **kwargs):  # rewritten with the same bytes: only its stamp moves
+            test_file.write_bytes(test_file.read_bytes())
+            os.utime(test_file, ns=(1, 1))
             return real_epoch(*args, **kwargs)
 
         monkeypatch.setattr(loop, "_train_epoch", epoch)

@@ -183,14 +183,24 @@ def _train_epoch(model, batcher, opt, batch_size, rt: Runtime, rng, batching: st
     return {"loss": float(loss_sum) / len(batcher), "acc": int(correct) / len(batcher)}
 
 
-def _reload_test_split(cfg: DictConfig, expected: dict, graphs: int, pin_memory: bool
-                       ) -> GraphBatcher:
+def _file_stamps(files: list[Path]) -> dict[str, tuple[int, int]]:
+    """Size and modification time (ns) of each file: what tells a replaced file."""
+    return {str(f): (f.stat().st_size, f.stat().st_mtime_ns) for f in files}
+
+
+def _check_test_split(cfg: DictConfig, expected: dict) -> dict[str, tuple[int, int]]:
+    """Read and check the test split at start-up, let it go, and return its files' stamps."""
+    return _file_stamps(load_split(cfg, "test", expected).files)
+
+
+def _reload_test_split(cfg: DictConfig, expected: dict, stamps: dict[str, tuple[int, int]],
+                       pin_memory: bool) -> GraphBatcher:
     """The test split, read again for the test pass; it must be the one checked at start-up."""
     split = load_split(cfg, "test", expected)
-    if len(split) != graphs:
-        files = ", ".join(str(f) for f in split.files)
-        raise DatasetMismatchError(f"{files}: the test split changed during training "
-                                   f"({graphs} graphs at start-up, {len(split)} now)")
+    changed = [f for f, stamp in _file_stamps(split.files).items() if stamps.get(f) != stamp]
+    if changed:
+        raise DatasetMismatchError(f"{', '.join(changed)}: the test split changed during "
+                                   "training (size or modification time), refused")
     return GraphBatcher(split.store, pin_memory)
 
 
@@ -251,7 +261,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
     # resident beside the training activations (issue 9's memory bound)
     splits = {name: GraphBatcher(load_split(cfg, name, expected).store, rt.pin_memory)
               for name in ("train", "val")}
-    test_graphs = len(load_split(cfg, "test", expected))
+    test_stamps = _check_test_split(cfg, expected)
     if device.type == "cpu":  # after the data, which keep their own mappings outside the heap
         tune_cpu_allocator()
     model = rt.prepare(build_model_from_cfg(model_cfg))
@@ -295,7 +305,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
         splits.clear()  # training's maps are done with; the test pass runs on its own
         if device.type == "cpu":
             release_cpu_memory()  # the kept activation buffers would only add to peak RSS
-        test = _reload_test_split(cfg, expected, test_graphs, rt.pin_memory)
+        test = _reload_test_split(cfg, expected, test_stamps, rt.pin_memory)
         te = evaluate(model, test, bs, device, batching, target)
         metrics = {"test_acc": te["acc"], "test_loss": te["loss"], "val_acc": best,
                    "best_epoch": best_epoch, "epochs": len(history),
