@@ -185,7 +185,7 @@ def _train_epoch(model, batcher, opt, batch_size, rt: Runtime, rng, batching: st
 
 def _file_stamps(files: list[Path]) -> dict[str, tuple[int, int]]:
     """Size and modification time (ns) of each file: what tells a replaced file."""
-    return {str(f): (f.stat().st_size, f.stat().st_mtime_ns) for f in files}
+    return {str(f): (st.st_size, st.st_mtime_ns) for f in files for st in (f.stat(),)}
 
 
 def _check_test_split(cfg: DictConfig, expected: dict) -> dict[str, tuple[int, int]]:
