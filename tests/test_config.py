@@ -81,6 +81,10 @@ class TestValidation:
         ("ros.team_topic=team", "ros.team_topic"),
         ("eval.policies=[left,telepathy]", "eval.policies"),
         ("eval.shards=0", "eval.shards"),
+        ("eval.maps_per_task=0", "eval.maps_per_task"),
+        ("eval.maps_per_task={I:0,II:5}", "eval.maps_per_task.I"),
+        ("eval.maps_per_task={I:5,II:2.5}", "eval.maps_per_task.II"),
+        ("eval.maps_per_task={I:5,II:5,III:5}", "eval.maps_per_task"),
         ("report.bootstrap=0", "report.bootstrap"),
         ("report.table3_policies=[left,foo]", "report.table3_policies"),
         ("report.trajectory_policies=[left,foo]", "report.trajectory_policies"),
@@ -134,6 +138,23 @@ class TestValidation:
         cfg = compose_cfg(["model=cnn", "+model.beta=none"])
         with pytest.raises(ValueError, match=r"model\.beta"):
             build_model_from_cfg(cfg.model)
+
+    def test_eval_maps_per_task(self):
+        """eval.maps_per_task is one count for both tasks or one per task.
+
+        The shards must not outnumber the maps of the smaller task.
+        """
+        from giwt.config import eval_maps
+
+        one = compose_cfg(["eval.maps_per_task=7"])
+        assert [eval_maps(one, t) for t in ("I", "II")] == [7, 7]
+        each = compose_cfg(["eval.maps_per_task={I:9,II:4}", "eval.shards=4"])
+        assert [eval_maps(each, t) for t in ("I", "II")] == [9, 4]
+        with pytest.raises(ConfigError, match=r"eval\.shards=5.*fewest evaluation maps.*\(4,"):
+            compose_cfg(["eval.maps_per_task={I:9,II:4}", "eval.shards=5"])
+        # tiny gives one count; a mapping in its place must name both tasks
+        with pytest.raises(ConfigError, match=r"eval\.maps_per_task=\{'I': 9\}.*exactly"):
+            compose_cfg(["profile=tiny", "eval.maps_per_task={I:9}"])
 
     def test_unknown_profile(self):
         """An unknown profile lists the known ones."""

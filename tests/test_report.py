@@ -149,6 +149,22 @@ class TestEvalMaps:
         assert eval_scene_seed(cfg_global, "I", 5) != eval_scene_seed(cfg_global, "II", 5)
         assert [eval_map_type(k) for k in range(6)] == list("ABCABC")
 
+    def test_count_per_task(self, cfg, tmp_path):
+        """A per-task eval.maps_per_task writes each task its own number of maps.
+
+        A task's first maps do not depend on how many follow: more maps extend the set.
+        """
+        from omegaconf import OmegaConf
+
+        from giwt.sim.evaluate import generate_eval_scenes
+
+        cfg.eval.maps_per_task = OmegaConf.create({"I": 3, "II": 1})
+        written = {t: generate_eval_scenes(cfg, t, tmp_path / t) for t in ("I", "II")}
+        assert {t: len(p) for t, p in written.items()} == {"I": 3, "II": 1}
+        cfg.eval.maps_per_task = 2
+        again = generate_eval_scenes(cfg, "I", tmp_path / "again")
+        assert [p.read_bytes() for p in again] == [p.read_bytes() for p in written["I"][:2]]
+
 
 def test_fov_sweep_frame(tmp_path):
     """Sweep points are read from the runs' metrics, sorted by dataset, model, radius."""

@@ -254,3 +254,30 @@ def test_figures_target_from_saved_results(touched):
     stats = out.stdout.split("Job stats:")[1].split("total")[0]
     ran = {line.split()[0] for line in stats.splitlines()[3:] if line.strip()}
     assert ran == {"figure", "table1", "rollout_tables", "fov_sweep", "figures"}, ran
+
+
+@pytest.mark.slow
+def test_one_task_map_count_reruns_that_task_only(touched):
+    """A changed per-task map count reruns that task's evaluation maps and rollouts only.
+
+    The other task's maps and rollouts stay as they are.
+    """
+    work, conf, env = touched
+    path = conf / "profile" / "tiny.yaml"
+    original = path.read_text()
+    try:
+        _set_value(path, "  maps_per_task", "{I: 4, II: 3}")  # tiny runs 3 maps per task
+        out = snakemake(["-n", "--rerun-triggers", "params", "--config", "profile=tiny"],
+                        work, env)
+        assert out.returncode == 0, out.stderr[-3000:]
+        assert _params_reruns(out.stdout) == {"eval_scenes"}, out.stdout[-4000:]
+        tasks = {rule: set() for rule in ("eval_scenes", "rollout")}
+        rule = None
+        for line in out.stdout.splitlines():
+            if line.startswith(("rule ", "localrule ")):
+                rule = line.split()[1].rstrip(":")
+            elif rule in tasks and line.strip().startswith("wildcards:"):
+                tasks[rule].add(line.split("task=")[1].split(",")[0].strip())
+        assert tasks == {"eval_scenes": {"I"}, "rollout": {"I"}}, out.stdout[-4000:]
+    finally:
+        path.write_text(original)

@@ -1,6 +1,6 @@
 # Rollout evaluation (SPEC 6): new maps, seeds disjoint from training. Only what the
 # rollouts read lives here; how the tables summarise them is under report.
-maps_per_task: 30
+maps_per_task: 30          # every task; or a mapping per task, e.g. {I: 500, II: 60}
 shards: 2
 seed: 900000000
 # Table II rows: the fixed turns, every Table I model, the models trained on the planner's own

@@ -18,7 +18,9 @@ trainer:
 model:
   encoder_channels: [4, 8, 16]
 eval:
-  maps_per_task: 60
+  # Task I scores one robot a map, Task II all 15: at 60 maps each, Task I's paired APL
+  # intervals spanned hundreds of percent (2026-12-17), so Task I runs the paper's 500.
+  maps_per_task: {I: 500, II: 60}
   shards: 2
   policies: [left, right, random, cnn, sage, gat, giwt, giwt_best, cnn_planner,
              giwt_best_planner, giwt_best_dagger, astar]

@@ -406,16 +406,36 @@ def _check_sim(cfg: DictConfig) -> None:
                f"must divide the planner period 1/planner.rate={1.0 / cfg.planner.rate} s")
 
 
+def eval_maps(cfg: DictConfig, task: str) -> int:
+    """Evaluation maps of one task, from ``eval.maps_per_task``.
+
+    It is one count for every task, or a mapping task -> count (Task I scores one robot a
+    map, Task II all of them).
+    """
+    counts = cfg.eval.maps_per_task
+    return int(counts[task]) if OmegaConf.is_dict(counts) else int(counts)
+
+
 @section_check("eval")
 def _check_eval(cfg: DictConfig) -> None:
     from giwt.registry import policy, policy_names
 
     e = cfg.eval
-    for key in ("maps_per_task", "shards"):
-        _check(e[key] >= 1, f"eval.{key}", e[key], "must be >= 1")
+    counts = e.maps_per_task
+    if OmegaConf.is_dict(counts):
+        _check(set(counts) == set(TASKS), "eval.maps_per_task", OmegaConf.to_container(counts),
+               f"a per-task mapping must name exactly the tasks {list(TASKS)}")
+        fields = {f"eval.maps_per_task.{task}": counts[task] for task in TASKS}
+    else:
+        fields = {"eval.maps_per_task": counts}
+    fields["eval.shards"] = e.shards
+    for field, n in fields.items():
+        _check(isinstance(n, int) and not isinstance(n, bool) and n >= 1, field, n,
+               "must be an integer >= 1")
     _check(e.trajectories >= 0, "eval.trajectories", e.trajectories, "must be >= 0")
-    _check(e.shards <= e.maps_per_task, "eval.shards", e.shards,
-           f"must be <= eval.maps_per_task={e.maps_per_task}")
+    fewest = min(eval_maps(cfg, task) for task in TASKS)
+    _check(e.shards <= fewest, "eval.shards", e.shards,
+           f"must be <= the fewest evaluation maps of a task ({fewest}, eval.maps_per_task)")
     known = policy_names()
     for name in e.policies:
         _check(name in known, "eval.policies", list(e.policies),

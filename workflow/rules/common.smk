@@ -7,7 +7,8 @@ import sys
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-from giwt.config import compose_cfg, config_digest, declared_reads, fov_tag, model_conf_value
+from giwt.config import (compose_cfg, config_digest, declared_reads, eval_maps, fov_tag,
+                         model_conf_value)
 from giwt.report.paper import latexmk_path
 
 
@@ -61,6 +62,13 @@ def get_digest(entry, **replace):
     for dots) the way the rule's own overrides do."""
     keys = declared_reads(entry)
     return config_digest(CFG, keys, {k.replace("__", "."): v for k, v in replace.items()})
+
+
+def get_task_digest(entry):
+    """The rerun digest of a rule keyed by a ``task`` wildcard: as :func:`get_digest`, with
+    ``eval.maps_per_task`` read as that task's own count, so that changing one task's number
+    of evaluation maps reruns only that task."""
+    return lambda wildcards: get_digest(entry, eval__maps_per_task=eval_maps(CFG, wildcards.task))
 
 
 def get_figure_digest(wildcards):

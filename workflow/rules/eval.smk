@@ -12,7 +12,7 @@ rule eval_scenes:
         f"{LOGS}/benchmarks/eval/scenes_{{task}}.tsv"
     params:
         overrides=get_overrides(),
-        digest=get_digest("giwt.sim.evaluate:generate_eval_scenes_atomic"),
+        digest=get_task_digest("giwt.sim.evaluate:generate_eval_scenes_atomic"),
     script:
         "../scripts/eval_scenes.py"
 

@@ -15,7 +15,7 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from giwt.config import reads
+from giwt.config import TASKS, eval_maps, reads
 from giwt.report.figure_registry import figure, plot_function
 
 log = logging.getLogger(__name__)
@@ -67,7 +67,8 @@ def build_paper(cfg: DictConfig, tables: Sequence[str], figures: Mapping[str, st
         "graphs per dataset": ", ".join(f"{k} {v}" for k, v in sorted(graphs.items())),
         "training seeds": len(cfg.trainer.seeds),
         "max epochs": int(cfg.trainer.max_epochs),
-        "evaluation maps per task": int(cfg.eval.maps_per_task),
+        "evaluation maps per task": ", ".join(f"{task} {eval_maps(cfg, task)}"
+                                              for task in TASKS),
         "FOV radii": ", ".join(f"{r:g}" for r in cfg.fov.radii),
     }
     figs = [(path, figure(name).caption) for name, path in figures.items()]

@@ -18,7 +18,7 @@ import pandas as pd
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from giwt.config import reads
+from giwt.config import eval_maps, reads
 from giwt.registry import model_policies
 from giwt.utils import atomic_dir, write_text
 from giwt.world import Scene, generate_scene
@@ -40,10 +40,10 @@ def eval_map_type(index: int) -> str:
 
 
 def generate_eval_scenes(cfg: DictConfig, task: str, out_dir: str | Path) -> list[Path]:
-    """Write the ``eval.maps_per_task`` evaluation scenes of a task."""
+    """Write the evaluation scenes of a task (its count in ``eval.maps_per_task``)."""
     out_dir = Path(out_dir)
     paths = []
-    for k in tqdm(range(int(cfg.eval.maps_per_task)), desc=f"eval scenes {task}", mininterval=2):
+    for k in tqdm(range(eval_maps(cfg, task)), desc=f"eval scenes {task}", mininterval=2):
         scene = generate_scene(eval_map_type(k), task, eval_scene_seed(cfg, task, k), cfg)
         path = out_dir / f"scene_{k:05d}.json"
         scene.save(path)
