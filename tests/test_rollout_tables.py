@@ -130,6 +130,32 @@ class TestPairedApl:
             paired_apl_metrics(df, n_boot=10, seed=0)
 
 
+class TestPolicyIntervals:
+    """Each row's bootstrap interval is its own: no other row moves it."""
+
+    def test_row_does_not_depend_on_other_rows(self, episodes):
+        """A task's rows are the same after a larger task and with its policies reordered
+        (FT still compares the policies of the same map, so they all stay in)."""
+        bigger = pd.DataFrame([_episode("I", "left", s, [10.0 + s], decisions=((1, s % 2 * 2 - 1),))
+                               for s in range(40)])
+        later = episodes.sort_values("policy", ascending=False)
+        full = policy_metrics(pd.concat([bigger, later], ignore_index=True), n_boot=200)
+        alone = policy_metrics(episodes, n_boot=200)
+        key = ["task", "policy"]
+        rows = full[full.task == "II"].sort_values(key).reset_index(drop=True)
+        pd.testing.assert_frame_equal(rows, alone.sort_values(key).reset_index(drop=True))
+
+    def test_same_maps_same_draws(self, episodes):
+        """Policies on the same maps resample the same maps, whatever the rows' order:
+        two policies with equal episodes get equal intervals."""
+        twin = episodes[episodes.policy == "cnn"].assign(policy="cnn_twin")
+        both = pd.concat([episodes, twin.sample(frac=1.0, random_state=1)], ignore_index=True)
+        m = policy_metrics(both, n_boot=200).set_index("policy")
+        cols = [c for c in m.columns if c.endswith(("_lo", "_hi"))]
+        assert (m.loc["cnn", cols] == m.loc["cnn_twin", cols]).all()
+        assert m.loc["cnn", "apl_lo"] < m.loc["cnn", "apl_hi"]
+
+
 @pytest.fixture
 def written(tmp_path, episodes):
     """Both tasks' episodes as rollout files, and ``write(offline)`` -> (metrics, outputs)."""

@@ -141,13 +141,18 @@ def _episode_metrics(g: pd.DataFrame) -> dict:
 
 def policy_metrics(df: pd.DataFrame, n_boot: int = 1000, seed: int = 0) -> pd.DataFrame:
     """Acc, APL, APL on commonly solved episodes, SR and FT per task and policy, each
-    with a 95 % percentile bootstrap interval over episodes (resampled by scene)."""
+    with a 95 % percentile bootstrap interval over episodes (resampled by scene).
+
+    Every (task, policy) group draws from a generator of its own, seeded by ``seed`` alone,
+    over its episodes in scene order: policies on the same maps resample the same maps, and
+    no row's interval depends on which or how many other rows there are.
+    """
     df = add_flowtime(df)
-    rng = np.random.default_rng(seed)
     rows = []
     for (task, policy), g in df.groupby(["task", "policy"], sort=False):
         point = _episode_metrics(g)
-        g = g.reset_index(drop=True)
+        g = g.sort_values("scene", kind="stable").reset_index(drop=True)
+        rng = np.random.default_rng(seed)
         boots = [_episode_metrics(g.iloc[rng.integers(0, len(g), len(g))]) for _ in range(n_boot)]
         row = {"task": task, "policy": policy, **point}
         for key in ("acc", "apl", "apl_common", "sr", "ft"):
