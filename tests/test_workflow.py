@@ -93,8 +93,8 @@ class TestWorkflowStatic:
             for block in path.read_text().split("\nrule ")[1:]:
                 name = block.split(":")[0]
                 if "overrides=" in block:
-                    assert "digest=get_digest(" in block or "digest=get_figure_digest" in block, (
-                        path.name, name)
+                    assert any(f"digest={helper}" in block for helper in (
+                        "get_digest(", "get_task_digest(", "get_figure_digest")), (path.name, name)
                 assert "get_config_digest" not in block
 
     def test_source_reads_match_the_decorators(self):

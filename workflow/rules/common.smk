@@ -65,9 +65,9 @@ def get_digest(entry, **replace):
 
 
 def get_task_digest(entry):
-    """The rerun digest of a rule keyed by a ``task`` wildcard: as :func:`get_digest`, with
-    ``eval.maps_per_task`` read as that task's own count, so that changing one task's number
-    of evaluation maps reruns only that task."""
+    """Per-task rerun digest (jobs keyed by a ``task`` wildcard), as :func:`get_digest`
+    with ``eval.maps_per_task`` read as that task's own count: a change of one task's
+    number of evaluation maps reruns only that task."""
     return lambda wildcards: get_digest(entry, eval__maps_per_task=eval_maps(CFG, wildcards.task))
 
 
