@@ -155,6 +155,32 @@ class TestPolicyIntervals:
         assert (m.loc["cnn", cols] == m.loc["cnn_twin", cols]).all()
         assert m.loc["cnn", "apl_lo"] < m.loc["cnn", "apl_hi"]
 
+    def test_intervals_are_those_of_resampled_episodes(self):
+        """Each interval is that of the metric recomputed on resampled episodes.
+
+        The reference draws episodes (in scene order) from the row's generator, one
+        draw at a time, and takes percentiles.
+        """
+        rows = [_episode("I", "cnn", s, [10.0 + s % 7], reached=[s % 5 != 0],
+                         decisions=[(1, 1)] * (s % 3) + [(-1, 1), (1, 0)])
+                for s in range(30)]
+        df = pd.DataFrame(rows).sample(frac=1.0, random_state=2)
+        got = policy_metrics(df, n_boot=150, seed=3).iloc[0]
+        ep = df.sort_values("scene").reset_index(drop=True)
+        rng = np.random.default_rng(3)
+        draws = {"acc": [], "apl": [], "sr": []}
+        for _ in range(150):
+            g = ep.iloc[rng.integers(0, len(ep), len(ep))]
+            scored = [d["choice"] == d["expert"] for ds in g.decisions for d in ds
+                      if d["expert"] != 0]
+            draws["acc"].append(np.mean(scored))
+            draws["apl"].append(g[g.reached].path_length.mean())
+            draws["sr"].append(g.reached.mean())
+        for key, vals in draws.items():
+            lo, hi = np.percentile(vals, [2.5, 97.5])
+            assert (got[f"{key}_lo"], got[f"{key}_hi"]) == (pytest.approx(lo), pytest.approx(hi))
+        assert got.acc_lo < got.acc < got.acc_hi and got.sr_lo < got.sr < got.sr_hi
+
 
 @pytest.fixture
 def written(tmp_path, episodes):

@@ -14,6 +14,7 @@ from giwt.report.stats import (
     crossed_bootstrap_means,
     gap_closed_interval,
     paired_difference_interval,
+    ratio_intervals,
 )
 from giwt.train.predictions import FIELDS, read_predictions, write_predictions
 
@@ -201,6 +202,46 @@ class TestRolloutIntervals:
         with pytest.raises(ValueError, match="no episode was solved"):
             apl_reduction_interval(np.array([np.inf, 1.0]), np.array([1.0, np.nan]),
                                    n_boot=10, seed=0)
+
+
+class TestRatioIntervals:
+    """Ratios of per-map sums (Table II's agreement, APL, SR, FT), one draw shared."""
+
+    def test_draws_match_resampling_maps_one_by_one(self):
+        """The interval is that of the ratio recomputed on maps drawn one at a time.
+
+        The reference draws from the same generator, not through the vectorised counts.
+        """
+        rng = np.random.default_rng(21)
+        den = rng.integers(0, 4, size=(2, 37)).astype(float)
+        num = den * rng.uniform(0, 1, size=(2, 37))
+        got = ratio_intervals(num, den, n_boot=300, seed=5)
+        ref = np.random.default_rng(5)
+        picks = [ref.integers(0, 37, 37) for _ in range(300)]
+        for k in range(2):
+            draws = np.array([num[k, p].sum() / den[k, p].sum() for p in picks])
+            lo, hi = np.quantile(draws[np.isfinite(draws)], [0.025, 0.975])
+            assert got[k].estimate == pytest.approx(num[k].sum() / den[k].sum())
+            assert (got[k].lo, got[k].hi) == (pytest.approx(lo), pytest.approx(hi))
+
+    def test_empty_denominators(self):
+        """Draws with no count are dropped; a ratio with no count at all has NaN ends."""
+        num = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+        den = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+        one, none = ratio_intervals(num, den, n_boot=200, seed=0)
+        assert (one.estimate, one.lo, one.hi) == (1.0, 1.0, 1.0) and one.n_boot < 200
+        assert np.isnan(none.estimate) and np.isnan(none.lo) and none.n_boot == 0
+
+    @pytest.mark.parametrize("num, den, n_boot, match", [
+        (np.ones((2, 3)), np.ones((2, 4)), 10, "shapes"),
+        (np.ones(3), np.ones(3), 10, "shapes"),
+        (np.ones((1, 0)), np.ones((1, 0)), 10, "shapes"),
+        (np.ones((1, 3)), np.ones((1, 3)), 0, "n_boot"),
+    ])
+    def test_bad_input(self, num, den, n_boot, match):
+        """Unequal or empty shapes, or n_boot < 1, are refused by name."""
+        with pytest.raises(ValueError, match=match):
+            ratio_intervals(num, den, n_boot=n_boot, seed=0)
 
 
 class TestPredictions:

@@ -210,21 +210,71 @@ def _per_map_sums(arrays: list[np.ndarray], who: str) -> tuple[np.ndarray, np.nd
     return sums, solved.sum(axis=1).astype(np.float64)
 
 
+def ratio_intervals(numerators: np.ndarray, denominators: np.ndarray, *, n_boot: int,
+                    seed: int, level: float = 0.95) -> list[Interval]:
+    """Ratios of item sums, ``sum(numerators[k]) / sum(denominators[k])``, with intervals.
+
+    One draw resamples the items (e.g. the maps of a policy's episodes) with replacement,
+    shared by every ratio k, and recomputes each ratio on the drawn items: a mean over
+    episodes, robots or decisions is such a ratio of per-map sums. Draws whose
+    denominator is 0 are dropped; a ratio with no finite draw gets NaN ends.
+
+    Args:
+        numerators: (K, M) per-item sums of K statistics over M items.
+        denominators: (K, M) the matching per-item counts (weights).
+        n_boot: bootstrap draws.
+        seed: resampling seed.
+        level: nominal coverage.
+
+    Raises:
+        ValueError: the arrays are not equal non-empty (K, M) shapes, or n_boot < 1.
+    """
+    _check_n_boot(n_boot)
+    num = np.asarray(numerators, dtype=np.float64)
+    den = np.asarray(denominators, dtype=np.float64)
+    if num.ndim != 2 or num.shape != den.shape or 0 in num.shape:
+        raise ValueError(f"ratio_intervals: need equal non-empty (K, M) numerators and "
+                         f"denominators, got shapes {num.shape} and {den.shape}")
+    k = num.shape[0]
+    draws = np.empty((k, n_boot))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        estimates = num.sum(axis=1) / den.sum(axis=1)
+        for part, drawn in _resampled_sums(np.vstack([num, den]), n_boot, seed):
+            draws[:, part] = drawn[:k] / drawn[k:]
+    out = []
+    for estimate, row in zip(estimates, draws, strict=True):
+        if np.isfinite(row).any():
+            out.append(_interval(float(estimate), row, level))
+        else:
+            out.append(Interval(float(estimate), np.nan, np.nan, float(level), 0))
+    return out
+
+
 def _map_interval(stat, sums: np.ndarray, counts: np.ndarray, n_boot: int, seed: int,
                   level: float) -> Interval:
     """Bootstrap a ratio statistic of per-map sums by resampling maps (counts w)."""
     _check_n_boot(n_boot)
     estimate = float(stat(sums.sum(axis=1), counts.sum()))
-    rng = np.random.default_rng(seed)
-    n_maps = counts.size
-    chunk = max(1, _CHUNK_CELLS // n_maps)
     draws = np.empty(n_boot)
     with np.errstate(divide="ignore", invalid="ignore"):
-        for start in range(0, n_boot, chunk):
-            size = min(chunk, n_boot - start)
-            w = _resample_counts(rng, n_maps, size)
-            draws[start:start + size] = stat(sums @ w.T, counts @ w.T)
+        for part, drawn in _resampled_sums(np.vstack([sums, counts]), n_boot, seed):
+            draws[part] = stat(drawn[:-1], drawn[-1])
     return _interval(estimate, draws, level)
+
+
+def _resampled_sums(sums: np.ndarray, n_boot: int, seed: int):
+    """Yield (draw slice, (K, size) row sums over resampled maps), chunk by chunk.
+
+    ``sums`` is (K, M); draw b takes its M columns (maps) with replacement.
+    """
+    _check_n_boot(n_boot)
+    rng = np.random.default_rng(seed)
+    n_maps = sums.shape[1]
+    chunk = max(1, _CHUNK_CELLS // n_maps)
+    for start in range(0, n_boot, chunk):
+        size = min(chunk, n_boot - start)
+        w = _resample_counts(rng, n_maps, size)
+        yield slice(start, start + size), sums @ w.T
 
 
 def _resample_counts(rng: np.random.Generator, n: int, size: int) -> np.ndarray:

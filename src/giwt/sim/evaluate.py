@@ -139,27 +139,47 @@ def _episode_metrics(g: pd.DataFrame) -> dict:
             "collisions": float(g.collisions.sum())}
 
 
+#: the interval columns of :func:`policy_metrics`, in order
+_INTERVAL_METRICS = ("acc", "apl", "apl_common", "sr", "ft")
+
+
+def _episode_sums(g: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Per-episode numerators and counts (5, E) of acc, APL, common APL, SR and FT.
+
+    Each metric is the ratio of their sums over any set of episodes.
+    """
+    scored = [[d["choice"] == d["expert"] for d in ds if d["expert"] != 0]
+              for ds in g.decisions]
+    reached = g.reached.to_numpy(dtype=bool)
+    common = g.solved_by_all.to_numpy(dtype=bool)
+    length = g.path_length.to_numpy(dtype=np.float64)
+    ft = g.ft.to_numpy(dtype=np.float64)
+    num = np.stack([[sum(s) for s in scored], np.where(reached, length, 0.0),
+                    np.where(common, length, 0.0), reached, np.where(reached, ft, 0.0)])
+    den = np.stack([[len(s) for s in scored], reached, common, np.ones(len(g)), reached])
+    return num.astype(np.float64), den.astype(np.float64)
+
+
 def policy_metrics(df: pd.DataFrame, n_boot: int = 1000, seed: int = 0) -> pd.DataFrame:
     """Acc, APL, APL on commonly solved episodes, SR and FT per task and policy, each
     with a 95 % percentile bootstrap interval over episodes (resampled by scene).
 
     Every (task, policy) group draws from a generator of its own, seeded by ``seed`` alone,
     over its episodes in scene order: policies on the same maps resample the same maps, and
-    no row's interval depends on which or how many other rows there are.
+    no row's interval depends on which or how many other rows there are. One draw serves
+    all five metrics (:func:`giwt.report.stats.ratio_intervals`).
     """
+    from giwt.report.stats import ratio_intervals
+
     df = add_flowtime(df)
     rows = []
     for (task, policy), g in df.groupby(["task", "policy"], sort=False):
         point = _episode_metrics(g)
         g = g.sort_values("scene", kind="stable").reset_index(drop=True)
-        rng = np.random.default_rng(seed)
-        boots = [_episode_metrics(g.iloc[rng.integers(0, len(g), len(g))]) for _ in range(n_boot)]
+        intervals = ratio_intervals(*_episode_sums(g), n_boot=n_boot, seed=seed)
         row = {"task": task, "policy": policy, **point}
-        for key in ("acc", "apl", "apl_common", "sr", "ft"):
-            vals = np.array([b[key] for b in boots], dtype=float)
-            vals = vals[~np.isnan(vals)]
-            row[f"{key}_lo"], row[f"{key}_hi"] = (np.percentile(vals, [2.5, 97.5])
-                                                  if len(vals) else (np.nan, np.nan))
+        for key, interval in zip(_INTERVAL_METRICS, intervals, strict=True):
+            row[f"{key}_lo"], row[f"{key}_hi"] = interval.lo, interval.hi
         rows.append(row)
     return pd.DataFrame(rows)
 
