@@ -130,6 +130,49 @@ class TestPairedApl:
             paired_apl_metrics(df, n_boot=10, seed=0)
 
 
+class TestOwnView:
+    """Each graph model is paired with the CNN on the same labels (fusion vs own view)."""
+
+    def test_graph_model_against_cnn(self, episodes):
+        """GraphSAGE against CNN: the hand-computed reduction over every robot.
+
+        GraphSAGE goes halfway from turn-left to A*, CNN 10 % under turn-left; CNN and
+        the oracle have no pair.
+        """
+        m = paired_apl_metrics(episodes, n_boot=200, seed=0)
+        sage = _row(m, "sage")
+        total_cnn = 0.9 * sum(map(sum, LEFT.values()))
+        total_sage = sum(map(sum, _halfway(LEFT, ASTAR).values()))
+        assert sage.own_view == "cnn"
+        assert sage.apl_red_vs_own == pytest.approx((total_cnn - total_sage) / total_cnn)
+        assert sage.apl_red_vs_own_lo < sage.apl_red_vs_own < sage.apl_red_vs_own_hi
+        for p in ("cnn", "astar"):
+            assert _row(m, p).own_view == "" and np.isnan(_row(m, p).apl_red_vs_own)
+
+    def test_same_labels_and_missing_cnn(self, episodes):
+        """A planner-key-point GIWT pairs with the planner-key-point CNN.
+
+        Not with the snapshot one; a DAgger GIWT without a DAgger CNN gets NaN.
+        """
+        planner = pd.DataFrame(_policy("II", "cnn_planner", _scaled(LEFT, 0.8))
+                               + _policy("II", "giwt_planner", _scaled(LEFT, 0.72))
+                               + _policy("II", "giwt_dagger", _scaled(LEFT, 0.7)))
+        m = paired_apl_metrics(pd.concat([episodes, planner], ignore_index=True), n_boot=100,
+                               seed=0)
+        r = _row(m, "giwt_planner")
+        assert r.own_view == "cnn_planner" and r.apl_red_vs_own == pytest.approx(0.1)
+        assert (r.apl_red_vs_own_lo, r.apl_red_vs_own_hi) == (pytest.approx(0.1),) * 2
+        assert _row(m, "giwt_dagger").own_view == ""
+        assert np.isnan(_row(m, "giwt_dagger").apl_red_vs_own)
+
+    def test_unpaired_with_cnn_refused(self, episodes):
+        """Without turn-left, other maps than the CNN's are still refused, naming both."""
+        df = pd.concat([episodes[~episodes.policy.isin(["left", "sage"])],
+                        pd.DataFrame(_policy("II", "sage", {**LEFT, 5: [1.0]}))])
+        with pytest.raises(ValueError, match=r"policy sage: scenes \[5\] are not shared with cnn"):
+            paired_apl_metrics(df, n_boot=10, seed=0)
+
+
 class TestPolicyIntervals:
     """Each row's bootstrap interval is its own: no other row moves it."""
 

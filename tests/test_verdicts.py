@@ -6,7 +6,13 @@ import math
 
 import pandas as pd
 
-from giwt.report.verdicts import agreement_verdict, fusion_verdict, gap_verdict, verdict_paragraphs
+from giwt.report.verdicts import (
+    agreement_verdict,
+    fusion_rollout_sentence,
+    fusion_verdict,
+    gap_verdict,
+    verdict_paragraphs,
+)
 
 
 def _paired():
@@ -59,6 +65,29 @@ def test_gap_reports_the_designated_policy_and_the_top_one():
     assert "GIWT (best on val) closes 50\\% [30\\%, 70\\%] of the gap" in text
     assert "most any learned policy closes is 60\\% [40\\%, 80\\%]" in text
     assert "the paper's GIWT closes 62\\%" in text and "70\\%" in text
+
+
+def _with_own_view(table2):
+    """Table II with the own-view columns: GIWT worse than CNN in Task I, level in II."""
+    nan = math.nan
+    own = {("I", "giwt_best"): ("cnn", -0.05, -0.09, -0.01),
+           ("I", "giwt_best_planner"): ("cnn_planner", 0.02, -0.01, 0.05),
+           ("II", "giwt_best"): ("cnn", 0.01, -0.02, 0.04)}
+    cols = ["own_view", "apl_red_vs_own", "apl_red_vs_own_lo", "apl_red_vs_own_hi"]
+    extra = [own.get((t, p), ("", nan, nan, nan)) for t, p in zip(table2.task, table2.policy,
+                                                                 strict=True)]
+    return pd.concat([table2, pd.DataFrame(extra, columns=cols)], axis=1)
+
+
+def test_fusion_in_rollouts_pairs_each_giwt_policy_with_its_cnn():
+    text = fusion_rollout_sentence(_with_own_view(_table2()))
+    task1, task2 = text.split("Task II:")
+    assert "GIWT (best on val) against CNN $-$5.0\\% [$-$9.0\\%, $-$1.0\\%] (worse)" in task1
+    assert ("GIWT (best on val), planner key points against CNN, planner key points "
+            "+2.0\\% [$-$1.0\\%, +5.0\\%] (indistinguishable)") in task1
+    assert "+1.0\\% [$-$2.0\\%, +4.0\\%] (indistinguishable)" in task2
+    assert text in fusion_verdict(_paired(), _with_own_view(_table2()))
+    assert fusion_rollout_sentence(_table2()) == ""  # a CSV written before the column
 
 
 def test_paragraphs_from_csv_files(tmp_path):

@@ -3,7 +3,9 @@
 Table II pairs every policy with turn-left on the same evaluation maps: the relative APL
 reduction and the share of the turn-left to A* gap closed come with paired bootstrap
 intervals over maps (:mod:`giwt.report.stats`). Beside the rollout key-point agreement it
-shows the offline test accuracy of the checkpoint that rolled out.
+shows the offline test accuracy of the checkpoint that rolled out. Its CSV also pairs each
+graph model with the CNN trained on the same labels (the paper's claim in rollouts: does
+fusing the teammates' maps shorten paths against the robot's own view?).
 """
 
 from __future__ import annotations
@@ -28,9 +30,24 @@ from giwt.utils import write_text
 REFERENCE = "left"
 #: The oracle whose APL bounds the gap that a policy can close.
 ORACLE = "astar"
+#: The own-view model: each graph model is paired with this model's policy on its labels.
+OWN_VIEW = "cnn"
 #: Columns of :func:`paired_apl_metrics`.
 PAIRED_COLUMNS = ("task", "policy", "paired_robots", "apl_red", "apl_red_lo", "apl_red_hi",
-                  "gap_closed", "gap_closed_lo", "gap_closed_hi")
+                  "gap_closed", "gap_closed_lo", "gap_closed_hi", "own_view",
+                  "apl_red_vs_own", "apl_red_vs_own_lo", "apl_red_vs_own_hi")
+
+
+def own_view_policy(name: str) -> str | None:
+    """The CNN policy trained on the same labels as model policy ``name``.
+
+    That is ``cnn``, ``cnn_planner`` or ``cnn_dagger``; None for CNN itself and for the
+    rules and the oracle.
+    """
+    p = registry_policy(name)
+    if p.kind != "model" or p.model == OWN_VIEW:
+        return None
+    return OWN_VIEW if p.source == "snapshot" else f"{OWN_VIEW}_{p.source}"
 
 
 def _by_scene(g: pd.DataFrame, robots: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -51,13 +68,14 @@ def _by_scene(g: pd.DataFrame, robots: int) -> tuple[np.ndarray, np.ndarray, np.
     return g.scene.to_numpy(), sizes, lengths
 
 
-def _check_pairing(task: str, policy: str, mine: tuple, ref: tuple) -> None:
-    """Refuse a policy whose maps (or robots per map) differ from turn-left's."""
+def _check_pairing(task: str, policy: str, mine: tuple, ref: tuple,
+                   ref_name: str = REFERENCE) -> None:
+    """Refuse a policy whose maps (or robots per map) differ from its reference's."""
     if np.array_equal(mine[0], ref[0]) and np.array_equal(mine[1], ref[1]):
         return
     unshared = sorted(set(mine[0].tolist()) ^ set(ref[0].tolist()))
-    what = (f"scenes {unshared} are not shared with {REFERENCE}" if unshared else
-            f"a scene is repeated or has a different number of robots than with {REFERENCE}")
+    what = (f"scenes {unshared} are not shared with {ref_name}" if unshared else
+            f"a scene is repeated or has a different number of robots than with {ref_name}")
     raise ValueError(f"paired_apl_metrics: task {task}, policy {policy}: {what}; every "
                      "policy must roll out on the same maps")
 
@@ -74,9 +92,11 @@ def _solved_by_all(*arrays: np.ndarray) -> np.ndarray:
     return np.logical_and.reduce([np.isfinite(a) for a in arrays])
 
 
-def _paired_row(per: Mapping[str, tuple], policy: str, n_boot: int, seed: int) -> dict:
+def _paired_row(task: str, per: Mapping[str, tuple], policy: str, n_boot: int,
+                seed: int) -> dict:
     """Paired APL reduction and gap closed of one policy in one task (NaN if undefined)."""
-    out = {"paired_robots": 0, **_columns("apl_red", None), **_columns("gap_closed", None)}
+    out = {"paired_robots": 0, **_columns("apl_red", None), **_columns("gap_closed", None),
+           **_own_view_columns(task, per, policy, n_boot, seed)}
     if REFERENCE not in per:
         return out
     mine, left = per[policy][2], per[REFERENCE][2]
@@ -95,11 +115,29 @@ def _paired_row(per: Mapping[str, tuple], policy: str, n_boot: int, seed: int) -
     return out
 
 
+def _own_view_columns(task: str, per: Mapping[str, tuple], policy: str, n_boot: int,
+                      seed: int) -> dict:
+    """APL reduction of a graph model against the CNN on the same labels, paired by map.
+
+    :func:`own_view_policy` names that CNN; NaN without it or a robot both brought home.
+    """
+    own = own_view_policy(policy) if policy in policy_names() else None
+    out = {"own_view": own if own in per else "", **_columns("apl_red_vs_own", None)}
+    if own in per:
+        _check_pairing(task, policy, per[policy], per[own], own)
+        mine, base = per[policy][2], per[own][2]
+        if _solved_by_all(mine, base).any():
+            out.update(_columns("apl_red_vs_own", apl_reduction_interval(
+                mine, base, n_boot=n_boot, seed=seed)))
+    return out
+
+
 def paired_apl_metrics(df: pd.DataFrame, n_boot: int, seed: int) -> pd.DataFrame:
     """Per task and policy, APL reduction vs turn-left and left-to-A* gap closed, by map.
 
     Every policy but turn-left gets a row (issue 10), with paired bootstrap intervals
-    that resample the maps.
+    that resample the maps. A graph model's row also has its APL reduction against the
+    CNN on the same labels (``own_view``, ``apl_red_vs_own``; see :func:`own_view_policy`).
 
     Each policy's episodes become a (maps, robots) array of ``moving_lengths``, NaN for a
     robot that did not arrive, so APL is taken over the robots both policies (all three for
@@ -121,7 +159,7 @@ def paired_apl_metrics(df: pd.DataFrame, n_boot: int, seed: int) -> pd.DataFrame
         per = {p: _by_scene(g, robots) for p, g in sub.groupby("policy", sort=False)}
         for policy in per if REFERENCE in per else ():
             _check_pairing(task, policy, per[policy], per[REFERENCE])
-        rows += [{"task": task, "policy": p, **_paired_row(per, p, n_boot, seed)}
+        rows += [{"task": task, "policy": p, **_paired_row(task, per, p, n_boot, seed)}
                  for p in per if p != REFERENCE]
     return pd.DataFrame(rows, columns=list(PAIRED_COLUMNS))
 

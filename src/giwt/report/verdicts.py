@@ -2,7 +2,8 @@
 
 Every sentence is generated from the CSVs the tables are drawn from, so the text can never
 disagree with them: a difference counts as shown only when its 95 % interval excludes 0.
-1. Does neighbour fusion (GIWT) beat the robot's own view (CNN), dataset by dataset?
+1. Does neighbour fusion (GIWT) beat the robot's own view (CNN), dataset by dataset (and,
+   in rollouts, in path length against the CNN trained on the same labels)?
 2. Does training on the planner's own key points (and DAgger) close the gap between offline
    test accuracy and key-point agreement in rollouts?
 3. How much of the turn-left to A* path-length gap does the best policy close?
@@ -26,6 +27,8 @@ GAP_TARGET = 0.75
 PAPER_GAP = {"I": 0.62, "II": 0.70}
 #: The GIWT rows the fusion verdict is about.
 FUSION_MODELS = ("giwt", "giwt_best")
+#: Table II's CSV columns of a GIWT policy's APL reduction against its own-view CNN.
+_OWN_VIEW_COLUMNS = ("apl_red_vs_own", "apl_red_vs_own_lo", "apl_red_vs_own_hi")
 
 
 def _num(value: float, fmt: str) -> str:
@@ -46,8 +49,11 @@ def _sign(lo: float, hi: float) -> str:
     return "indistinguishable"
 
 
-def fusion_verdict(paired: pd.DataFrame) -> str:
-    """Question 1 from ``table1_paired.csv``: each GIWT row minus CNN, per dataset."""
+def fusion_verdict(paired: pd.DataFrame, table2: pd.DataFrame | None = None) -> str:
+    """Question 1 from ``table1_paired.csv``: each GIWT row minus CNN, per dataset.
+
+    With ``table2_rollouts.csv`` it adds each GIWT policy's APL against its own-view CNN.
+    """
     label = labels()
     parts = []
     for model in FUSION_MODELS:
@@ -74,7 +80,34 @@ def fusion_verdict(paired: pd.DataFrame) -> str:
     head = ("\\textbf{Does fusing teammates' perception beat the robot's own view?} " +
             ("On some datasets, yes. " if shown else
              "Not on any dataset at this profile's power. "))
-    return head + " ".join(parts)
+    rollouts = fusion_rollout_sentence(table2) if table2 is not None else ""
+    return head + " ".join(parts) + (f" {rollouts}" if rollouts else "")
+
+
+def fusion_rollout_sentence(table2: pd.DataFrame) -> str:
+    """Each GIWT policy's APL reduction against the CNN on the same labels, paired by map.
+
+    Read from ``apl_red_vs_own`` of ``table2_rollouts.csv``; empty when no such pair was
+    rolled out (or the CSV predates the column).
+    """
+    if "apl_red_vs_own" not in table2:
+        return ""
+    label = labels()
+    rows = table2[table2.policy.map(lambda p: p in label and policy(p).model in FUSION_MODELS)
+                  & table2.apl_red_vs_own.notna()]
+    parts = []
+    for task in ("I", "II"):
+        cells = [f"{label[r.policy]} against {label[r.own_view]} "
+                 f"{_interval(r._asdict(), *_OWN_VIEW_COLUMNS, '+.1%')}"
+                 f" ({_sign(r.apl_red_vs_own_lo, r.apl_red_vs_own_hi)})"
+                 for r in rows[rows.task == task].itertuples()]
+        if cells:
+            parts.append(f"Task {task}: " + "; ".join(cells) + ".")
+    if not parts:
+        return ""
+    return ("In rollouts, the relative APL reduction of each GIWT policy against the CNN "
+            "trained on the same labels, paired by map (positive: fusion shortens the "
+            "paths): " + " ".join(parts)).replace("%", "\\%")
 
 
 def agreement_verdict(table2: pd.DataFrame) -> str:
@@ -146,5 +179,5 @@ def verdict_paragraphs(paired_csv: str | os.PathLike, table2_csv: str | os.PathL
     """The three verdicts as LaTeX paragraphs, from the two tables' CSVs."""
     paired = pd.read_csv(Path(paired_csv))
     table2 = pd.read_csv(Path(table2_csv))
-    return [fusion_verdict(paired), agreement_verdict(table2), gap_verdict(table2)]
+    return [fusion_verdict(paired, table2), agreement_verdict(table2), gap_verdict(table2)]
 
