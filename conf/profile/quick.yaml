@@ -18,9 +18,10 @@ trainer:
 model:
   encoder_channels: [4, 8, 16]
 eval:
-  # Task I scores one robot a map, Task II all 15: at 60 maps each, Task I's paired APL
-  # intervals spanned hundreds of percent (2026-12-17), so Task I runs the paper's 500.
-  maps_per_task: {I: 500, II: 60}
+  # The paper's 500 maps per task. Task I scores one robot a map: at 60 maps its paired APL
+  # intervals spanned hundreds of percent (2026-12-17). Task II's gap-closed intervals were
+  # +-19 points at 60 maps and +-5 at 500 (2026-12-18), enough to place the 75 % target.
+  maps_per_task: {I: 500, II: 500}
   shards: 2
   policies: [left, right, random, cnn, sage, gat, giwt, giwt_best, cnn_planner,
              giwt_best_planner, giwt_best_dagger, astar]
