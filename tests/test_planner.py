@@ -389,6 +389,22 @@ class TestModelPolicy:
         with pytest.raises(PolicyError, match="'cnn'.*'giwt'"):
             run_episode(scene, "giwt", checkpoint=checkpoints["cnn"], cfg=cfg)
 
+    @pytest.mark.parametrize("threads", [1, 2])
+    def test_runs_on_trainer_threads(self, cfg, checkpoints, threads):
+        """On the CPU the policy's model runs on trainer.threads torch threads, as in
+        training: more only spin against the other job of a parallel rollout."""
+        import torch
+
+        before = torch.get_num_threads()
+        try:
+            torch.set_num_threads(3)
+            cfg.trainer.threads = threads
+            cfg.trainer.device = "cpu"
+            make_policy("giwt", checkpoint=checkpoints["giwt"], cfg=cfg)
+            assert torch.get_num_threads() == threads
+        finally:
+            torch.set_num_threads(before)
+
     def test_batch_equals_single_and_model(self, cfg, checkpoints):
         """decide_many over several robots equals one call each and the model's argmax."""
         import torch

@@ -29,6 +29,7 @@ from giwt.sensing import (
     to_frame,
 )
 from giwt.sensing.lidar.bullet import RAY_BATCH_CAP
+from giwt.sensing.raycast import StaticGeometry, prepared_geometry
 from giwt.world import Box, Cylinder, Scene, generate_scene
 
 #: Tolerance [m] on exact geometry. The fast caster is exact. Bullet is exact on box faces
@@ -368,6 +369,46 @@ class TestCommNeighbours:
                 assert line_of_sight(geometry, pos[i], pos[j])
             loose = comm_neighbours(pos, geometry, r_com, require_los=False)
             np.testing.assert_array_equal(loose, (d < r_com) & ~np.eye(len(pos), dtype=bool))
+
+    @pytest.mark.parametrize("seed", [1, 2])
+    def test_is_distance_and_los_matrix(self, seed):
+        """The compiled graph equals its definition, r_ij < r_com and los_matrix within
+        r_com, on random points (some inside obstacles), for a plain and a static geometry."""
+        scene = generate_scene("B", "II", seed, default_cfg())
+        geometry = scene.geometry(wall_thickness=WALLS)
+        rng = np.random.default_rng(seed)
+        pos = rng.uniform(0.0, scene.size[0], size=(40, 2))
+        off = ~np.eye(len(pos), dtype=bool)
+        d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+        for r_com in (1.0, 2.5, 6.0):
+            want = (d < r_com) & los_matrix(geometry, pos, max_range=r_com) & off
+            for geo in (geometry, StaticGeometry(*geometry)):
+                np.testing.assert_array_equal(comm_neighbours(pos, geo, r_com), want)
+                np.testing.assert_array_equal(
+                    comm_neighbours(pos, geo, r_com, require_los=False), (d < r_com) & off)
+
+
+class TestStaticGeometry:
+    """A static scene's geometry prepared once: the same casts, read-only arrays."""
+
+    def test_same_casts_and_read_only(self):
+        scene = generate_scene("C", "II", 3, default_cfg())
+        plain = scene.geometry(wall_thickness=WALLS)
+        static = StaticGeometry(*plain)
+        boxes, circles = static
+        np.testing.assert_array_equal(boxes, plain[0])
+        np.testing.assert_array_equal(circles, plain[1])
+        for a in (*static, *prepared_geometry(static)):
+            assert not a.flags.writeable
+        for got, want in zip(prepared_geometry(static), prepared_geometry(plain), strict=True):
+            np.testing.assert_array_equal(got, want)
+        rng = np.random.default_rng(0)
+        origins = rng.uniform(1.0, 19.0, size=(200, 2))
+        angles = rng.uniform(-math.pi, math.pi, size=200)
+        np.testing.assert_array_equal(cast_rays(static, origins, angles, 2.5),
+                                      cast_rays(plain, origins, angles, 2.5))
+        np.testing.assert_array_equal(los_matrix(static, origins[:30]),
+                                      los_matrix(plain, origins[:30]))
 
 
 class TestGoalObservation:

@@ -41,6 +41,40 @@ class TestKinematics:
         v, _ = sim.apply_limits(np.array([0.0, 9.0]), np.zeros(2))
         np.testing.assert_allclose(v, [0.45, 0.5])
 
+    def test_limits_are_np_clip(self, cfg):
+        """The compiled limits give what the ``np.clip`` chain gives, at ties, zeros and
+        NaN too."""
+        sim = MultiRobotSim(open_scene(*(robot((2 + k, 5), (2 + k, 9)) for k in range(8))),
+                            cfg)
+        dv = sim.a_max * sim.dt
+        sim.speeds = np.array([0.0, 0.0, 0.5, 0.5, 0.2, 0.3, 0.1, 0.4])
+        v_cmd = np.array([-0.0, 0.0, 0.5 - dv, np.nan, 0.25, -3.0, 0.1 + dv, 9.0])
+        w_cmd = np.array([-0.0, sim.w_max, -sim.w_max, np.nan, 0.3, -7.0, 7.0, 0.0])
+        v, w = sim.apply_limits(v_cmd, w_cmd)
+        v_ref = np.clip(np.clip(v_cmd, sim.speeds - dv, sim.speeds + dv), 0.0, sim.v_max)
+        w_ref = np.clip(w_cmd, -sim.w_max, sim.w_max)
+        np.testing.assert_array_equal(v, v_ref)  # NaN where NaN; a tie may differ in the
+        np.testing.assert_array_equal(w, w_ref)  # sign of a zero (numpy's own paths do)
+        v1, w1 = sim.apply_limits(0.3, -0.2)  # a scalar command holds for every robot
+        v8, w8 = sim.apply_limits(np.full(8, 0.3), np.full(8, -0.2))
+        assert v1.tobytes() == v8.tobytes() and w1.tobytes() == w8.tobytes()
+
+    def test_step_is_limits_then_arcs(self, cfg):
+        """One step: the limited commands, the exact arcs over dt and the odometer, bit for
+        bit as the separate steps give them; new speed arrays each step."""
+        sim = MultiRobotSim(open_scene(robot((5, 5), (9, 5)), robot((5, 8), (9, 9))), cfg)
+        sim.speeds = np.array([0.3, 0.45])
+        held = sim.speeds
+        v_cmd, w_cmd = np.array([0.5, 0.1]), np.array([0.4, -2.0])
+        v, w = sim.apply_limits(v_cmd, w_cmd)
+        poses, odometer = sim.poses.copy(), sim.odometer.copy()
+        integrate_unicycle(poses, v, w, sim.dt)
+        sim.step(v_cmd, w_cmd)
+        assert sim.poses.tobytes() == poses.tobytes()
+        assert sim.odometer.tobytes() == (odometer + v * sim.dt).tobytes()
+        assert sim.speeds.tobytes() == v.tobytes() and sim.turn_rates.tobytes() == w.tobytes()
+        np.testing.assert_array_equal(held, [0.3, 0.45])
+
     def test_exact_arcs(self):
         """A quarter turn at v = 0.5, w = 1 ends on the circle of radius 0.5; a full
         turn comes back to the start; w = 0 is a straight line."""

@@ -8,7 +8,7 @@ precision: bf16            # fp32|bf16 autocast of training steps; bf16 falls ba
                            # where the CPU/GPU lacks it; evaluation always runs fp32
 channels_last: true        # encoder convolutions in the channels-last layout (faster in oneDNN/cuDNN)
 cuda_batch_size: null      # graphs per batch on a GPU; null = data.batch_size
-threads: 1                 # torch intra-op threads on CPU
+threads: 1                 # torch intra-op threads on CPU, in training and in the rollouts' model
 batching: nodes            # nodes: training batches of a fixed node count (batch_size x mean nodes
                            # per graph), so activation buffers keep one size and the CPU heap stays
                            # bounded (issue 9); graphs: batch_size graphs a batch (node count varies)

@@ -212,6 +212,8 @@ class ModelTurn(TurnPolicy):
     """
 
     def __init__(self, name: str, checkpoint, cfg) -> None:
+        import torch
+
         from giwt.train.checkpoint import CheckpointError, load_checkpoint
         from giwt.train.runtime import resolve_device
 
@@ -225,6 +227,10 @@ class ModelTurn(TurnPolicy):
         except CheckpointError as err:
             raise PolicyError(f"policy {name!r}: {err}") from err
         self.device = resolve_device(cfg)  # the rollout runs the model where training did
+        if self.device.type == "cpu":
+            # and on as many threads: a decision is a batch of at most a team's graphs, where
+            # more threads than trainer.threads (1) only spin against a parallel job
+            torch.set_num_threads(int(cfg.trainer.threads))
         self.model.to(self.device)
         for key in ("r_fov", "map_size"):
             want = self.model_cfg.get(key)

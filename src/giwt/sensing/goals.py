@@ -8,9 +8,12 @@ every tick; :func:`goal_observation` is one robot's.
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from giwt.sensing.raycast import cast_rays
+import numpy as np
+from numba import njit
+
+from giwt.sensing.raycast import cull_shapes, first_hit, prepared_geometry
 
 
 def goals_in_view(positions: np.ndarray, goals: np.ndarray, geometry, r_fov: float
@@ -26,16 +29,29 @@ def goals_in_view(positions: np.ndarray, goals: np.ndarray, geometry, r_fov: flo
     Returns:
         (bearing (N,) [rad] in the world frame, distance (N,) [m], NaN when not in view).
     """
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
     dx, dy = goals[:, 0] - positions[:, 0], goals[:, 1] - positions[:, 1]
     world = np.arctan2(dy, dx)
     dist = np.hypot(dx, dy)
-    seen = np.full(len(dist), np.nan)
-    near = np.flatnonzero(dist <= r_fov)
-    if near.size:
-        hit = cast_rays(geometry, positions[near], world[near], r_fov)
-        ok = hit >= dist[near]
-        seen[near[ok]] = dist[near[ok]]
+    seen = np.empty(len(dist))
+    boxes, circles = prepared_geometry(geometry)
+    _seen_kernel(positions, world, dist, boxes, circles, float(r_fov), seen)
     return world, seen
+
+
+@njit(cache=True)
+def _seen_kernel(positions, world, dist, boxes, circles, r_fov, seen):  # pragma: no cover
+    """seen[i] = dist[i] when the goal is within r_fov and the ray toward it reaches it
+    (the cast of :func:`giwt.sensing.cast_rays`), else NaN."""
+    bl = np.empty((boxes.shape[0], 6))
+    cl = np.empty((circles.shape[0], 3))
+    for i in range(positions.shape[0]):
+        seen[i] = np.nan
+        if dist[i] <= r_fov:
+            m, k = cull_shapes(positions[i, 0], positions[i, 1], boxes, circles, r_fov, bl, cl)
+            if first_hit(math.cos(world[i]), math.sin(world[i]), bl, m, cl, k,
+                         r_fov) >= dist[i]:
+                seen[i] = dist[i]
 
 
 def observe_goals(poses: np.ndarray, goals: np.ndarray, geometry, r_fov: float

@@ -10,8 +10,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
-from giwt.sensing.raycast import los_matrix
+from giwt.sensing.raycast import _blocked, prepared_geometry
 
 #: Cells per side of the neighbour position grid over [-r_fov, r_fov]^2 (SPEC 4).
 GRID_CELLS = 7
@@ -30,13 +31,38 @@ def comm_neighbours(positions: np.ndarray, geometry, r_com: float,
     Returns:
         (N, N) bool adjacency, symmetric, diagonal False.
     """
-    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
-    d = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=-1)
-    adj = d < r_com
-    if require_los:  # SPEC D5
-        adj &= los_matrix(geometry, positions, max_range=r_com)
-    np.fill_diagonal(adj, False)
+    positions = np.ascontiguousarray(np.asarray(positions, dtype=np.float64).reshape(-1, 2))
+    boxes, circles = prepared_geometry(geometry)
+    adj = np.zeros((positions.shape[0], positions.shape[0]), dtype=np.bool_)
+    _comm_kernel(positions, boxes, circles, float(r_com), bool(require_los), adj)
     return adj
+
+
+@njit(cache=True)
+def _comm_kernel(positions, boxes, circles, r_com, require_los, out):  # pragma: no cover
+    """Fill the symmetric (N, N) adjacency of :func:`comm_neighbours` (diagonal False).
+
+    A pair is linked when its distance sqrt(dx^2 + dy^2) < r_com and, with ``require_los``,
+    its squared distance is within r_com^2 and the segment is not blocked (the tests of
+    :func:`giwt.sensing.raycast.los_matrix`, in the same floating-point order).
+    """
+    bl = np.empty((boxes.shape[0], 6))
+    cl = np.empty((circles.shape[0], 3))
+    n = positions.shape[0]
+    r2 = r_com * r_com
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = positions[j, 0] - positions[i, 0]
+            dy = positions[j, 1] - positions[i, 1]
+            s = dx * dx + dy * dy
+            if not math.sqrt(s) < r_com:
+                continue
+            if require_los and (s > r2 or _blocked(positions[i, 0], positions[i, 1],
+                                                   positions[j, 0], positions[j, 1], boxes,
+                                                   circles, bl, cl)):
+                continue
+            out[i, j] = True
+            out[j, i] = True
 
 
 def to_frame(points: np.ndarray, origin, frame_yaw: float) -> np.ndarray:

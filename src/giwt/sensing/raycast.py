@@ -197,11 +197,38 @@ def _los_kernel(positions, boxes, circles, max_range, out):  # pragma: no cover 
             out[j, i] = ok
 
 
-def prepared_geometry(geometry) -> tuple[np.ndarray, np.ndarray]:
-    """(boxes, circles) -> (prepared boxes (B, 6), contiguous circles (C, 3)) for the kernels."""
+def _prepare(geometry) -> tuple[np.ndarray, np.ndarray]:
     boxes, circles = geometry
     circles = np.ascontiguousarray(np.asarray(circles, dtype=np.float64).reshape(-1, 3))
     return prepare_boxes(boxes), circles
+
+
+class StaticGeometry(tuple):
+    """A static scene's (boxes (B, 5), circles (C, 3)), read-only, with the kernels' form
+    computed once: a rollout casts against the same obstacles every tick.
+
+    It is the plain geometry tuple to every caller (``boxes, circles = geometry``);
+    :func:`prepared_geometry` returns the stored form instead of redoing it.
+    """
+
+    def __new__(cls, boxes: np.ndarray, circles: np.ndarray) -> StaticGeometry:
+        boxes = np.array(boxes, dtype=np.float64).reshape(-1, 5)
+        circles = np.array(circles, dtype=np.float64).reshape(-1, 3)
+        for a in (boxes, circles):
+            a.setflags(write=False)
+        self = super().__new__(cls, (boxes, circles))
+        self.prepared = _prepare(self)
+        for a in self.prepared:
+            a.setflags(write=False)
+        return self
+
+
+def prepared_geometry(geometry) -> tuple[np.ndarray, np.ndarray]:
+    """(boxes, circles) -> (prepared boxes (B, 6), contiguous circles (C, 3)) for the kernels
+    (computed once for a :class:`StaticGeometry`)."""
+    if isinstance(geometry, StaticGeometry):
+        return geometry.prepared
+    return _prepare(geometry)
 
 
 def cast_rays(geometry, origins: np.ndarray, angles: np.ndarray,

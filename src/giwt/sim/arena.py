@@ -86,7 +86,7 @@ def run_arena(cfg: DictConfig, policy: str, scenes_dir: str | Path,
 
 
 @reads("planner", "sim", "sensor", "comm", "robot", "world", "expert", "task",
-       "arena.scene", "eval.trajectories", "trainer.device")
+       "arena.scene", "eval.trajectories", "trainer.device", "trainer.threads")
 def run_arena_tracked(cfg: DictConfig, policy: str, scenes_dir: str | Path,
                       episodes_path: str | Path, trajectories_path: str | Path,
                       checkpoint: str | None = None) -> dict:

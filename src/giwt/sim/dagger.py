@@ -43,7 +43,8 @@ log = logging.getLogger(__name__)
 #: Config values :func:`dagger_round` reads (its rule's digest, SPEC D13); the model comes
 #: with the checkpoint, the maps and splits with the previous round's manifests.
 DAGGER_SECTIONS = ("world", "robot", "task", "sensor", "comm", "expert", "planner", "sim",
-                   "data.planner_episodes", "data.pools", "data.catalog", "data.dagger_rounds")
+                   "data.planner_episodes", "data.pools", "data.catalog", "data.dagger_rounds",
+                   "trainer.device", "trainer.threads")  # the policy's model (ModelTurn)
 
 
 class DaggerError(RuntimeError):

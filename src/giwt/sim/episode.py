@@ -286,13 +286,14 @@ def run_episode(scene, policy: str | TurnPolicy = "right", moving: str = "observ
 
         v, w = planner.step(scans, lidar.angle_min, lidar.angle_increment, bearing, dist,
                             poses, sim.speeds, team, active, decide)
-        trace.append(_trace_codes(planner, active))
         done = planner.finished
+        trace.append(_trace_codes(planner, active, done))
         finish_time[done & np.isnan(finish_time)] = t_now
         if done[active].all():
             break
+        v, w = np.where(active, v, 0.0), np.where(active, w, 0.0)
         for _ in range(per_tick):
-            sim.step(np.where(active, v, 0.0), np.where(active, w, 0.0))
+            sim.step(v, w)
         traj.append(sim.poses.copy())
         tick += 1
 
@@ -317,11 +318,13 @@ def run_episode(scene, policy: str | TurnPolicy = "right", moving: str = "observ
                          dt=tick_dt, wall_time=wall, collision_events=list(sim.events))
 
 
-def _trace_codes(planner: DHBugPlanner, active: np.ndarray) -> np.ndarray:
-    """(N,) trace codes: the mode, 9 (W) while waiting, 10 (I) for a robot standing still."""
+def _trace_codes(planner: DHBugPlanner, active: np.ndarray,
+                 done: np.ndarray | None = None) -> np.ndarray:
+    """(N,) trace codes: the mode, 9 (W) while waiting, 10 (I) for a robot standing still
+    (``done``: ``planner.finished`` when already at hand)."""
     st = planner.state
     code = st.mode.copy()
-    code[st.waiting & ~planner.finished] = 9
+    code[st.waiting & ~(planner.finished if done is None else done)] = 9
     code[~active] = 10
     return code
 

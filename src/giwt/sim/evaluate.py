@@ -187,7 +187,7 @@ def policy_metrics(df: pd.DataFrame, n_boot: int = 1000, seed: int = 0) -> pd.Da
 # every decision is labelled through the expert (expert.label_dist, world.resolution);
 # policies, bootstrap and table sizes are not read by an episode
 @reads("planner", "sim", "sensor", "comm", "robot", "world", "expert", "trainer.device",
-       "eval.shards", "eval.trajectories")
+       "trainer.threads", "eval.shards", "eval.trajectories")
 def run_shard_tracked(cfg: DictConfig, task: str, policy: str, shard: int,
                       scenes_dir: str | Path, episodes_path: str | Path,
                       trajectories_path: str | Path, checkpoint: str | None = None) -> dict:

@@ -19,6 +19,8 @@ import math
 import numpy as np
 from numba import njit
 
+from giwt.sensing.raycast import StaticGeometry
+
 
 @njit(cache=True)
 def clearances(points, boxes, circles):  # pragma: no cover - compiled
@@ -60,6 +62,52 @@ def integrate_unicycle(poses, v, w, dt):  # pragma: no cover - compiled
         if th < -math.pi or th >= math.pi:  # wrap only when needed: a still robot stays bit-exact
             th = (th + math.pi) % (2.0 * math.pi) - math.pi
         poses[i, 2] = th
+
+
+@njit(cache=True)
+def stale_rows(scanned, poses, stale):  # pragma: no cover - compiled
+    """Mark the rows of ``poses`` that differ from ``scanned`` (NaN never matches) and
+    return their count."""
+    count = 0
+    for i in range(poses.shape[0]):
+        stale[i] = False
+        for c in range(poses.shape[1]):
+            if not scanned[i, c] == poses[i, c]:
+                stale[i] = True
+        count += stale[i]
+    return count
+
+
+@njit(cache=True)
+def _clip(x, lo, hi):  # pragma: no cover - compiled
+    """``np.clip`` of one float: NaN stays NaN, a tie gives the bound."""
+    if not math.isnan(x):
+        x = x if x > lo else lo
+    if not math.isnan(x):
+        x = x if x < hi else hi
+    return x
+
+
+@njit(cache=True)
+def limit_commands(speeds, v_cmd, w_cmd, a_max, v_max, w_max, dt, v,
+                   w):  # pragma: no cover - compiled
+    """Fill (v, w) with the commands under the limits: |v - speed| <= a_max dt, then
+    0 <= v <= v_max, and |w| <= w_max (each an ``np.clip``)."""
+    dv = a_max * dt
+    for i in range(speeds.shape[0]):
+        v[i] = _clip(_clip(v_cmd[i], speeds[i] - dv, speeds[i] + dv), 0.0, v_max)
+        w[i] = _clip(w_cmd[i], -w_max, w_max)
+
+
+@njit(cache=True)
+def advance(poses, speeds, v_cmd, w_cmd, a_max, v_max, w_max, dt, v, w,
+            odometer):  # pragma: no cover - compiled
+    """One step of :meth:`MultiRobotSim.step` before the collision check: the limits into
+    (v, w), the exact arcs into ``poses`` and the path lengths into ``odometer``."""
+    limit_commands(speeds, v_cmd, w_cmd, a_max, v_max, w_max, dt, v, w)
+    integrate_unicycle(poses, v, w, dt)
+    for i in range(poses.shape[0]):
+        odometer[i] += v[i] * dt
 
 
 @njit(cache=True)
@@ -114,8 +162,8 @@ class MultiRobotSim:
         self.radius = float(r.radius)  # [m]
         self.v_max, self.w_max, self.a_max = float(r.v_max), float(r.w_max), float(r.a_max)
         self.dt = float(cfg.sim.dt)  # [s]
-        boxes, circles = scene.geometry(wall_thickness=float(cfg.world.wall_thickness))
-        self.geometry = (np.ascontiguousarray(boxes), np.ascontiguousarray(circles))
+        self.geometry = StaticGeometry(*scene.geometry(
+            wall_thickness=float(cfg.world.wall_thickness)))
         self.lidar = lidar if lidar is not None else lidar_from_cfg(scene, cfg)
         self.poses = np.array([[*rb.start, rb.yaw] for rb in scene.robots],
                               dtype=np.float64).reshape(self.n, 3)
@@ -136,31 +184,41 @@ class MultiRobotSim:
     # ------------------------------------------------------------------ sensing
     def scan(self) -> np.ndarray:
         """(N, beams) scans at the current poses; unmoved robots keep their last scan."""
-        stale = ~np.all(self._scan_poses == self.poses, axis=1)
+        stale = np.empty(self.n, dtype=np.bool_)
+        moved = stale_rows(self._scan_poses, self.poses, stale)
         if self._scans is None:
             self._scans = self.lidar.scan_many(self.poses)
-        elif stale.any():
+        elif moved:
             self._scans[stale] = self.lidar.scan_many(self.poses[stale])
-        self._scan_poses[stale] = self.poses[stale]
+        if moved:
+            self._scan_poses[stale] = self.poses[stale]
         return self._scans
 
     # ------------------------------------------------------------------ motion
     def apply_limits(self, v_cmd: np.ndarray, w_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Commands clipped to the robot limits: v in [0, v_max], |dv| <= a_max dt, |w| <= w_max."""
-        dv = self.a_max * self.dt
-        v = np.clip(np.asarray(v_cmd, dtype=np.float64), self.speeds - dv, self.speeds + dv)
-        v = np.clip(v, 0.0, self.v_max)
-        w = np.clip(np.asarray(w_cmd, dtype=np.float64), -self.w_max, self.w_max)
+        v, w = np.empty(self.n), np.empty(self.n)
+        limit_commands(np.ascontiguousarray(self.speeds, dtype=np.float64),
+                       self._per_robot(v_cmd), self._per_robot(w_cmd), self.a_max, self.v_max,
+                       self.w_max, self.dt, v, w)
         return v, w
 
     def step(self, v_cmd: np.ndarray, w_cmd: np.ndarray) -> int:
         """Advance dt under the commands; returns the number of new collision events."""
-        v, w = self.apply_limits(v_cmd, w_cmd)
-        integrate_unicycle(self.poses, v, w, self.dt)
+        v_cmd, w_cmd = self._per_robot(v_cmd), self._per_robot(w_cmd)
+        v, w = np.empty(self.n), np.empty(self.n)  # new arrays: callers may hold the old
+        advance(self.poses, np.ascontiguousarray(self.speeds, dtype=np.float64), v_cmd, w_cmd,
+                self.a_max, self.v_max, self.w_max, self.dt, v, w, self.odometer)
         self.speeds, self.turn_rates = v, w
-        self.odometer += v * self.dt  # arc length [m]
         self.time += self.dt
         return self.check_collisions()
+
+    def _per_robot(self, command) -> np.ndarray:
+        """A command as a contiguous float64 (N,) array (a scalar is broadcast)."""
+        c = np.asarray(command, dtype=np.float64)
+        if c.shape != (self.n,):
+            c = np.broadcast_to(c, (self.n,))
+        return np.ascontiguousarray(c)
 
     # ------------------------------------------------------------------ checks
     def clearances(self) -> np.ndarray:
