@@ -270,6 +270,25 @@ class TestModes:
                     np.zeros((1, 3)), np.zeros(1), decide=lambda idx: [0])
 
 
+class TestBroadcastStates:
+    """What each robot broadcasts (0 moving, 1 waiting, 2 static), on hand-set states."""
+
+    def test_rules(self, cfg):
+        from giwt.planner.kernels import MODE_B, MODE_E, REACHED, UNREACHABLE
+
+        planner = DHBugPlanner(6, cfg)
+        st = planner.state
+        st.mode[:] = [MODE_B, MODE_B, MODE_E, REACHED, UNREACHABLE, MODE_B]
+        st.waiting[:] = [False, True, False, True, False, False]
+        planner._out.v[:] = [0.3, 0.3, 0.0, 0.0, 0.0, 0.0]
+        speeds = np.array([0.2, 0.2, 0.0, 0.0, 0.0, 0.1])
+        # moving; waiting; told to stand and stopped; reached; unreachable; still slowing
+        assert planner.broadcast_states().tolist() == [0, 1, 0, 2, 2, 0]
+        assert planner.broadcast_states(speeds=speeds).tolist() == [0, 1, 1, 2, 2, 0]
+        active = np.array([True, True, True, True, True, False])
+        assert planner.broadcast_states(active, speeds).tolist() == [0, 1, 1, 2, 2, 2]
+
+
 class TestArrival:
     """Hand-built hard scenes: every reachable goal is reached; a sealed one is reported."""
 

@@ -223,6 +223,13 @@ class TestPolicyIntervals:
             lo, hi = np.percentile(vals, [2.5, 97.5])
             assert (got[f"{key}_lo"], got[f"{key}_hi"]) == (pytest.approx(lo), pytest.approx(hi))
         assert got.acc_lo < got.acc < got.acc_hi and got.sr_lo < got.sr < got.sr_hi
+        # the point values are the metrics on the episodes as observed
+        scored = [d["choice"] == d["expert"] for ds in ep.decisions for d in ds
+                  if d["expert"] != 0]
+        assert got.acc == pytest.approx(np.mean(scored))
+        assert got.apl == pytest.approx(ep[ep.reached].path_length.mean())
+        assert got.sr == pytest.approx(ep.reached.mean())
+        assert got.decisions == sum(len(ds) for ds in ep.decisions) and got.episodes == 30
 
 
 @pytest.fixture

@@ -70,6 +70,7 @@ from giwt.planner.kernels import (
     RIGHT,
     UNREACHABLE,
     WAIT_LETTER,
+    broadcast_codes,
     plan_step,
 )
 from giwt.planner.safe_zone import SafeZone
@@ -340,12 +341,14 @@ class DHBugPlanner:
         waiting: it is an obstacle to everyone, so a lower-priority teammate does not wait
         for a robot that is itself boxed in (which would deadlock them).
         """
-        code = self.state.waiting.astype(np.int64)
-        if speeds is not None:
-            code[(self._out.v <= 0.0) & (np.abs(speeds) < 1e-6)] = 1
-        code[self.finished] = 2
-        if active is not None:
-            code[~np.asarray(active, np.bool_)] = 2
+        code = np.empty(self.n, dtype=np.int64)
+        none = np.zeros(self.n)
+        broadcast_codes(self.state.mode, self.state.waiting, self._out.v,
+                        none if speeds is None else np.ascontiguousarray(speeds, np.float64),
+                        speeds is not None,
+                        none.astype(np.bool_) if active is None
+                        else np.ascontiguousarray(active, np.bool_),
+                        active is not None, code)
         return code
 
 

@@ -310,6 +310,21 @@ def closes_loop(i, x, y, side, st, p):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def broadcast_codes(mode, waiting, v_cmd, speeds, use_speeds, active, use_active,
+                    code):  # pragma: no cover - compiled
+    """Fill code (N,) with the broadcast states of ``DHBugPlanner.broadcast_states``:
+    1 waiting (or told to stand, v_cmd <= 0, and stopped, |speed| < 1e-6, when
+    ``use_speeds``), 2 finished or (when ``use_active``) inactive, else 0."""
+    for i in range(mode.shape[0]):
+        c = 1 if waiting[i] else 0
+        if use_speeds and v_cmd[i] <= 0.0 and abs(speeds[i]) < 1e-6:
+            c = 1
+        if mode[i] == REACHED or mode[i] == UNREACHABLE or (use_active and not active[i]):
+            c = 2
+        code[i] = c
+
+
+@njit(cache=True)
 def plan_step(inp, team, st, p, out):  # pragma: no cover - compiled
     """One planner tick for every robot (modes A-F, leave and loop tests, waiting).
 

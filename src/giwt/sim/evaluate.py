@@ -126,16 +126,9 @@ def add_flowtime(df: pd.DataFrame) -> pd.DataFrame:
     return df
 
 
-def _episode_metrics(g: pd.DataFrame) -> dict:
-    choices = [d for ds in g.decisions for d in ds]
-    acc = (np.mean([d["choice"] == d["expert"] for d in choices if d["expert"] != 0])
-           if choices else np.nan)
-    reached = g[g.reached]
-    common = g[g.solved_by_all]
-    return {"acc": acc, "apl": reached.path_length.mean() if len(reached) else np.nan,
-            "apl_common": common.path_length.mean() if len(common) else np.nan,
-            "sr": g.reached.mean(), "ft": reached.ft.mean() if len(reached) else np.nan,
-            "decisions": float(len(choices)), "episodes": float(len(g)),
+def _episode_counts(g: pd.DataFrame) -> dict:
+    """The counts beside a group's metrics: decisions, episodes and collisions."""
+    return {"decisions": float(sum(len(ds) for ds in g.decisions)), "episodes": float(len(g)),
             "collisions": float(g.collisions.sum())}
 
 
@@ -174,10 +167,12 @@ def policy_metrics(df: pd.DataFrame, n_boot: int = 1000, seed: int = 0) -> pd.Da
     df = add_flowtime(df)
     rows = []
     for (task, policy), g in df.groupby(["task", "policy"], sort=False):
-        point = _episode_metrics(g)
         g = g.sort_values("scene", kind="stable").reset_index(drop=True)
         intervals = ratio_intervals(*_episode_sums(g), n_boot=n_boot, seed=seed)
-        row = {"task": task, "policy": policy, **point}
+        row = {"task": task, "policy": policy}
+        row.update({key: interval.estimate
+                    for key, interval in zip(_INTERVAL_METRICS, intervals, strict=True)})
+        row.update(_episode_counts(g))
         for key, interval in zip(_INTERVAL_METRICS, intervals, strict=True):
             row[f"{key}_lo"], row[f"{key}_hi"] = interval.lo, interval.hi
         rows.append(row)
