@@ -214,10 +214,9 @@ class ModelTurn(TurnPolicy):
     def __init__(self, name: str, checkpoint, cfg) -> None:
         import torch
 
+        from giwt.registry import policy
         from giwt.train.checkpoint import CheckpointError, load_checkpoint
         from giwt.train.runtime import resolve_device
-
-        from giwt.registry import policy
 
         self.name = name
         self.cfg = cfg
