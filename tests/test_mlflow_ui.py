@@ -21,6 +21,7 @@ from giwt.data.store import GraphStore
 from giwt.tracking import (KIND_TAG, VIEW_TAG_PREFIX, cell_tags, init_store, mlflow_run,
                            split_dataset, view_key)
 from giwt.train import train
+from conftest import skip_or_fail
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -249,7 +250,8 @@ def test_ui_opens_runs_view(trained, tmp_path):
     """Headless Chromium: the project's link opens the runs table of giwt-train grouped by
     cell, not the GenAI trace page."""
     if shutil.which("chromium") is None:
-        pytest.skip("chromium is not installed")
+        skip_or_fail("chromium is not installed (Debian package chromium)",
+                     "GIWT_REQUIRE_CHROMIUM")
     cfg, _ = trained
     exp = _client(cfg).get_experiment_by_name(cfg.logger.experiments.train)
     db = cfg.logger.tracking_uri[len("sqlite:///"):]
