@@ -8,12 +8,10 @@ every tick; :func:`goal_observation` is one robot's.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
-from giwt.sensing.raycast import cull_shapes, first_hit, prepared_geometry
+from giwt.sensing.raycast import cast_one, prepared_geometry
 
 
 def goals_in_view(positions: np.ndarray, goals: np.ndarray, geometry, r_fov: float
@@ -47,11 +45,9 @@ def _seen_kernel(positions, world, dist, boxes, circles, r_fov, seen):  # pragma
     cl = np.empty((circles.shape[0], 3))
     for i in range(positions.shape[0]):
         seen[i] = np.nan
-        if dist[i] <= r_fov:
-            m, k = cull_shapes(positions[i, 0], positions[i, 1], boxes, circles, r_fov, bl, cl)
-            if first_hit(math.cos(world[i]), math.sin(world[i]), bl, m, cl, k,
-                         r_fov) >= dist[i]:
-                seen[i] = dist[i]
+        if dist[i] <= r_fov and cast_one(positions[i, 0], positions[i, 1], world[i], boxes,
+                                         circles, r_fov, bl, cl) >= dist[i]:
+            seen[i] = dist[i]
 
 
 def observe_goals(poses: np.ndarray, goals: np.ndarray, geometry, r_fov: float

@@ -150,13 +150,21 @@ def first_hit(dx, dy, bl, m, cl, k, max_range):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def cast_one(x, y, angle, boxes, circles, max_range, bl, cl):  # pragma: no cover - compiled
+    """Distance from (x, y) along ``angle`` to the first hit (+inf for none within
+    max_range); ``bl`` and ``cl`` are the scratch rows of :func:`cull_shapes`."""
+    m, k = cull_shapes(x, y, boxes, circles, max_range, bl, cl)
+    return first_hit(math.cos(angle), math.sin(angle), bl, m, cl, k, max_range)
+
+
+@njit(cache=True)
 def _cast_kernel(origins, angles, boxes, circles, max_range, out):  # pragma: no cover
     """Fill out (N,) with one ray per origin along its angle."""
     bl = np.empty((boxes.shape[0], 6))
     cl = np.empty((circles.shape[0], 3))
     for i in range(origins.shape[0]):
-        m, k = cull_shapes(origins[i, 0], origins[i, 1], boxes, circles, max_range, bl, cl)
-        out[i] = first_hit(math.cos(angles[i]), math.sin(angles[i]), bl, m, cl, k, max_range)
+        out[i] = cast_one(origins[i, 0], origins[i, 1], angles[i], boxes, circles, max_range,
+                          bl, cl)
 
 
 @njit(cache=True)

@@ -298,7 +298,7 @@ def run_episode(scene, policy: str | TurnPolicy = "right", moving: str = "observ
         tick += 1
 
     if len(trace) < len(traj):  # the time limit: the final pose's mode, not planned from
-        trace.append(_trace_codes(planner, active))
+        trace.append(_trace_codes(planner, active, planner.finished))
     wall = _time.perf_counter() - t_wall
     traj_arr = np.stack(traj, axis=1)  # (N, T, 3)
     codes = np.stack(trace, axis=1) if trace else np.zeros((n, 0), dtype=np.int64)
@@ -318,13 +318,12 @@ def run_episode(scene, policy: str | TurnPolicy = "right", moving: str = "observ
                          dt=tick_dt, wall_time=wall, collision_events=list(sim.events))
 
 
-def _trace_codes(planner: DHBugPlanner, active: np.ndarray,
-                 done: np.ndarray | None = None) -> np.ndarray:
+def _trace_codes(planner: DHBugPlanner, active: np.ndarray, done: np.ndarray) -> np.ndarray:
     """(N,) trace codes: the mode, 9 (W) while waiting, 10 (I) for a robot standing still
-    (``done``: ``planner.finished`` when already at hand)."""
+    (``done``: ``planner.finished``)."""
     st = planner.state
     code = st.mode.copy()
-    code[st.waiting & ~(planner.finished if done is None else done)] = 9
+    code[st.waiting & ~done] = 9
     code[~active] = 10
     return code
 
