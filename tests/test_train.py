@@ -59,6 +59,26 @@ class TestTrainLoop:
         assert len(preds["correct"]) == saved["test_graphs"]
         assert preds["correct"].mean() == pytest.approx(saved["test_acc"])
 
+    def test_seeds_in_one_process_equal_separate_runs(self, tcfg, tmp_path):
+        """train_seeds writes one run a seed under the cell's root, and each seed's run is
+        the run a process of its own gives (the same metrics and weights)."""
+        from giwt.train.loop import train_seeds
+
+        with open_dict(tcfg):
+            tcfg.trainer.seeds = [0, 1]
+        runs = train_seeds(tcfg, tmp_path / "cell")
+        assert [m["seed"] for m in runs] == [0, 1]
+        with open_dict(tcfg):
+            tcfg.seed = 1
+        alone, objects = train(tcfg, tmp_path / "alone")
+        for key in ("test_acc", "val_acc", "best_epoch", "history", "confusion"):
+            assert runs[1][key] == alone[key], key
+        saved, _ = load_checkpoint(tmp_path / "cell" / "seed1" / "checkpoint.pt")
+        for k, v in objects["model"].state_dict().items():
+            assert torch.equal(saved.state_dict()[k], v), k
+        assert json.loads((tmp_path / "cell" / "seed0" / "metrics.json").read_text())[
+            "seed"] == 0
+
     def test_checkpoint_roundtrip_and_mismatch(self, tcfg, tmp_path):
         """A checkpoint reloads to the same outputs; a mismatched config names both."""
         _, objects = train(tcfg, tmp_path / "run")
@@ -159,6 +179,18 @@ class TestBadInput:
                              env=repo_env, capture_output=True, text=True, timeout=120)
         assert out.returncode != 0 and "foo" in out.stderr
         assert "Traceback" not in out.stderr
+
+
+def test_seeds_cli_refuses_repeated_seeds(tiny_root, repo_env):
+    """python -m giwt.train.seeds with a seed given twice fails before training, naming the
+    field and its value."""
+    out = subprocess.run([sys.executable, "-m", "giwt.train.seeds", "profile=tiny", "data=ds4",
+                          "trainer.seeds=[0,0]", "logger.enabled=false"], cwd=tiny_root,
+                         env=repo_env, capture_output=True, text=True, timeout=120)
+    text = out.stdout + out.stderr
+    assert out.returncode == 2, text[-3000:]
+    assert "trainer.seeds" in text and "[0, 0]" in text and "Traceback" not in text
+    assert not list(tiny_root.rglob("seed0/metrics.json"))
 
 
 class TestHydraCLI:

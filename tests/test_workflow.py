@@ -145,7 +145,7 @@ class TestWorkflowStatic:
 #: trainings are giwt_best's, which follow the ablation's choice.
 ROLLOUTS = {"rollout", "arena_rollout"}
 PLANNER_DATA = {"planner_shard"}
-TRAINING = {"train", "fov_train", "ablation_train"}
+TRAINING = {"train", "train_pool", "fov_train", "ablation_train"}
 RERUNS = [
     ("world/default.yaml", "mix_box_prob", "0.4", {"scenes", "eval_scenes", "arena_scenes"}),
     ("robot/default.yaml", "a_max", "0.6", {"scenes", "eval_scenes", "arena_scenes"}),

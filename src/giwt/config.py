@@ -360,8 +360,9 @@ def _check_trainer(cfg: DictConfig) -> None:
                                          and t.cuda_batch_size >= 1),
            "trainer.cuda_batch_size", t.cuda_batch_size, "must be null or an integer >= 1")
     seeds = list(t.seeds)
-    _check(len(seeds) >= 1 and all(int(v) == v and v >= 0 for v in seeds), "trainer.seeds",
-           seeds, "must be a non-empty list of integers >= 0")
+    _check(len(seeds) >= 1 and all(int(v) == v and v >= 0 for v in seeds)
+           and len(set(seeds)) == len(seeds), "trainer.seeds", seeds,
+           "must be a non-empty list of distinct integers >= 0")
     if "logger" in cfg:
         _check(t.experiment in cfg.logger.experiments, "trainer.experiment", t.experiment,
                f"must be a key of logger.experiments: {list(cfg.logger.experiments)}")

@@ -7,17 +7,17 @@ rule ablation_train:
         ready=rules.mlflow_init.output.ready,
         splits=get_ablation_train_inputs,
     output:
-        metrics=f"{RUNS}/ablation/{{data}}/{{cell}}/seed{{seed}}/metrics.json",
-        checkpoint=f"{RUNS}/ablation/{{data}}/{{cell}}/seed{{seed}}/checkpoint.pt",
+        metrics=per_seed(ABLATION_METRICS, CFG.report.ablation.seeds),
+        checkpoint=per_seed(ABLATION_CHECKPOINT, CFG.report.ablation.seeds),
     log:
-        f"{LOGS}/ablation/{{data}}_{{cell}}_seed{{seed}}.log",
+        f"{LOGS}/ablation/{{data}}_{{cell}}.log",
     benchmark:
-        f"{LOGS}/benchmarks/ablation/{{data}}_{{cell}}_seed{{seed}}.tsv"
+        f"{LOGS}/benchmarks/ablation/{{data}}_{{cell}}.tsv"
     params:
         overrides=get_ablation_train_overrides,
         digest=get_digest("giwt.train.loop:train"),
     shell:
-        "python -m giwt.train {params.overrides} > {log} 2>&1"
+        "python -m giwt.train.seeds {params.overrides} > {log} 2>&1"
 
 
 rule giwt_ablation:

@@ -122,6 +122,43 @@ def get_train_inputs(wildcards):
     return get_split_files(get_pool(wildcards.data), get_fov_tag())
 
 
+#: One training run's files; a job that trains every seed of a cell writes one set a seed.
+TRAIN_METRICS = f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/metrics.json"
+TRAIN_CHECKPOINT = f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/checkpoint.pt"
+FOV_METRICS = f"{RUNS}/fov/{{dataset}}/{{fov}}/{{model}}/seed{{seed}}/metrics.json"
+FOV_CHECKPOINT = f"{RUNS}/fov/{{dataset}}/{{fov}}/{{model}}/seed{{seed}}/checkpoint.pt"
+ABLATION_METRICS = f"{RUNS}/ablation/{{data}}/{{cell}}/seed{{seed}}/metrics.json"
+ABLATION_CHECKPOINT = f"{RUNS}/ablation/{{data}}/{{cell}}/seed{{seed}}/checkpoint.pt"
+
+
+def per_seed(pattern, seeds):
+    """``pattern`` expanded over ``seeds``, its other wildcards kept: the outputs of a job
+    that trains every seed of one cell in one process (``python -m giwt.train.seeds``)."""
+    return expand(pattern, seed=[int(s) for s in seeds], allow_missing=True)
+
+
+def get_seeds_overrides(seeds, run_root, group, *extra):
+    """Hydra CLI arguments of a job that trains ``seeds`` into ``run_root/seed<k>``."""
+    args = get_overrides(
+        *extra,
+        f"trainer.seeds=[{','.join(str(int(s)) for s in seeds)}]",
+        f"trainer.group={group}-{CFG.profile}",
+        f"hydra.run.dir={run_root}",
+    )
+    return get_shell_args(args)
+
+
+def seeds_root(path):
+    """The cell directory above a ``.../seed<k>/<file>`` output."""
+    return os.path.dirname(os.path.dirname(path))
+
+
+def get_train_cell_overrides(wildcards, output):
+    """Hydra CLI arguments of the job that trains every Table I seed of one cell."""
+    return get_seeds_overrides(CFG.trainer.seeds, seeds_root(output.metrics[0]), "workflow",
+                               f"data={wildcards.data}", f"model={wildcards.model}")
+
+
 def get_train_overrides(wildcards, output):
     """Hydra CLI arguments of one training run, quoted for the shell."""
     args = get_overrides(
@@ -137,7 +174,7 @@ def get_train_overrides(wildcards, output):
 def get_table1_metrics():
     """Metrics of every model on every dataset and seed of the profile (Table I)."""
     return expand(
-        rules.train.output.metrics,
+        TRAIN_METRICS,
         data=DATASETS,
         model=list(CFG.report.models),
         seed=list(CFG.trainer.seeds),
@@ -162,7 +199,7 @@ def policy_checkpoint(task, name):
         paths = expand(rules.train_dagger.output.checkpoint, data=data, model=entry.model,
                        round=CFG.data.dagger_rounds, seed=seed)
     else:
-        paths = expand(rules.train.output.checkpoint, data=data, model=entry.model, seed=seed)
+        paths = expand(TRAIN_CHECKPOINT, data=data, model=entry.model, seed=seed)
     (path,) = paths
     return path
 
@@ -189,24 +226,22 @@ def get_fov_train_inputs(wildcards):
 
 
 def get_fov_train_overrides(wildcards, output):
-    """Hydra CLI arguments of one FOV-sweep training run (an MLflow run of giwt-fov)."""
-    args = get_overrides(
+    """Hydra CLI arguments of the job that trains every seed of one FOV-sweep point (MLflow
+    runs of giwt-fov)."""
+    return get_seeds_overrides(
+        CFG.fov.seeds, seeds_root(output.metrics[0]), "fov",
         f"data={wildcards.dataset}",
         f"model={wildcards.model}",
-        f"seed={wildcards.seed}",
         f"sensor.r_fov={wildcards.fov[1:]}",
         f"trainer.max_epochs={CFG.fov.max_epochs}",
         "trainer.experiment=fov",
-        f"trainer.group=fov-{CFG.profile}",
-        f"hydra.run.dir={os.path.dirname(output.metrics)}",
     )
-    return get_shell_args(args)
 
 
 def get_fov_metrics():
     """Metrics of every FOV-sweep point."""
     return expand(
-        rules.fov_train.output.metrics,
+        FOV_METRICS,
         dataset=list(CFG.fov.datasets),
         fov=[fov_tag(r) for r in CFG.fov.radii],
         model=list(CFG.fov.models),
@@ -236,7 +271,7 @@ def get_gallery_datasets():
 def get_tsne_checkpoint():
     """The Table I GIWT checkpoint whose test split feeds the t-SNE figure (one path)."""
     (path,) = expand(
-        rules.train.output.checkpoint,
+        TRAIN_CHECKPOINT,
         data=CFG.report.tsne_checkpoint_data,
         model="giwt",
         seed=CFG.trainer.seeds[0],
@@ -478,20 +513,16 @@ def get_ablation_train_inputs(wildcards):
 
 
 def get_ablation_train_overrides(wildcards, output):
-    """Hydra CLI arguments of one ablation run: GIWT with one cell's options."""
-    args = get_overrides(
-        f"data={wildcards.data}",
-        *cell_overrides(CFG, wildcards.cell),
-        f"seed={wildcards.seed}",
-        f"trainer.group=ablation-{CFG.profile}",
-        f"hydra.run.dir={os.path.dirname(output.metrics)}",
-    )
-    return get_shell_args(args)
+    """Hydra CLI arguments of the job that trains every seed of one ablation cell: GIWT with
+    that cell's options."""
+    return get_seeds_overrides(CFG.report.ablation.seeds, seeds_root(output.metrics[0]),
+                               "ablation", f"data={wildcards.data}",
+                               *cell_overrides(CFG, wildcards.cell))
 
 
 def get_ablation_metrics():
     """Metrics of every ablation cell and seed (report.ablation)."""
-    return expand(rules.ablation_train.output.metrics, data=CFG.report.ablation.data,
+    return expand(ABLATION_METRICS, data=CFG.report.ablation.data,
                   cell=list(ablation_cells(CFG)), seed=list(CFG.report.ablation.seeds))
 
 
@@ -504,7 +535,7 @@ def get_variant_choice(wildcards):
 def get_offline_metrics():
     """The training metrics.json beside the checkpoint that each model policy rolls out,
     keyed ``task:policy`` (e.g. ``I:cnn``), for Table II's offline accuracy."""
-    name = os.path.basename(rules.train.output.metrics)
+    name = os.path.basename(TRAIN_METRICS)
     out = {}
     for task in TASK_POOLS:
         for rolled in CFG.eval.policies:

@@ -7,18 +7,18 @@ rule fov_train:
         splits=get_fov_train_inputs,
         variant=get_variant_choice,
     output:
-        metrics=f"{RUNS}/fov/{{dataset}}/{{fov}}/{{model}}/seed{{seed}}/metrics.json",
-        checkpoint=f"{RUNS}/fov/{{dataset}}/{{fov}}/{{model}}/seed{{seed}}/checkpoint.pt",
+        metrics=per_seed(FOV_METRICS, CFG.fov.seeds),
+        checkpoint=per_seed(FOV_CHECKPOINT, CFG.fov.seeds),
     log:
-        f"{LOGS}/fov/{{dataset}}_{{fov}}_{{model}}_seed{{seed}}.log",
+        f"{LOGS}/fov/{{dataset}}_{{fov}}_{{model}}.log",
     benchmark:
-        f"{LOGS}/benchmarks/fov/{{dataset}}_{{fov}}_{{model}}_seed{{seed}}.tsv"
+        f"{LOGS}/benchmarks/fov/{{dataset}}_{{fov}}_{{model}}.tsv"
     params:
         overrides=get_fov_train_overrides,
         # the sweep trains for fov.max_epochs (its override of trainer.max_epochs)
         digest=get_digest("giwt.train.loop:train", trainer__max_epochs=CFG.fov.max_epochs),
     shell:
-        "python -m giwt.train {params.overrides} > {log} 2>&1"
+        "python -m giwt.train.seeds {params.overrides} > {log} 2>&1"
 
 
 rule fov_sweep:

@@ -2,13 +2,38 @@
 
 
 rule train:
+    # every Table I seed of one (dataset, model) in one process: imports and start-up once
+    wildcard_constraints:
+        data="ds[0-9]+",
     input:
         ready=rules.mlflow_init.output.ready,
         splits=get_train_inputs,
         variant=get_variant_choice,
     output:
-        metrics=f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/metrics.json",
-        checkpoint=f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/checkpoint.pt",
+        metrics=per_seed(TRAIN_METRICS, CFG.trainer.seeds),
+        checkpoint=per_seed(TRAIN_CHECKPOINT, CFG.trainer.seeds),
+    log:
+        f"{LOGS}/train/{{data}}_{{model}}.log",
+    benchmark:
+        f"{LOGS}/benchmarks/train/{{data}}_{{model}}.tsv"
+    params:
+        overrides=get_train_cell_overrides,
+        digest=get_digest("giwt.train.loop:train"),
+    shell:
+        "python -m giwt.train.seeds {params.overrides} > {log} 2>&1"
+
+
+rule train_pool:
+    # a task's pooled training set: the one seed that the rollouts use
+    wildcard_constraints:
+        data="task[0-9]+",
+    input:
+        ready=rules.mlflow_init.output.ready,
+        splits=get_train_inputs,
+        variant=get_variant_choice,
+    output:
+        metrics=TRAIN_METRICS,
+        checkpoint=TRAIN_CHECKPOINT,
     log:
         f"{LOGS}/train/{{data}}_{{model}}_seed{{seed}}.log",
     benchmark:

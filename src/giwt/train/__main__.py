@@ -2,6 +2,7 @@
 
 import logging
 import sys
+from collections.abc import Callable
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -15,11 +16,9 @@ from giwt.train.checkpoint import CheckpointError
 log = logging.getLogger("giwt.train")
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
-def main(cfg: DictConfig) -> float:
-    """Validate, train, and return the test accuracy (the metric a sweeper optimises)."""
-    from giwt.train.loop import train
-
+def run_app(cfg: DictConfig, job: Callable[[DictConfig, str, str | None], float]) -> float:
+    """Validate ``cfg``, then run ``job(cfg, run_dir, group)``; bad input exits 2 with the
+    message, not a traceback."""
     OmegaConf.resolve(cfg)
     try:
         validate_cfg(cfg)
@@ -31,12 +30,24 @@ def main(cfg: DictConfig) -> float:
     if group is None and hc.mode == RunMode.MULTIRUN:
         group = f"multirun:{hc.sweep.dir}"  # runs of one sweep share this tag
     try:
-        metrics, _ = train(cfg, hc.runtime.output_dir, group=group)
+        return job(cfg, hc.runtime.output_dir, group)
     except (ConfigError, DatasetMismatchError, CheckpointError) as err:
         log.error("%s", err)  # bad input: a clear message, not a deep traceback
         sys.exit(2)
+
+
+def _train_one(cfg: DictConfig, run_dir: str, group: str | None) -> float:
+    from giwt.train.loop import train
+
+    metrics, _ = train(cfg, run_dir, group=group)
     log.info("test_acc=%.4f", metrics["test_acc"])
     return metrics["test_acc"]
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
+def main(cfg: DictConfig) -> float:
+    """Validate, train, and return the test accuracy (the metric a sweeper optimises)."""
+    return run_app(cfg, _train_one)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from giwt.config import reads, seed_everything
 from giwt.data.dataset import DatasetMismatchError, GraphBatcher, load_split
@@ -332,3 +332,27 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
             metrics["mlflow_run_id"] = mlflow.active_run().info.run_id
         write_json(run_dir / "metrics.json", metrics)  # last: marks the run complete
     return metrics, {"model": model, "run_dir": run_dir}
+
+
+def seed_dir(run_root: str | Path, seed: int) -> Path:
+    """The run directory of one seed under a cell's root: ``<root>/seed<k>``."""
+    return Path(run_root) / f"seed{int(seed)}"
+
+
+def train_seeds(cfg: DictConfig, run_root: str | Path, group: str | None = None
+                ) -> list[dict[str, Any]]:
+    """Train ``cfg.model`` once per seed of ``trainer.seeds`` in this process, each into
+    :func:`seed_dir`; returns each seed's metrics.
+
+    One process trains a cell's seeds, so its imports and start-up are paid once. Each
+    seed is :func:`train` with ``seed`` set: its own initialisation, batch order, early
+    stopping, checkpoint, metrics and MLflow run, the same as a process of its own.
+    """
+    out = []
+    for seed in (int(s) for s in cfg.trainer.seeds):
+        seed_cfg = cfg.copy()
+        with open_dict(seed_cfg):
+            seed_cfg.seed = seed
+        metrics, _ = train(seed_cfg, seed_dir(run_root, seed), group=group)
+        out.append(metrics)
+    return out
