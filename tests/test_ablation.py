@@ -37,8 +37,9 @@ class TestGrid:
         assert len(cells) == 30 and next(iter(cells)) == "paper-paper-pos"
 
     def test_profile_cut(self):
-        """Quick cuts the grid to self_term x {paper, learned} with the embedding on."""
-        cells = ablation_cells(compose_cfg(["profile=quick"]))
+        """Quick and study cut the grid to self_term x {paper, learned} with the embedding on."""
+        cells = ablation_cells(compose_cfg(["profile=study"]))
+        assert cells == ablation_cells(compose_cfg(["profile=quick"]))
         assert list(cells) == ["paper-paper-pos", "paper-learned-pos", "skip-paper-pos",
                                "skip-learned-pos", "root-paper-pos", "root-learned-pos"]
 

@@ -16,16 +16,21 @@ def _options(group: str) -> list[str]:
 class TestCompose:
     """Each option of each group composes and validates."""
 
-    @pytest.mark.parametrize("profile", ["tiny", "quick", "paper"])
+    @pytest.mark.parametrize("profile", ["tiny", "quick", "study", "paper"])
     def test_profiles(self, profile):
-        """Profiles scale the sizes: tiny < quick <= paper."""
+        """Every profile of the ladder composes under its own name."""
         cfg = compose_cfg([f"profile={profile}"])
         assert cfg.profile == profile
 
     def test_profile_sizes_ordered(self):
-        """The tiny profile is smaller than quick, which is smaller than paper."""
-        sizes = [compose_cfg([f"profile={p}"]).data.scenes for p in ("tiny", "quick", "paper")]
-        assert sizes[0] < sizes[1] < sizes[2]
+        """The ladder grows: tiny < quick < study < paper in graphs a dataset, and quick has
+        no more seeds or evaluation maps than study."""
+        cfgs = [compose_cfg([f"profile={p}"]) for p in ("tiny", "quick", "study", "paper")]
+        graphs = [c.data.scenes * c.data.snapshots_per_scene for c in cfgs]
+        assert graphs == sorted(graphs) and len(set(graphs)) == 4, graphs
+        quick, study = cfgs[1], cfgs[2]
+        assert len(quick.trainer.seeds) <= len(study.trainer.seeds)
+        assert all(quick.eval.maps_per_task[t] <= study.eval.maps_per_task[t] for t in ("I", "II"))
 
     @pytest.mark.parametrize("group", ["data", "model"])
     def test_group_options(self, group):

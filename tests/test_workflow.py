@@ -33,6 +33,7 @@ class TestWorkflowStatic:
         assert all("conda environment or container" in l for l in lints), lints
 
     @pytest.mark.parametrize("profile", ["tiny", pytest.param("quick", marks=pytest.mark.slow),
+                                         pytest.param("study", marks=pytest.mark.slow),
                                          pytest.param("paper", marks=pytest.mark.slow)])
     def test_dry_run(self, tmp_path, repo_env, profile):
         """Every profile resolves its DAG (tiny in the developer loop, the others slow)."""
@@ -57,9 +58,13 @@ class TestWorkflowStatic:
                           "train_dagger": "8"}, out.stdout[-2000:]
 
     def test_unknown_profile(self, tmp_path, repo_env):
-        """An unknown profile is refused by the schema before any job runs."""
+        """An unknown profile is refused before any job runs, naming the known ones."""
+        from giwt.config import available_profiles
+
         out = snakemake(["-n", "--config", "profile=huge"], tmp_path, repo_env)
-        assert out.returncode != 0 and "huge" in out.stdout + out.stderr
+        text = out.stdout + out.stderr
+        assert out.returncode != 0 and "huge" in text
+        assert all(name in text for name in available_profiles()), text[-2000:]
         assert not (tmp_path / "data").exists()
 
     @pytest.mark.parametrize("override, field", [("sensor.beams=4", "sensor.beams"),

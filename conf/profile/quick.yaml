@@ -1,27 +1,24 @@
 # @package _global_
-# quick (the default): every table and figure at reduced size on 2 cores, with the power
-# issue 10 asks for: 3 training seeds and at least 600 test graphs per dataset. 100 maps x 14
-# robot redraws gave 516 (ds5) to 744 (ds1) test graphs on 2026-12-16: each redraw adds 37
-# (ds5) to 53 (ds1) test graphs, so 17 redraws give about 630 and more. Cut to fit the time
-# (issue 10): the FOV sweep runs one seed and
-# three models, the GIWT ablation 6 of its 30 cells, and the planner-key-point / DAgger rows
-# of Table II cover CNN and the val-chosen GIWT.
+# quick (the default): a newcomer's first run, every table and figure in about half an hour
+# on 2 cores, at reduced power. Its cuts against `study`: one training seed (Table I's
+# intervals then cover the test graphs only, not the spread between seeds), 60 maps x 6 robot
+# redraws a dataset (about a fifth of study's graphs), 8 epochs at most, 60 evaluation maps
+# per task (study: 500), one seed per ablation cell, the FOV sweep at three radii and two
+# models, and 5 arena maps. The verdicts are printed from these intervals, so they claim
+# only what this power shows; the reported numbers come from `study`.
 profile: quick
 data:
-  scenes: 100
-  snapshots_per_scene: 17
+  scenes: 60
+  snapshots_per_scene: 6
   shards: 2
 trainer:
-  max_epochs: 10
-  patience: 3          # validation accuracy peaks within 2-5 epochs at these sizes
-  seeds: [0, 1, 2]
+  max_epochs: 8
+  patience: 3
+  seeds: [0]
 model:
   encoder_channels: [4, 8, 16]
 eval:
-  # The paper's 500 maps per task. Task I scores one robot a map: at 60 maps its paired APL
-  # intervals spanned hundreds of percent (2026-12-17). Task II's gap-closed intervals were
-  # +-19 points at 60 maps and +-5 at 500 (2026-12-18), enough to place the 75 % target.
-  maps_per_task: {I: 500, II: 500}
+  maps_per_task: {I: 60, II: 60}
   shards: 2
   policies: [left, right, random, cnn, sage, gat, giwt, giwt_best, cnn_planner,
              giwt_best_planner, giwt_best_dagger, astar]
@@ -32,5 +29,8 @@ report:
       beta: [paper, learned]
       pos_embedding: [true]
 fov:
-  models: [cnn, giwt, giwt_best]
+  radii: [1.5, 2.5, 3.0]
+  models: [cnn, giwt_best]
   seeds: [0]
+arena:
+  maps: 5

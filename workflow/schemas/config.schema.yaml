@@ -6,7 +6,7 @@ type: object
 properties:
   profile:
     type: string
-    enum: [tiny, quick, paper]
+    enum: [tiny, quick, study, paper]
     description: scale profile (conf/profile/NAME.yaml); quick when omitted
   overrides:
     type: array
