@@ -23,7 +23,7 @@ from giwt.train.checkpoint import save_checkpoint
 from giwt.train.predictions import FILE_NAME as PREDICTIONS_FILE
 from giwt.train.predictions import test_predictions, write_predictions
 from giwt.train.runtime import Runtime, resolve_runtime
-from giwt.utils import write_json, write_text
+from giwt.utils import atomic_path, write_json, write_text
 
 log = logging.getLogger(__name__)
 
@@ -213,23 +213,35 @@ def batch_size_for(cfg: DictConfig, device: torch.device) -> int:
 
 
 def _confusion_figure(cm, path: Path, title: str) -> None:
-    import matplotlib
+    """The 2 x 2 confusion matrix as a small PNG (rows expert, columns predicted), drawn
+    with Pillow: matplotlib's import alone would cost a training job about 2.5 s."""
+    from PIL import Image, ImageDraw, ImageFont
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(3, 3))
-    ax.imshow(np.asarray(cm), cmap="Blues")
-    for (i, j), v in np.ndenumerate(np.asarray(cm)):
-        ax.text(j, i, str(v), ha="center", va="center")
-    ax.set_xticks([0, 1], ["left", "right"])
-    ax.set_yticks([0, 1], ["left", "right"])
-    ax.set_xlabel("predicted")
-    ax.set_ylabel("expert")
-    ax.set_title(title, fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    cm = np.asarray(cm, dtype=np.int64)
+    cell, left, top = 110, 80, 50
+    img = Image.new("RGB", (left + 2 * cell + 20, top + 2 * cell + 60), "white")
+    draw = ImageDraw.Draw(img)
+    font, small = ImageFont.load_default(size=18), ImageFont.load_default(size=13)
+    draw.text((img.width / 2, 20), title, fill="black", font=small, anchor="mm")
+    peak = max(int(cm.max()), 1)
+    light, dark = np.array([247, 251, 255]), np.array([8, 48, 107])  # matplotlib's Blues ends
+    for (i, j), v in np.ndenumerate(cm):
+        share = v / peak
+        colour = tuple(int(c) for c in np.round(light + share * (dark - light)))
+        x0, y0 = left + j * cell, top + i * cell
+        draw.rectangle([x0, y0, x0 + cell - 1, y0 + cell - 1], fill=colour, outline="grey")
+        draw.text((x0 + cell / 2, y0 + cell / 2), str(int(v)), font=font, anchor="mm",
+                  fill="white" if share > 0.5 else "black")
+    for k, name in enumerate(("left", "right")):
+        draw.text((left + k * cell + cell / 2, top + 2 * cell + 14), name, fill="black",
+                  font=small, anchor="mm")
+        draw.text((left - 8, top + k * cell + cell / 2), name, fill="black", font=small,
+                  anchor="rm")
+    draw.text((left + cell, top + 2 * cell + 40), "predicted", fill="black", font=small,
+              anchor="mm")
+    draw.text((10, top - 20), "expert", fill="black", font=small, anchor="lm")
+    with atomic_path(path) as tmp:
+        img.save(tmp, format="PNG")
 
 
 # the model, the optimiser, the loader batch size and the runtime (precision, layout, device)
