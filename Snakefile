@@ -19,4 +19,5 @@ include: "workflow/rules/report.smk"
 rule all:
     default_target: True
     input:
-        get_final_output(),
+        rules.summary.input.run,  # get_final_output(), after which the summary is written
+        rules.summary.output,

@@ -1,5 +1,6 @@
 # Report stage (SPEC 7): figures from saved data, t-SNE, the LaTeX paper and its PDF.
 # Every figure comes from the registry giwt.report.figure_registry: one rule draws any of them.
+# The run summary (rule summary) comes last: every table as Markdown, with the provenance.
 
 
 rule figure:
@@ -92,3 +93,37 @@ rule paper:
         digest=get_digest("giwt.report.paper:compile_paper"),
     script:
         "../scripts/paper_pdf.py"
+
+
+from giwt.report.summary import benchmark_regexes
+
+
+rule summary:
+    # The last job of the run: every other target of `all` is an input (`run`), so the
+    # benchmark file of every other job exists when it runs. Those files are read from the
+    # logs directory, not declared as inputs: their paths depend on every rule's wildcards,
+    # and each job writes its own after its outputs. Each file's rule is the one whose
+    # benchmark path matches it (bench_patterns: this file is included last, so every rule
+    # with a benchmark is defined here).
+    input:
+        tables=[rules.table1.output.csv, rules.table1.output.paired_csv,
+                rules.giwt_ablation.output.csv, rules.rollout_tables.output.table2_csv,
+                rules.rollout_tables.output.table3_csv, rules.table4.output.csv,
+                rules.fov_sweep.output.csv],
+        paired_csv=rules.table1.output.paired_csv,
+        table2_csv=rules.rollout_tables.output.table2_csv,
+        run=get_final_output(),
+    output:
+        md=f"{RESULTS}/summary.md",
+        json=f"{RESULTS}/provenance.json",
+    log:
+        f"{LOGS}/report/summary.log",
+    benchmark:
+        f"{LOGS}/benchmarks/report/summary.tsv"
+    params:
+        overrides=get_overrides(),
+        digest=get_digest("giwt.report.summary:write_summary"),
+        bench_dir=f"{LOGS}/benchmarks",
+        bench_patterns=benchmark_regexes(workflow.rules),
+    script:
+        "../scripts/summary.py"
