@@ -10,7 +10,7 @@ profile: quick
 data:
   scenes: 60
   snapshots_per_scene: 6
-  shards: 2
+  shards: 1
 trainer:
   max_epochs: 8
   patience: 3
@@ -19,7 +19,7 @@ model:
   encoder_channels: [4, 8, 16]
 eval:
   maps_per_task: {I: 60, II: 60}
-  shards: 2
+  shards: 1
   policies: [left, right, random, cnn, sage, gat, giwt, giwt_best, cnn_planner,
              giwt_best_planner, giwt_best_dagger, astar]
 report:
