@@ -1,7 +1,10 @@
-"""The SLURM path for real (issue 11): on a live single-node cluster with accounting
-(workflow/slurm/cluster.sh), the tiny pipeline through the executor plugin, a job failing on
-purpose and the resume after the fix, a GPU request, a Hydra multirun through submitit, and
-the bad-input checks made before any job is submitted.
+"""The SLURM path for real: on a live single-node cluster with accounting
+(workflow/slurm/cluster.sh), a sub-DAG of the tiny pipeline through the executor plugin (one
+dataset's data stage, training jobs with a GPU request, a report chain that reads one of their
+checkpoints), a job failing on purpose and the resume after the fix, a Hydra multirun through
+submitit, and the bad-input checks made before any job is submitted. The whole tiny pipeline
+runs end to end once, locally, in tests/test_pipeline.py; here each SLURM job costs its
+submission and a second Snakemake in the job step, so a few jobs show the same behaviour.
 
 Skipped, with the reason, only when the SLURM binaries are absent; GIWT_REQUIRE_SLURM=1 (set by
 .ci/run) turns that skip into a failure."""
@@ -20,7 +23,6 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import skip_or_fail
-from test_pipeline import FINAL, tiny_models, tiny_table1_runs
 
 ROOT = Path(__file__).resolve().parents[1]
 CLUSTER_SH = ROOT / "workflow" / "slurm" / "cluster.sh"
@@ -124,19 +126,20 @@ def tres(text):
     return dict(kv.split("=", 1) for kv in text.split(",") if kv)
 
 
-def check_mlflow(root):
-    """Every stage's runs of the tiny profile are in MLflow, none of them failed."""
+def check_mlflow(root, models):
+    """The sub-DAG's stages are in MLflow: data runs, and training runs of exactly ``models``
+    with their test accuracy; no run of any experiment failed."""
     from mlflow import MlflowClient
 
     client = MlflowClient(f"sqlite:///{root}/results/mlflow/mlflow.db")
-    for name in ("giwt-data", "giwt-train", "giwt-eval", "giwt-fov"):
+    for name in ("giwt-data", "giwt-train"):
         exp = client.get_experiment_by_name(name)
         assert exp is not None, name
         runs = client.search_runs([exp.experiment_id], "tags.profile = 'tiny'")
         assert runs, name
-        if name in ("giwt-train", "giwt-fov"):
+        if name == "giwt-train":
             assert all("test_acc" in r.data.metrics for r in runs), name
-            assert {r.data.tags["model"] for r in runs} == tiny_models(name)
+            assert {r.data.tags["model"] for r in runs} == set(models)
     ids = [e.experiment_id for e in client.search_experiments()]
     failed = client.search_runs(ids, "attributes.status = 'FAILED'")
     assert not failed, [(r.info.experiment_id, r.info.run_name) for r in failed]
@@ -144,50 +147,95 @@ def check_mlflow(root):
 
 
 def profile_defaults():
-    """The default resources profiles/slurm asks for every job of a CPU-only run."""
+    """The default resources profiles/slurm asks for every job without per-rule sizes."""
     return yaml.safe_load((PROFILE / "config.yaml").read_text())["default-resources"]
+
+
+def time_limit(minutes):
+    """A runtime in minutes as sacct's Timelimit (``HH:MM:00``)."""
+    return f"{minutes // 60:02d}:{minutes % 60:02d}:00"
+
+
+def train_resources():
+    """What the profile's `train` entry asks, capped to the one node (CPUs, half its memory);
+    the GPU as the profile asks when the node advertises a GPU gres, none otherwise
+    (GIWT_SLURM_GPUS=0)."""
+    train = yaml.safe_load((PROFILE / "config.yaml").read_text())["set-resources"]["train"]
+    cpus, mem, gres = subprocess.run(["sinfo", "-h", "-N", "-p", PARTITION, "-o", "%c %m %G"],
+                                     capture_output=True, text=True, check=True).stdout.split()[:3]
+    return {"cpus_per_task": min(train["cpus_per_task"], int(cpus)),
+            "mem_mb": min(train["mem_mb"], int(mem) // 2),
+            "gpu": train["gpu"] if "gpu" in gres else 0,
+            "runtime": train["runtime"]}
+
+
+def sub_dag():
+    """The part of the tiny DAG run on the cluster, its paths as workflow/rules/*.smk name them:
+    the data stage of the dataset whose GIWT checkpoint feeds the t-SNE figure (report
+    tsne_checkpoint_data), a CNN and that GIWT trained on it, and the report chain that reads
+    the GIWT checkpoint (tsne_features, then the tsne figure). File targets only, so the test
+    does not depend on how many training jobs the `train` rule makes per seed."""
+    from giwt.config import compose_cfg, fov_tag
+
+    cfg = compose_cfg(["profile=tiny"])
+    data, seed = cfg.report.tsne_checkpoint_data, cfg.trainer.seeds[0]
+    fov = fov_tag(cfg.sensor.r_fov)
+    run = {m: f"results/runs/train/{data}/{m}/seed{seed}" for m in ("cnn", "giwt")}
+    splits = [f"data/datasets/{data}/{fov}/{split}.npz" for split in ("train", "test", "val")]
+    targets = [*splits, f"{run['cnn']}/metrics.json", f"{run['giwt']}/metrics.json",
+               "results/figures/tsne.pdf", "results/figures/tsne.png"]
+    return {"targets": targets,
+            "outputs": [*targets, f"{run['giwt']}/checkpoint.pt",
+                        "results/figures/tsne_features.npz"],
+            "models": set(run), "cnn_metrics": f"{run['cnn']}/metrics.json",
+            "tsne_checkpoint": f"{run['giwt']}/checkpoint.pt",
+            "rules": {"mlflow_init", "scenes", "expert_shard", "dataset", "train",
+                      "tsne_features", "figure"}}
 
 
 @pytest.fixture(scope="module")
 def tiny_run(cluster, tmp_path_factory):
-    """The tiny pipeline run once on the cluster: its directory, output and sacct jobs."""
+    """The sub-DAG of the tiny profile run once on the cluster, the training jobs with the
+    profile's GPU request: its directory, output, arguments and sacct jobs."""
     root = tmp_path_factory.mktemp("slurm_tiny")
+    dag, train = sub_dag(), train_resources()
+    # a command-line --set-resources replaces the profile's per-rule block: every other rule
+    # gets the default resources
+    args = [*dag["targets"], *FAST_POLL, "--set-resources",
+            *[f"train:{k}={v}" for k, v in train.items()]]
     since = time.strftime("%Y-%m-%dT%H:%M:%S")
     t0 = time.time()
-    out = snakemake_slurm(root, "all", *CPU_ONLY, *FAST_POLL)
+    out = snakemake_slurm(root, *args)
     wall = time.time() - t0
     text = out.stdout + out.stderr
     (root / "snakemake_slurm.txt").write_text(text)  # kept for the record (wall time below)
     assert out.returncode == 0, text[-5000:]
     (root / "wall_s.txt").write_text(f"{wall:.1f}\n")
-    return {"root": root, "text": text, "since": since, "jobs": sacct_jobs(root, since)}
+    return {"root": root, "text": text, "since": since, "jobs": sacct_jobs(root, since),
+            "args": args, "dag": dag, "train": train}
 
 
 @pytest.mark.slow
 class TestPipelineOnSlurm:
-    """`snakemake --workflow-profile profiles/slurm all --config profile=tiny` on the cluster."""
+    """`snakemake --workflow-profile profiles/slurm <sub-DAG targets> --config profile=tiny` on
+    the cluster."""
 
     def test_outputs_and_mlflow(self, tiny_run):
-        """Every output of the local tiny run is there, and MLflow has every stage's runs and
-        no failed one."""
-        root = tiny_run["root"]
-        for rel in FINAL:
+        """Every target and intermediate output of the sub-DAG is there, and MLflow has the
+        data and training runs and no failed one."""
+        root, dag = tiny_run["root"], tiny_run["dag"]
+        for rel in dag["outputs"]:
             assert (root / rel).stat().st_size > 0, rel
-        tex = (root / "results" / "paper" / "main.tex").read_text()
-        for name in ("table1_accuracy", "table2_rollouts", "table3_maps", "fov_sweep", "tsne",
-                     "ft_hist", "trajectories"):
-            assert name in tex, name
-        client = check_mlflow(root)
-        train = client.get_experiment_by_name("giwt-train")
-        runs = client.search_runs([train.experiment_id], "tags.profile = 'tiny'")
-        assert len(runs) >= tiny_table1_runs()
+        metrics = json.loads((root / dag["cnn_metrics"]).read_text())
+        assert 0.0 <= metrics["test_acc"] <= 1.0
+        check_mlflow(root, dag["models"])
 
     def test_every_job_completed_in_sacct(self, tiny_run):
-        """Each rule's jobs ran on SLURM, as many as Snakemake planned, all COMPLETED, each with
-        the CPUs, memory and time limit the profile asks for and no GPU (the CPU-only
-        override)."""
+        """Each rule's jobs ran on SLURM, as many as Snakemake planned, all COMPLETED; training
+        jobs with the CPUs, memory, GPU and time limit asked for `train`, every other job
+        with the profile's default resources and no GPU."""
         planned = job_stats(tiny_run["text"])
-        planned.pop("all")  # the target rule runs locally
+        assert set(planned) == tiny_run["dag"]["rules"], planned
         jobs = tiny_run["jobs"]
         ran = {}
         for job in jobs:
@@ -195,84 +243,78 @@ class TestPipelineOnSlurm:
         assert ran == planned
         assert all(j["State"] == "COMPLETED" for j in jobs), \
             [(j["JobID"], j["rule"], j["State"]) for j in jobs if j["State"] != "COMPLETED"]
-        want = profile_defaults()
-        limit = f"{want['runtime'] // 60:02d}:{want['runtime'] % 60:02d}:00"
+        default, train = profile_defaults(), tiny_run["train"]
         for job in jobs:
+            want = train if job["rule"] == "train" else {**default, "gpu": 0}
             req = tres(job["ReqTRES"])
             assert req["cpu"] == str(want["cpus_per_task"]), job
             assert req["mem"] == f"{want['mem_mb']}M", job
-            assert "gres/gpu" not in req, job
-            assert job["Timelimit"] == limit, job
+            assert req.get("gres/gpu") == (str(want["gpu"]) if want["gpu"] else None), job
+            assert job["Timelimit"] == time_limit(want["runtime"]), job
 
     def test_gpu_request_reaches_slurm(self, tiny_run):
-        """Without the CPU-only override a training job asks SLURM for the GPU the profile
-        sets (sacct shows gres/gpu requested and allocated); the cluster's GPU is a
-        placeholder, so the job trains on the CPU. Only CPUs and memory are capped to the node."""
-        root = tiny_run["root"]
-        train = yaml.safe_load((PROFILE / "config.yaml").read_text())["set-resources"]["train"]
-        assert train["gpu"] >= 1
-        node = subprocess.run(["sinfo", "-h", "-N", "-p", PARTITION, "-o", "%c %m %G"],
-                              capture_output=True, text=True, check=True).stdout.split()
-        if "gpu" not in node[2]:
+        """The training jobs asked SLURM for the GPU the profile sets (sacct shows gres/gpu
+        requested and allocated); the cluster's GPU is a placeholder, so they trained on the
+        CPU. Only CPUs and memory are capped to the node."""
+        profile = yaml.safe_load((PROFILE / "config.yaml").read_text())
+        assert profile["set-resources"]["train"]["gpu"] >= 1
+        train = tiny_run["train"]
+        if not train["gpu"]:
             pytest.skip("the cluster has no GPU gres (GIWT_SLURM_GPUS=0)")
-        caps = {"cpus_per_task": min(train["cpus_per_task"], int(node[0])),
-                "mem_mb": min(train["mem_mb"], int(node[1]) // 2), "gpu": train["gpu"],
-                "runtime": train["runtime"]}
-        target = "results/runs/train/ds1/cnn/seed0/metrics.json"
-        since = time.strftime("%Y-%m-%dT%H:%M:%S")
-        out = snakemake_slurm(root, target, "--force", *FAST_POLL, "--set-resources",
-                              *[f"train:{k}={v}" for k, v in caps.items()])
-        assert out.returncode == 0, (out.stdout + out.stderr)[-4000:]
-        [job] = [j for j in sacct_jobs(root, since) if j["rule"] == "train"]
-        assert job["State"] == "COMPLETED"
-        assert tres(job["ReqTRES"]).get("gres/gpu") == str(train["gpu"]), job
-        assert tres(job["AllocTRES"]).get("gres/gpu") == str(train["gpu"]), job
-        assert tres(job["ReqTRES"])["cpu"] == str(caps["cpus_per_task"]), job
-        assert job["Timelimit"] == f"{train['runtime'] // 60:02d}:{train['runtime'] % 60:02d}:00"
-        metrics = json.loads((root / target).read_text())
-        assert 0.0 <= metrics["test_acc"] <= 1.0
+        jobs = [j for j in tiny_run["jobs"] if j["rule"] == "train"]
+        assert jobs
+        for job in jobs:
+            assert job["State"] == "COMPLETED", job
+            assert tres(job["ReqTRES"]).get("gres/gpu") == str(train["gpu"]), job
+            assert tres(job["AllocTRES"]).get("gres/gpu") == str(train["gpu"]), job
+            assert tres(job["ReqTRES"])["cpu"] == str(train["cpus_per_task"]), job
+            assert job["Timelimit"] == time_limit(train["runtime"]), job
 
     def test_failure_is_reported_and_resume_redoes_only_the_rest(self, tiny_run):
         """A job made to fail on purpose (its input corrupted): Snakemake names the rule, its
-        log and the SLURM job id, the independent jobs of that run still finish (-k), and the
+        log and the SLURM job id, the independent job of that run still finishes (-k), and the
         rerun after the fix runs only the failed job and what depends on it."""
-        root = tiny_run["root"]
-        for rel in ("results/tables/table1_accuracy.tex", "results/tables/table1_accuracy.csv",
-                    "results/figures/fov_sweep.csv", "results/figures/fov_sweep.pdf",
-                    "results/figures/fov_sweep.png"):
-            (root / rel).unlink()
-        victim = root / "results/runs/train/ds2/cnn/seed0/metrics.json"
-        good = victim.read_text()
-        victim.write_text('{"test_acc": ')  # truncated JSON: only table1 reads this file
+        root, dag, args = tiny_run["root"], tiny_run["dag"], tiny_run["args"]
+        victim = root / dag["tsne_checkpoint"]
+        good = victim.read_bytes()
+        victim.write_bytes(b"not a checkpoint")  # in this sub-DAG only tsne_features reads it
+        independent = root / dag["cnn_metrics"]
+        independent.unlink()  # the CNN's training reruns: it does not depend on tsne_features
         since = time.strftime("%Y-%m-%dT%H:%M:%S")
-        out = snakemake_slurm(root, "all", "-k", "--retries", "0", *CPU_ONLY, *FAST_POLL)
+        # one job at a time, the failing chain first: the CNN's training is submitted after
+        # the failure, which only -k does (without it Snakemake submits nothing more)
+        out = snakemake_slurm(root, "--prioritize", "results/figures/tsne.pdf", "--jobs", "1",
+                              "-k", "--retries", "0", *args)
         text = out.stdout + out.stderr
         assert out.returncode != 0, text[-3000:]
+        assert set(job_stats(text)) == {"train", "tsne_features", "figure"}, text[-3000:]
         jobs = sacct_jobs(root, since)
         [failed] = [j for j in jobs if j["State"] != "COMPLETED"]
-        assert failed["rule"] == "table1" and failed["State"] == "FAILED", failed
-        error = text[text.index("Error in rule table1"):]
+        assert failed["rule"] == "tsne_features" and failed["State"] == "FAILED", failed
+        error = text[text.index("Error in rule tsne_features"):]
         assert f"SLURM-job '{failed['JobID']}' failed" in error, error[:2000]
-        assert "logs/report/table1.log" in error, error[:2000]
-        assert f"slurm_logs/rule_table1/{failed['JobID']}.log" in error, error[:2000]
-        assert "JSON" in (root / "logs/report/table1.log").read_text() or \
-            "json" in (root / "logs/report/table1.log").read_text().lower()
-        # fov_sweep does not depend on table1: it ran in the failing run and stays done
-        assert {j["rule"] for j in jobs if j["State"] == "COMPLETED"} >= {"fov_sweep", "figure"}
-        assert (root / "results/figures/fov_sweep.pdf").stat().st_size > 0
-        victim.write_text(good)  # the fix
+        assert "logs/report/tsne_features.log" in error, error[:2000]
+        assert f"slurm_logs/rule_tsne_features/{failed['JobID']}.log" in error, error[:2000]
+        log = (root / "logs/report/tsne_features.log").read_text()
+        assert "Error" in log and "checkpoint" in log, log[-2000:]
+        # the CNN's training ran in the failing run and stays done; the figure that needs the
+        # failed job's output was never submitted
+        [done] = [j for j in jobs if j["State"] == "COMPLETED"]
+        assert done["rule"] == "train" and done["Submit"] >= failed["End"], jobs
+        assert 0.0 <= json.loads(independent.read_text())["test_acc"] <= 1.0
+        victim.write_bytes(good)  # the fix
         since = time.strftime("%Y-%m-%dT%H:%M:%S")
-        out = snakemake_slurm(root, "all", *CPU_ONLY, *FAST_POLL)
+        out = snakemake_slurm(root, *args)
         text = out.stdout + out.stderr
         assert out.returncode == 0, text[-3000:]
         rerun = job_stats(text)
-        rerun.pop("all")
-        assert set(rerun) <= {"table1", "paper_tex", "paper"} and "table1" in rerun, rerun
-        assert {j["rule"] for j in sacct_jobs(root, since)} == set(rerun)
-        assert all(j["State"] == "COMPLETED" for j in sacct_jobs(root, since))
-        for rel in FINAL:
+        assert set(rerun) == {"tsne_features", "figure"}, rerun
+        jobs = sacct_jobs(root, since)
+        assert {j["rule"] for j in jobs} == set(rerun)
+        assert all(j["State"] == "COMPLETED" for j in jobs), jobs
+        for rel in dag["outputs"]:
             assert (root / rel).stat().st_size > 0, rel
-        check_mlflow(root)
+        check_mlflow(root, dag["models"])
 
 
 @pytest.mark.slow
