@@ -1,4 +1,4 @@
-# GIWT reproduction pipeline: `snakemake -j2 all [--config profile=tiny|quick|paper]`.
+# GIWT reproduction pipeline: `snakemake -j2 all [--config profile=tiny|quick|study|paper]`.
 # Every parameter comes from the Hydra configs in conf/ (read in workflow/rules/common.smk).
 from snakemake.utils import min_version
 
@@ -21,3 +21,13 @@ rule all:
     input:
         rules.summary.input.run,  # get_final_output(), after which the summary is written
         rules.summary.output,
+
+
+# the jobs' MLflow runs are recorded as JSON; they reach the store here, whatever the outcome
+onsuccess:
+    log_recorded_runs()
+
+
+onerror:
+    log_recorded_runs()
+

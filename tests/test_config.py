@@ -57,6 +57,8 @@ class TestValidation:
 
     @pytest.mark.parametrize("override, field", [
         ("sensor.beams=4", "sensor.beams"),
+        ("logger.defer=maybe", "logger.defer"),
+        ("trainer.seeds=[1,1]", "trainer.seeds"),
         ("robot.radius=-0.2", "robot.radius"),
         ("robot.r_protect=-1", "robot.r_protect"),
         ("sensor.r_fov=0", "sensor.r_fov"),

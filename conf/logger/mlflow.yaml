@@ -1,5 +1,10 @@
 # MLflow tracking in the local SQLite store (SPEC 7, 10).
 enabled: true
+# false: each run is logged to the store as it happens. true (set by the workflow for its
+# jobs): a job records its run as JSON under paths.mlflow_dir/pending and the Snakemake
+# process logs every record when the workflow ends, so MLflow is imported once per
+# invocation instead of once a job (giwt.run_records)
+defer: false
 tracking_uri: ${paths.mlflow_uri}
 experiments:               # one experiment per stage
   data: giwt-data

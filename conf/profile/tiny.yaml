@@ -18,8 +18,8 @@ eval:
              astar]
 report:
   # Table I rows: CNN and the two GIWT rows. GraphSAGE and GAT train by the same rules (and
-  # in the unit tests); tiny leaves them out because CI runs this DAG twice, locally and on
-  # SLURM, and every job there costs its start-up (issue 11). quick and paper keep all five.
+  # in the unit tests); tiny leaves them out because every job costs its start-up, and the
+  # test suite runs this DAG end to end. The other profiles keep all five.
   models: [cnn, giwt, giwt_best]
   bootstrap: 200
   table3_maps: 3

@@ -496,6 +496,13 @@ def _check_report(cfg: DictConfig) -> None:
     ablation_grid(cfg)  # names a bad axis or value
 
 
+@section_check("logger")
+def _check_logger(cfg: DictConfig) -> None:
+    for key in ("enabled", "defer"):
+        _check(isinstance(cfg.logger[key], bool), f"logger.{key}", cfg.logger[key],
+               "must be true or false")
+
+
 @section_check("profile")
 def _check_profile(cfg: DictConfig) -> None:
     _check(cfg.profile in available_profiles(), "profile", cfg.profile,

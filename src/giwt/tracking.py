@@ -36,7 +36,8 @@ VIEW_TAG_PREFIX = "mlflow.sharedViewState."
 SPLIT_CONTEXTS = ("train", "val", "test")
 
 
-def _mlflow():
+def mlflow_module() -> Any:
+    """The ``mlflow`` module, imported on first use (its import alone takes seconds)."""
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
     import mlflow
 
@@ -96,7 +97,7 @@ def artifact_root(cfg: DictConfig) -> str:
 def init_store(cfg: DictConfig) -> list[str]:
     """Create the store and one experiment per stage with its UI tags; idempotent (an
     existing experiment gets missing or changed UI tags). Returns experiment ids."""
-    mlflow = _mlflow()
+    mlflow = mlflow_module()
     store_path(cfg).parent.mkdir(parents=True, exist_ok=True)
     mlflow.set_tracking_uri(cfg.logger.tracking_uri)
     client = mlflow.MlflowClient()
@@ -199,23 +200,33 @@ def split_files(cfg: DictConfig) -> dict[str, list[Path]]:
             for split in SPLIT_CONTEXTS}
 
 
-def split_dataset(path: str | os.PathLike, name: str) -> Any:
-    """An MLflow dataset for one split file, from its metadata only: the digest hashes the
-    zip members' CRC-32s and sizes (np.savez stores them), the profile counts graphs and
-    nodes from ``node_ptr``; the maps are never read."""
+def split_summary(path: str | os.PathLike) -> tuple[str, dict[str, int]]:
+    """Digest and graph/node counts of one split file, from its metadata only: the digest
+    hashes the zip members' CRC-32s and sizes (np.savez stores them), the counts come from
+    ``node_ptr``; the maps are never read."""
     import hashlib
 
     import numpy as np
-    from mlflow.data.dataset_source_registry import resolve_dataset_source
-    from mlflow.data.meta_dataset import MetaDataset
 
-    path = Path(path).resolve()
     with zipfile.ZipFile(path) as zf:
         members = sorted((i.filename, i.CRC, i.file_size) for i in zf.infolist())
     digest = hashlib.sha256(json.dumps(members).encode()).hexdigest()[:16]
     with np.load(path) as z:
         ptr = z["node_ptr"]
-    profile = {"graphs": int(len(ptr) - 1), "nodes": int(ptr[-1]) if len(ptr) else 0}
+    return digest, {"graphs": int(len(ptr) - 1), "nodes": int(ptr[-1]) if len(ptr) else 0}
+
+
+def split_dataset(path: str | os.PathLike, name: str, digest: str | None = None,
+                  profile: Mapping[str, int] | None = None) -> Any:
+    """An MLflow dataset for one split file; its digest and counts are
+    :func:`split_summary`'s unless given (a recorded run summarised them when it ran)."""
+    from mlflow.data.dataset_source_registry import resolve_dataset_source
+    from mlflow.data.meta_dataset import MetaDataset
+
+    path = Path(path).resolve()
+    if digest is None or profile is None:
+        digest, profile = split_summary(path)
+    counts = dict(profile)
     with warnings.catch_warnings():  # 3.18 registers the local source twice and warns
         warnings.simplefilter("ignore", UserWarning)
         source = resolve_dataset_source(str(path))
@@ -223,10 +234,10 @@ def split_dataset(path: str | os.PathLike, name: str) -> Any:
     class SplitDataset(MetaDataset):
         @property
         def profile(self) -> dict:
-            return profile
+            return counts
 
         def to_dict(self) -> dict[str, str]:
-            return {**super().to_dict(), "profile": json.dumps(profile)}
+            return {**super().to_dict(), "profile": json.dumps(counts)}
 
     return SplitDataset(source, name=name, digest=digest)
 
@@ -234,11 +245,23 @@ def split_dataset(path: str | os.PathLike, name: str) -> Any:
 def log_split_inputs(mlflow: Any, cfg: DictConfig) -> None:
     """Log every split file of the run's datasets as an input with context train/val/test."""
     from giwt.config import fov_tag
+    from giwt.run_records import RunRecord
 
     for split, files in split_files(cfg).items():
         for name, path in zip(cfg.data.datasets, files):
-            ds = split_dataset(path, f"{name}/{fov_tag(cfg.sensor.r_fov)}/{split}")
-            mlflow.log_input(ds, context=split)
+            label = f"{name}/{fov_tag(cfg.sensor.r_fov)}/{split}"
+            if isinstance(mlflow, RunRecord):
+                mlflow.log_split_input(path, label, split)
+            else:
+                mlflow.log_input(split_dataset(path, label), context=split)
+
+
+def run_reference(mlflow: Any) -> dict[str, str]:
+    """What a metrics file keeps to find its MLflow run: the run id, or for a recorded run
+    the key that its ``giwt.run_key`` tag carries once it is logged."""
+    if hasattr(mlflow, "reference"):
+        return mlflow.reference()
+    return {"mlflow_run_id": mlflow.active_run().info.run_id}
 
 
 def flatten(d: Mapping | DictConfig, prefix: str = "") -> dict[str, Any]:
@@ -273,20 +296,31 @@ def mlflow_run(cfg: DictConfig, stage: str, run_name: str, params: Mapping | Non
     if not cfg.logger.enabled:
         yield None
         return
-    if not store_path(cfg).exists():
-        init_store(cfg)
-    mlflow = MlflowOnThread(_mlflow())
-    mlflow.set_tracking_uri(cfg.logger.tracking_uri)
-    mlflow.set_experiment(cfg.logger.experiments[stage])
     base_tags = {"stage": stage, "profile": str(cfg.get("profile", "")), "git_commit": git_commit()}
     base_tags.update({k: str(v) for k, v in (tags or {}).items()})
+    items = {k: (str(v)[:6000]) for k, v in flatten(params).items()} if params else {}
+    if cfg.logger.defer and not nested:  # the workflow logs the record when it ends
+        from giwt.run_records import RunRecord, pending_dir
+
+        record = RunRecord(cfg.logger.experiments[stage], run_name, base_tags, pending_dir(cfg))
+        record.log_params(items)
+        status = "FAILED"
+        try:
+            yield record
+            status = "FINISHED"
+        finally:
+            record.close(status)
+        return
+    if not store_path(cfg).exists():
+        init_store(cfg)
+    mlflow = MlflowOnThread(mlflow_module())
+    mlflow.set_tracking_uri(cfg.logger.tracking_uri)
+    mlflow.set_experiment(cfg.logger.experiments[stage])
     mlflow.start_run(run_name=run_name, tags=base_tags, nested=nested)
     status = "FAILED"  # what mlflow.start_run's context manager records on an exception
     try:
-        if params:
-            items = {k: (str(v)[:6000]) for k, v in flatten(params).items()}
-            for chunk in _chunks(list(items.items()), 90):
-                mlflow.log_params(dict(chunk))
+        for chunk in _chunks(list(items.items()), 90):
+            mlflow.log_params(dict(chunk))
         yield mlflow
         status = "FINISHED"
     finally:

@@ -19,9 +19,23 @@ include: "../slurm/preflight.smk"
 
 
 def get_base_overrides():
-    """Hydra overrides every job receives: the profile and the user's extra overrides."""
-    base = [f"profile={config['profile']}"] if "profile" in config else []
+    """Hydra overrides every job receives: MLflow runs recorded for the end of the workflow
+    (see log_recorded_runs), the profile, and the user's extra overrides (last, so they
+    win)."""
+    base = ["logger.defer=true"]
+    base += [f"profile={config['profile']}"] if "profile" in config else []
     return base + list(config.get("overrides", []))
+
+
+def log_recorded_runs():
+    """Log the MLflow runs that this invocation's jobs recorded (one MLflow import)."""
+    from giwt.run_records import log_pending
+
+    if CFG.logger.enabled:
+        n = log_pending(CFG)
+        if n:
+            print(f"MLflow: logged {n} recorded run(s) into {CFG.logger.tracking_uri}",
+                  file=sys.stderr)
 
 
 CFG = compose_cfg(get_base_overrides())

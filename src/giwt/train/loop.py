@@ -17,7 +17,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from giwt.config import reads, seed_everything
 from giwt.data.dataset import DatasetMismatchError, GraphBatcher, load_split
 from giwt.data.store import GraphStore
-from giwt.tracking import cell_tags, log_split_inputs, mlflow_run
+from giwt.tracking import cell_tags, log_split_inputs, mlflow_run, run_reference
 from giwt.train.allocator import release_cpu_memory, tune_cpu_allocator
 from giwt.train.checkpoint import save_checkpoint
 from giwt.train.predictions import FILE_NAME as PREDICTIONS_FILE
@@ -341,7 +341,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
                                 "best_val_acc": best, "train_seconds": metrics["seconds"]})
             for name in ("checkpoint.pt", "config.yaml", "confusion.png"):
                 mlflow.log_artifact(str(run_dir / name))
-            metrics["mlflow_run_id"] = mlflow.active_run().info.run_id
+            metrics.update(run_reference(mlflow))
         write_json(run_dir / "metrics.json", metrics)  # last: marks the run complete
     return metrics, {"model": model, "run_dir": run_dir}
 
