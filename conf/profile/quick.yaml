@@ -2,7 +2,7 @@
 # quick (the default): a newcomer's first run, every table and figure in about half an hour
 # on 2 cores, at reduced power. Its cuts against `study`: one training seed (Table I's
 # intervals then cover the test graphs only, not the spread between seeds), 60 maps x 6 robot
-# redraws a dataset (about a fifth of study's graphs), 8 epochs at most, 60 evaluation maps
+# redraws a dataset (about a fifth of study's graphs), 8 epochs at most, 50 evaluation maps
 # per task (study: 500), one seed per ablation cell, the FOV sweep at three radii and two
 # models, and 5 arena maps. The verdicts are printed from these intervals, so they claim
 # only what this power shows; the reported numbers come from `study`.
@@ -18,7 +18,7 @@ trainer:
 model:
   encoder_channels: [4, 8, 16]
 eval:
-  maps_per_task: {I: 60, II: 60}
+  maps_per_task: {I: 50, II: 50}
   shards: 1
   policies: [left, right, random, cnn, sage, gat, giwt, giwt_best, cnn_planner,
              giwt_best_planner, giwt_best_dagger, astar]

@@ -10,12 +10,14 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
-from torch_geometric.data import Batch, Data
 
 from giwt.utils import atomic_path
+
+if TYPE_CHECKING:  # torch and PyG load when a graph is rebuilt: merging shards needs neither
+    from torch_geometric.data import Batch, Data
 
 GRAPH_FIELDS = {  # per-graph metadata: name -> dtype
     "y": np.int64,            # 0 = left, 1 = right
@@ -80,6 +82,9 @@ class GraphStore:
         return len(self.node_ptr) - 1
 
     def __getitem__(self, g: int) -> Data:
+        import torch
+        from torch_geometric.data import Data
+
         a, b = int(self.node_ptr[g]), int(self.node_ptr[g + 1])
         ea, eb = a - g, b - g - 1
         n = b - a
@@ -98,6 +103,9 @@ class GraphStore:
     def batch(self, graphs: np.ndarray) -> Batch:
         """Collate graphs straight from the columns into a PyG ``Batch`` (no per-graph
         ``Data`` objects: the fast path of training and evaluation)."""
+        import torch
+        from torch_geometric.data import Batch
+
         graphs = np.asarray(graphs, dtype=np.int64)
         starts, ends = self.node_ptr[graphs], self.node_ptr[graphs + 1]
         sizes = ends - starts
