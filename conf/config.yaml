@@ -24,15 +24,15 @@ defaults:
   - optional local: default
   - debug: null
 
-# Experiments are appended with +experiment=NAME (the issue's documented command), so the
-# defaults list has no `experiment: null` entry (Hydra refuses + on an existing entry).
+# Experiments are appended with +experiment=NAME, so the defaults list has no
+# `experiment: null` entry (Hydra refuses + on an existing entry).
 
-# Seeds python, numpy and torch in every stage (STYLE 10).
+# Seeds python, numpy and torch in every stage.
 seed: 0
 
 hydra:
   job:
-    chdir: false           # SPEC 10: never change the working directory
+    chdir: false           # never change the working directory (docs/design.md#tool-pitfalls)
   run:
     dir: ${paths.output_dir}/train/${data.name}/${model.name}/seed${seed}
   sweep:

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# GPU check of the paper profile (issue 9): trains one paper-size GIWT run (widths
+# GPU check of the paper profile: trains one paper-size GIWT run (widths
 # [16, 32, 64], trainer.cuda_batch_size, bf16 autocast, pinned non-blocking batches) for a
 # few epochs on CUDA, prints its graphs/s and the projected wall time of every training job
 # of the paper profile. Exits non-zero (2) without a GPU.

@@ -1,4 +1,4 @@
-"""Shared fixtures (STYLE 15): a package-scoped tiny config and a per-test copy in tmp_path."""
+"""Shared fixtures: a package-scoped tiny config and a per-test copy in tmp_path."""
 
 from __future__ import annotations
 

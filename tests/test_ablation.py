@@ -1,5 +1,5 @@
 """The GIWT ablation, the variant chosen on validation accuracy, and ``model=giwt_best``
-(issue 10, SPEC D11): the grid, the choice, the choice file and its bad input.
+(docs/design.md#giwt-self-term): the grid, the choice, the choice file and its bad input.
 """
 
 from __future__ import annotations

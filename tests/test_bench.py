@@ -1,4 +1,6 @@
-"""The bench stage (SPEC 9): one registry drives the CLI; kernel and baseline agree.
+"""The bench stage: one registry drives the CLI; kernel and baseline agree.
+
+See docs/design.md#performance-targets.
 
 No time is asserted; the tests that run a benchmark are ``slow``.
 """

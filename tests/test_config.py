@@ -1,4 +1,4 @@
-"""Config composition (STYLE 7): every group composes, bad values are refused by name."""
+"""Config composition: every group composes, bad values are refused by name."""
 
 from __future__ import annotations
 
@@ -42,7 +42,10 @@ class TestCompose:
             assert cfg[group].name == option
 
     def test_pools(self):
-        """task1/task2 pool the three map types of one task (SPEC 6)."""
+        """task1/task2 pool the three map types of one task.
+
+        See docs/design.md#planner-and-rollouts.
+        """
         assert list(compose_cfg(["data=task1"]).data.datasets) == ["ds1", "ds2", "ds3"]
         assert list(compose_cfg(["data=task2"]).data.datasets) == ["ds4", "ds5", "ds6"]
 
@@ -71,7 +74,7 @@ class TestValidation:
         ("world.wall_thickness=0", "world.wall_thickness"),
         ("task.goal_x=25", "task.goal_x"),
         ("expert.label_path=curvy", "expert.label_path"),
-        # issue 8: the sections the rollouts and training read are checked at compose time
+        # the sections the rollouts and training read are checked at compose time
         ("planner.theta_0=120", "planner.theta_0"),
         ("planner.loop_winding=90", "planner.loop_winding"),
         ("planner.v_safe_min=2.0", "planner.v_safe_min"),
@@ -175,7 +178,7 @@ class TestValidation:
 
 
 class TestRegistries:
-    """One registry per kind (issue 8), every copy checked against it."""
+    """One registry per kind, every copy checked against it."""
 
     def test_schema_profiles_match_conf(self):
         """The Snakemake schema's profile enum is exactly the files in conf/profile/."""

@@ -68,7 +68,8 @@ class TestExpertShards:
 
 
 class TestSplitsByMap:
-    """SPEC D8: no map appears in two splits; the manifest records counts and balance."""
+    """No map appears in two splits (docs/design.md#splits-by-map); the manifest records counts
+    and balance."""
 
     def test_disjoint_maps(self, built):
         cfg, _, _, out, manifest = built

@@ -1,4 +1,4 @@
-"""Each stage's main() demo runs on its tiny hard-coded scene with plotting off (STYLE 1)."""
+"""Each stage's main() demo runs on its tiny hard-coded scene with plotting off."""
 
 from giwt.data.demo import main as data_main
 from giwt.world.demo import main as world_main

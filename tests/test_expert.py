@@ -1,4 +1,8 @@
-"""Expert stage (SPEC 3): exact grid shortest paths, key points (D6) and turn labels (D7)."""
+"""Expert stage: exact grid shortest paths, key points and turn labels.
+
+See docs/design.md#key-points-and-labels, docs/design.md#key-points and
+docs/design.md#expert-label.
+"""
 
 from __future__ import annotations
 
@@ -547,7 +551,7 @@ class TestExpertLabel:
 
 
 class TestLabelRule:
-    """label_from_path and snap_to_free on hand-made inputs (SPEC D7)."""
+    """label_from_path and snap_to_free on hand-made inputs (docs/design.md#expert-label)."""
 
     def test_first_point_beyond(self):
         """The point just past label_dist decides, not later ones."""
@@ -596,7 +600,7 @@ class TestLabelRule:
 
 
 class TestDemo:
-    """The stage demo (STYLE 1)."""
+    """The stage demo."""
 
     def test_main(self):
         """The demo robot is at a key point and turns left."""

@@ -1,4 +1,4 @@
-"""The encoder's CPU-fast layers (issue 9) against their torch.nn parents: the same values,
+"""The encoder's CPU-fast layers against their torch.nn parents: the same values,
 gradients, running statistics and state-dict keys, ties and odd sizes included."""
 
 from __future__ import annotations

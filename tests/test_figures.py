@@ -353,7 +353,7 @@ class TestTsne:
 
 # --------------------------------------------------------------------------- registry
 class TestFigureRegistry:
-    """One registry of figures (issue 8): plot, inputs, caption and reads, in paper order."""
+    """One registry of figures: plot, inputs, caption and reads, in paper order."""
 
     def test_entries_resolve(self):
         """Each entry's plot function exists and takes a stem and formats; captions are set."""

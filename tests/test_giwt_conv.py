@@ -1,4 +1,4 @@
-"""Tests of the GIWT message-passing layer (STYLE 12): toy graphs, options, exact maths."""
+"""Tests of the GIWT message-passing layer: toy graphs, options, exact maths."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def toy_graph(seed: int = 0):
 
 
 def beta_by_hand(r: float, variant: str) -> float:
-    """The SPEC D9 formulas written out for one distance r [m] (``learned``: the paper's,
+    """The beta formulas written out for one distance r [m] (``learned``: the paper's,
     before its learnable scale)."""
     if variant == "none":
         return 0.0
@@ -47,7 +47,7 @@ def beta_by_hand(r: float, variant: str) -> float:
 
 
 def dense_reference(conv: GIWTConv, x, edge_index, cell, dist) -> torch.Tensor:
-    """The layer's output node by node, by hand (SPEC 5 and D11).
+    """The layer's output node by node, by hand (docs/design.md#giwt-self-term).
 
     paper: h_i = ELU(sum_{k in {i} + N(i)} (alpha(i,k) + beta(i,k)) W2 PF(k) + b);
     skip:  h_i + W_s f_i;
@@ -292,7 +292,7 @@ class TestGIWTConvErrors:
 
 
 class TestGIWTVariantConfigs:
-    """SPEC D11 at config level: variant configs build, bad options fail at parse time."""
+    """GIWT variants at config level: variant configs build, bad options fail at parse time."""
 
     @pytest.mark.parametrize("name, self_term", [("giwt", "paper"), ("giwt_skip", "skip"),
                                                  ("giwt_root", "root")])

@@ -1,4 +1,7 @@
-"""Tests of the local-map rasteriser (SPEC 2) on known geometry and under rotations."""
+"""Tests of the local-map rasteriser on known geometry and under rotations.
+
+See docs/design.md#sensing.
+"""
 
 from __future__ import annotations
 

@@ -108,7 +108,7 @@ class TestExperiments:
 
 
 class TestRunOnThread:
-    """mlflow_run makes every MLflow call on its own thread (issue 9) and records the run's
+    """mlflow_run makes every MLflow call on its own thread and records the run's
     end as a direct ``mlflow.start_run`` block does."""
 
     def test_finished_run_made_on_the_mlflow_thread(self, mcfg):

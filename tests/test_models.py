@@ -1,4 +1,7 @@
-"""Tests of the models stage (SPEC 5): info gain weight, encoder, the four nets, build_model."""
+"""Tests of the models stage: info gain weight, encoder, the four nets, build_model.
+
+See docs/design.md#models.
+"""
 
 from __future__ import annotations
 
@@ -77,7 +80,10 @@ def permute_neighbours(data: Data, perm: list[int], edge_perm: list[int]) -> Dat
 
 
 class TestInfoGainWeight:
-    """beta(i, j) of SPEC D9 against hand values and an exact area count."""
+    """beta(i, j) against hand values and an exact area count.
+
+    See docs/design.md#information-gain-beta.
+    """
 
     def test_paper_end_points(self):
         """q = 0 gives 0 and q = 1 gives 1 for the paper's variant."""
@@ -427,7 +433,7 @@ class TestDemo:
         out = main(["--widths", "4", "8", "8"])
         from giwt.registry import snapshot_models
 
-        models = snapshot_models()  # every registered model, the D11 variants included
+        models = snapshot_models()  # every registered model, the self-term variants included
         assert set(out) == set(models)
         assert len(capsys.readouterr().out.splitlines()) == len(models)
         skipped = {name for name, r in out.items() if "skipped" in r}

@@ -1,5 +1,8 @@
-"""MovingAI benchmark (SPEC 3): both shortest-path implementations reproduce all 130
-optimal lengths of the "arena" map, with valid paths."""
+"""MovingAI benchmark: both shortest-path implementations reproduce all 130
+optimal lengths of the "arena" map, with valid paths.
+
+See docs/design.md#key-points-and-labels.
+"""
 
 from __future__ import annotations
 

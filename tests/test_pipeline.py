@@ -1,4 +1,4 @@
-"""The whole paper from one command (issue 5): the tiny DAG end to end, killed midway and
+"""The whole paper from one command: the tiny DAG end to end, killed midway and
 resumed, then every output and every stage's MLflow runs checked. Plus scale-out configs."""
 
 from __future__ import annotations

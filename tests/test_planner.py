@@ -1,4 +1,7 @@
-"""DHbug planner (SPEC 3, 6): safe zone by hand, messages, goal fix, modes, arrival, policies."""
+"""DHbug planner: safe zone by hand, messages, goal fix, modes, arrival, policies.
+
+See docs/design.md#planner-and-rollouts and docs/design.md#key-points-and-labels.
+"""
 
 from __future__ import annotations
 
@@ -166,7 +169,7 @@ class TestMessages:
 
 
 class TestGoalFix:
-    """The leave rule's goal distance, triangulated from bearings (SPEC 2: no distance)."""
+    """The leave rule's goal distance, triangulated from bearings (no distance out of view)."""
 
     def test_two_bearings_give_the_goal(self):
         """Bearings from two points off the goal line intersect at the goal."""

@@ -1,4 +1,7 @@
-"""Tests of the planner-key-point datasets (SPEC D12) and DAgger rounds (SPEC D13)."""
+"""Tests of the planner-key-point datasets and DAgger rounds.
+
+See docs/design.md#planner-key-points and docs/design.md#dagger.
+"""
 
 from __future__ import annotations
 
@@ -35,7 +38,7 @@ def with_values(cfg, **values):
 
 
 def explore(mix):
-    """make_inner of record_map: the D12 exploration policy with a fixed seed."""
+    """make_inner of record_map: the exploration policy with a fixed seed."""
     return lambda oracle, e: ExpertMixTurn(oracle, mix, [7, e])
 
 

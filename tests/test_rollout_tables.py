@@ -1,4 +1,4 @@
-"""Table II (issue 10): paired APL statistics and offline accuracy on hand-built episodes."""
+"""Table II: paired APL statistics and offline accuracy on hand-built episodes."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The ROS 1 layer (issue 12): message conversion, node faults, and live runs via roscore.
+"""The ROS 1 layer: message conversion, node faults, and live runs via roscore.
 
 Skipped, with the reason, only where ROS 1 is absent; GIWT_REQUIRE_ROS=1 (set by
 ``.ci/run``) turns that skip into a failure. The live tests start a real ``roscore`` on a

@@ -1,4 +1,4 @@
-"""Files read back are data, never code (issue 12): checkpoints, stores, scenes."""
+"""Files read back are data, never code: checkpoints, stores, scenes."""
 
 from __future__ import annotations
 

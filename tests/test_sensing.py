@@ -1,6 +1,10 @@
-"""Tests of the sensing stage (SPEC 2): both lidar backends against exact geometry, their
-agreement, batching, line of sight, neighbours (SPEC D5), the goal observation and the
-7 x 7 cell grid. The local-map rasteriser is tested in ``test_localmap.py``."""
+"""Tests of the sensing stage: both lidar backends against exact geometry, their agreement,
+batching, line of sight, neighbours (docs/design.md#communication-graph), the goal
+observation and the 7 x 7 cell grid. The local-map rasteriser is tested in
+``test_localmap.py``.
+
+See docs/design.md#sensing.
+"""
 
 from __future__ import annotations
 
@@ -35,7 +39,7 @@ from giwt.world import Box, Cylinder, Scene, generate_scene
 #: Tolerance [m] on exact geometry. The fast caster is exact. Bullet is exact on box faces
 #: but 0.4 mm off on a ray that meets a box vertex head-on, and its convex cast on
 #: cylinders is off by up to a few millimetres near grazing incidence, so cylinders get
-#: SPEC 2's agreement tolerance of 1 cm.
+#: The backends' agreement tolerance of 1 cm (docs/design.md#sensing).
 TOL = {"fast": 1e-9, "pybullet": 1e-3}
 TOL_CIRCLE = {"fast": 1e-9, "pybullet": 1e-2}
 ROBOT = (10.0, 10.0)  # [m] far (> r_fov) from the boundary walls
@@ -43,7 +47,7 @@ WALLS = float(default_cfg().world.wall_thickness)  # [m] world.wall_thickness
 
 
 def world_angles(yaw: float, beams: int) -> np.ndarray:
-    """Beam k's world angle by the SPEC 2 convention, wrapped to (-pi, pi]."""
+    """Beam k's world angle by the LaserScan convention, wrapped to (-pi, pi]."""
     a = yaw - math.pi + 2 * math.pi * np.arange(beams) / beams
     return np.arctan2(np.sin(a), np.cos(a))
 
@@ -118,7 +122,7 @@ class TestExactCasts:
             assert long.scan(*ROBOT, math.pi)[0] == pytest.approx(2.6, abs=TOL[backend])
 
     def test_walls(self, backend):
-        """The boundary walls' inner faces lie on the map edges (SPEC 1)."""
+        """The boundary walls' inner faces lie on the map edges (docs/design.md#world)."""
         with make_lidar(Scene(), backend, 360, 2.5, 0.2, wall_thickness=WALLS) as lidar:
             ranges = lidar.scan(1.0, 0.5, 0.0)  # beam 90 points at -pi/2, beam 180 at 0
         assert ranges[90] == pytest.approx(0.5, abs=TOL[backend])
@@ -139,7 +143,10 @@ class TestExactCasts:
 
 
 class TestBeamConvention:
-    """LaserScan conventions: beam k points at yaw - pi + 2 pi k / beams (SPEC 2)."""
+    """LaserScan conventions: beam k points at yaw - pi + 2 pi k / beams.
+
+    See docs/design.md#sensing.
+    """
 
     def test_offsets(self):
         """beam_offsets gives -pi + 2 pi k / beams."""
@@ -166,7 +173,10 @@ class TestBeamConvention:
 
 
 class TestBatching:
-    """scan_many shapes, extra discs and pybullet's 16,383-ray cap (SPEC 10)."""
+    """scan_many shapes, extra discs and pybullet's 16,383-ray cap.
+
+    See docs/design.md#tool-pitfalls.
+    """
 
     def test_chunking_over_cap(self):
         """50 scans (18,000 rays, more than one rayTestBatch call) all come back exact."""
@@ -200,7 +210,10 @@ class TestBatching:
             assert np.isinf(lidar.scan(*ROBOT, 0.0)).all()  # gone after the call
 
     def test_scan_team_d4(self, cfg, backend):
-        """SPEC D4: teammates appear in the scans only with robots_in_scan."""
+        """Teammates appear in the scans only with robots_in_scan.
+
+        See docs/design.md#robots-in-the-scan.
+        """
         poses = np.array([[*ROBOT, 0.0], [11.0, 10.0, math.pi]])
         with make_lidar(Scene(), backend, 360, 2.5, 0.2, wall_thickness=WALLS) as lidar:
             hidden = scan_team(lidar, poses, 0.2, robots_in_scan=False)
@@ -219,7 +232,7 @@ class TestBatching:
 
 
 class TestBackendsAgree:
-    """fast and pybullet agree to 1 cm on at least 99.9 % of beams (SPEC 2)."""
+    """fast and pybullet agree to 1 cm on at least 99.9 % of beams (docs/design.md#sensing)."""
 
     @pytest.mark.parametrize("map_type", ["A", "B", "C"])
     def test_random_scenes(self, map_type):
@@ -340,7 +353,10 @@ class TestLineOfSight:
 
 
 class TestCommNeighbours:
-    """SPEC D5: j neighbours i when r_ij < r_com and (if required) in line of sight."""
+    """j neighbours i when r_ij < r_com and (if required) in line of sight.
+
+    See docs/design.md#communication-graph.
+    """
 
     GEOMETRY = TestLineOfSight.GEOMETRY
 
@@ -412,7 +428,10 @@ class TestStaticGeometry:
 
 
 class TestGoalObservation:
-    """Bearing always known; distance only within r_fov and in line of sight (SPEC 2)."""
+    """Bearing always known; distance only within r_fov and in line of sight.
+
+    See docs/design.md#sensing.
+    """
 
     GEOMETRY = TestLineOfSight.GEOMETRY
 
@@ -427,7 +446,7 @@ class TestGoalObservation:
 
 
 class TestCellIndex:
-    """The 7 x 7 neighbour-position grid over [-r_fov, r_fov]^2 (SPEC 4)."""
+    """The 7 x 7 neighbour-position grid over [-r_fov, r_fov]^2 (docs/design.md#expert-datasets)."""
 
     def test_centre_and_corners(self):
         """Origin is cell 24, the corners 0 and 48, beyond the grid clips."""
@@ -451,7 +470,7 @@ class TestCellIndex:
 
 
 class TestDemo:
-    """The stage demo runs on its tiny scene (STYLE 1)."""
+    """The stage demo runs on its tiny scene."""
 
     def test_main(self):
         """Shapes, one neighbour in sight and one behind the box."""

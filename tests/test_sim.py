@@ -1,5 +1,8 @@
-"""Multi-robot simulator and episodes (SPEC 6): kinematics, collision checks, tasks,
-collision avoidance, determinism, bad input and the CLI."""
+"""Multi-robot simulator and episodes: kinematics, collision checks, tasks,
+collision avoidance, determinism, bad input and the CLI.
+
+See docs/design.md#planner-and-rollouts.
+"""
 
 from __future__ import annotations
 

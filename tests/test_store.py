@@ -78,7 +78,7 @@ class TestGraphStore:
 
 
 class TestSplits:
-    """SPEC D8: 3:1:1 by map, deterministic, no map in two splits."""
+    """3:1:1 by map (docs/design.md#splits-by-map), deterministic, no map in two splits."""
 
     def test_ratio_and_disjoint(self):
         """Every map gets exactly one split; the counts follow 3:1:1."""

@@ -55,7 +55,7 @@ class TestTrainLoop:
         saved = json.loads((tmp_path / "a" / "metrics.json").read_text())
         assert saved["test_acc"] == m1["test_acc"] and 0.0 <= saved["test_acc"] <= 1.0
         assert (tmp_path / "a" / "confusion.png").stat().st_size > 0
-        preds = read_predictions(tmp_path / "a" / "test_predictions.npz")  # issue 10
+        preds = read_predictions(tmp_path / "a" / "test_predictions.npz")
         assert len(preds["correct"]) == saved["test_graphs"]
         assert preds["correct"].mean() == pytest.approx(saved["test_acc"])
 
@@ -101,7 +101,7 @@ class TestTrainLoop:
 
     def test_test_split_not_resident_while_training(self, tcfg, tmp_path, monkeypatch):
         """The test split is checked at start-up, released, and read again for the test
-        pass: no training step runs with its maps alive (issue 9's memory bound). The heap
+        pass: no training step runs with its maps alive (the training memory bound). The heap
         is tuned only after the start-up reads."""
         import gc
         import weakref

@@ -1,4 +1,4 @@
-"""The fast training path (issue 9): start-up checks of device and precision, the loop-free
+"""The fast training path: start-up checks of device and precision, the loop-free
 collate, bf16 / channels-last numerics against fp32 eager, and seeded training on both."""
 
 from __future__ import annotations

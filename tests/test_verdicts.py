@@ -1,4 +1,4 @@
-"""The verdicts of the results document come from the tables' numbers (issue 10)."""
+"""The verdicts of the results document come from the tables' numbers."""
 
 from __future__ import annotations
 

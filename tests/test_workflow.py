@@ -1,4 +1,4 @@
-"""The Snakemake workflow (STYLE 17): lint, dry runs, bad config, and one tiny end-to-end run."""
+"""The Snakemake workflow: lint, dry runs, bad config, and one tiny end-to-end run."""
 
 from __future__ import annotations
 
@@ -41,9 +41,12 @@ class TestWorkflowStatic:
         assert out.returncode == 0, out.stderr[-3000:]
 
     def test_dagger_chain_dry_run(self, tmp_path, repo_env):
-        """`dagger` chains planner-key-point data (SPEC D12) into data.dagger_rounds rounds
-        of roll-out, label and retrain (SPEC D13) on both task pools, for every model that
-        eval.policies lists with a planner-data or DAgger policy."""
+        """`dagger` chains planner-key-point data into data.dagger_rounds rounds of roll-out,
+        label and retrain on both task pools, for every model that eval.policies lists with a
+        planner-data or DAgger policy.
+
+        See docs/design.md#planner-key-points and docs/design.md#dagger.
+        """
         policies = "[left,right,giwt,cnn_dagger,giwt_best_planner,giwt_best_dagger,astar]"
         out = snakemake(["-n", "dagger", "--config", "profile=tiny",
                          f"overrides=['data.dagger_rounds=2','eval.policies={policies}']"],
@@ -158,7 +161,7 @@ RERUNS = [
     # the planner-key-point data roll DHbug out on the datasets' maps
     ("sensor/default.yaml", "height", "0.25", {"expert_shard", *ROLLOUTS, *PLANNER_DATA}),
     ("comm/default.yaml", "require_los", "false", {"expert_shard", *ROLLOUTS, *PLANNER_DATA}),
-    # labels of the rollouts go through the expert too (issue 8)
+    # labels of the rollouts go through the expert too
     ("expert/default.yaml", "label_dist", "1.1", {"expert_shard", *ROLLOUTS, *PLANNER_DATA}),
     ("data/default.yaml", "splits", "[2, 2, 1]", {"dataset", "planner_dataset"}),
     ("data/default.yaml", "batch_size", "32", TRAINING),

@@ -76,7 +76,7 @@ class TestSceneFormat:
 
 
 class TestGeneration:
-    """Generated scenes respect SPEC 1 over seeded random draws."""
+    """Generated scenes follow the world rules (docs/design.md#world) over seeded random draws."""
 
     @pytest.mark.parametrize("map_type", ["A", "B", "C"])
     @pytest.mark.parametrize("task", ["I", "II"])
@@ -113,7 +113,10 @@ class TestGeneration:
         assert generate_scene("C", "I", 5, CFG).to_dict() != generate_scene("C", "I", 6, CFG).to_dict()
 
     def test_cylinder_size_decision(self):
-        """SPEC D1: diameter draws give radii in [0.25, 1.5]; radius draws in [0.5, 3]."""
+        """Diameter draws give radii in [0.25, 1.5]; radius draws in [0.5, 3].
+
+        See docs/design.md#cylinder-size.
+        """
         d = generate_scene("B", "I", 2, CFG)
         assert all(0.25 <= o.radius <= 1.5 for o in d.obstacles)
         r = generate_scene("B", "I", 2, CFG, cylinder_size="radius", count=2)
@@ -161,7 +164,7 @@ class TestOccupancyGrid:
 
 
 class TestConfigOnly:
-    """Scene parameters come from conf/ only (issue 8): no code defaults, wired walls."""
+    """Scene parameters come from conf/ only: no code defaults, wired walls."""
 
     def test_scene_params_read_every_field_from_cfg(self):
         """Every field equals its conf value; a changed conf value reaches the field."""

@@ -1,7 +1,8 @@
-# Table IV (SPEC 7): a simulated analogue of the paper's physical test. Five robots cross
-# an 8 m x 10 m arena on 10 random maps, each robot with the 2.5 m lidar of sensor.r_fov.
-# Built by giwt.sim.arena: `scene` is merged over the root config for the arena's scenes
-# and rollouts, so world.size and robot.count come from here, never from code defaults.
+# Table IV (docs/design.md#experiments-and-outputs): a simulated analogue of the paper's
+# physical test. Five robots cross an 8 m x 10 m arena on 10 random maps, each robot with
+# the 2.5 m lidar of sensor.r_fov. Built by giwt.sim.arena: `scene` is merged over the root
+# config for the arena's scenes and rollouts, so world.size and robot.count come from here,
+# never from code defaults.
 maps: 10
 # Scene seed of arena map k: seed + k. Expert data use data.seed + 1e6 * dataset + k
 # (1.1e6..6.1e6 + k) and evaluation maps eval.seed + 1e6 * task + k (9.01e8.. + k): disjoint.

@@ -1,4 +1,5 @@
-# SPEC 4: expert datasets. The profile sets the sizes; ds1..ds6 pick the dataset.
+# Expert datasets (docs/design.md#expert-datasets). The profile sets the sizes; ds1..ds6
+# pick the dataset.
 name: ds1
 datasets: [ds1]             # datasets pooled for training (a pool lists several)
 # The six datasets of the paper's Table I: 1 = A/I ... 6 = C/II.
@@ -9,20 +10,21 @@ catalog:
   ds4: {map_type: A, task: II}
   ds5: {map_type: B, task: II}
   ds6: {map_type: C, task: II}
-pools:                      # per-task pooled training sets for the rollouts (SPEC 6)
+pools:                      # per-task pooled training sets for the rollouts
   task1: [ds1, ds2, ds3]
   task2: [ds4, ds5, ds6]
 scenes: 40                  # maps per dataset
-snapshots_per_scene: 6      # robot redraws per map (SPEC D10)
+snapshots_per_scene: 6      # robot redraws per map (docs/design.md#robot-redraws)
 shards: 2                   # parallel expert jobs per dataset
-splits: [3, 1, 1]           # train:test:val, by map (SPEC D8)
+splits: [3, 1, 1]           # train:test:val, by map (docs/design.md#splits-by-map)
 seed: 100000                # scene seeds: seed + 1e6 * dataset number + map index
 batch_size: 64
-# SPEC D12-D13: where the labels come from. snapshot = robot redraws (the paper's datasets,
-# Table I); planner = the key points DHbug itself declares in exploration rollouts on the
-# dataset's maps (giwt.sim.planner_data), split 3:1:1 by map as the snapshots are.
+# Where the labels come from (docs/design.md#planner-key-points, #dagger). snapshot = robot
+# redraws (the paper's datasets, Table I); planner = the key points DHbug itself declares in
+# exploration rollouts on the dataset's maps (giwt.sim.planner_data), split 3:1:1 by map as
+# the snapshots are.
 keypoints: snapshot         # snapshot|planner
-expert_mix: 0.5             # D12: exploration turn = the expert's with this probability, else a fair coin
-planner_episodes: {I: 12, II: 2}  # D12: episodes per map and task (episode 0: the map's own robots; later ones redrawn, D10)
-dagger_rounds: 1            # D13: DAgger rounds after the first training (0 = none)
-dagger_dir: null            # D13: aggregated DAgger data a training run reads (set per round by the workflow)
+expert_mix: 0.5             # planner: exploration turn = the expert's with this probability, else a fair coin
+planner_episodes: {I: 12, II: 2}  # planner: episodes per map and task (episode 0: the map's own robots; later ones redrawn)
+dagger_rounds: 1            # DAgger rounds after the first training (0 = none)
+dagger_dir: null            # aggregated DAgger data a training run reads (set per round by the workflow)

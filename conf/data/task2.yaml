@@ -1,4 +1,5 @@
-# Task II pooled: the three map types together, for the rollout policies (SPEC 6).
+# Task II pooled: the three map types together, for the rollout policies
+# (docs/design.md#planner-and-rollouts).
 defaults:
   - default
   - _self_

@@ -1,4 +1,4 @@
-# MLflow tracking in the local SQLite store (SPEC 7, 10).
+# MLflow tracking in the local SQLite store (docs/design.md#experiments-and-outputs, #tool-pitfalls).
 enabled: true
 # false: each run is logged to the store as it happens. true (set by the workflow for its
 # jobs): a job records its run as JSON under paths.mlflow_dir/pending and the Snakemake

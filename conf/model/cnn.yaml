@@ -1,4 +1,4 @@
-# CNN baseline (SPEC 5): same encoder and mapper as GIWT, node 0 only.
+# CNN baseline (docs/design.md#models): same encoder and mapper as GIWT, node 0 only.
 defaults:
   - shared/turnnet@_here_
   - _self_

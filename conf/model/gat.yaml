@@ -1,4 +1,4 @@
-# GAT baseline (SPEC 5): same encoder and mapper as GIWT, GATConv with self loops.
+# GAT baseline (docs/design.md#models): same encoder and mapper as GIWT, GATConv with self loops.
 defaults:
   - shared/turnnet@_here_
   - _self_

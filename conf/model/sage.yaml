@@ -1,4 +1,5 @@
-# SAGE baseline (SPEC 5): same encoder and mapper as GIWT, SAGEConv with its root weight.
+# SAGE baseline (docs/design.md#models): same encoder and mapper as GIWT, SAGEConv with its
+# root weight.
 defaults:
   - shared/turnnet@_here_
   - _self_

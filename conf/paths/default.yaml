@@ -1,4 +1,4 @@
-# Every directory the pipeline uses (STYLE 9). root_dir is the working directory (the
+# Every directory the pipeline uses. root_dir is the working directory (the
 # repository root when run as documented), or $GIWT_ROOT when set (tests point it at
 # tmp_path).
 root_dir: ${oc.env:GIWT_ROOT,${giwt_cwd:}}

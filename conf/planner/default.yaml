@@ -1,10 +1,11 @@
-# DHbug planner (SPEC 3, 6).
+# DHbug planner (docs/design.md#planner-and-rollouts; safe zone: #key-points-and-labels).
 rate: 10.0                 # [Hz]
 k: 1.0                     # angular gain
 theta_0: 5.0               # [deg] facing tolerance (mode A -> B)
 theta_1: 10.0              # [deg] margin; key point when no safe |theta| < pi/2 - theta_1
 r_goal: 0.3                # [m]
-# Choices the paper leaves open (SPEC 6); each is named in giwt.planner.dhbug.
+# Choices the paper leaves open (docs/design.md#planner-and-rollouts); each is named in
+# giwt.planner.dhbug.
 v_safe_min: 0.1            # [m/s] a direction is "safe" when its safe speed (eq. 2) is at least this
 follow_dist: 0.30          # [m] E/F keep this range to the followed obstacle (corridor half-width)
 follow_lookahead: 0.6      # [m] E/F corridor length: steering ~ (range - follow_dist) / lookahead

@@ -1,4 +1,4 @@
-# Tables and figures (SPEC 7).
+# Tables and figures (docs/design.md#experiments-and-outputs).
 formats: [pdf, png]
 tsne_samples: 400
 tsne_perplexity: 30
@@ -9,7 +9,7 @@ bootstrap: 1000                      # Table II: bootstrap resamples of the 95 %
 table3_maps: 10                      # Table III: first Task II evaluation maps listed
 table3_policies: [left, right, random, cnn, giwt]   # Table III columns, in order
 model_input_data: ds4                 # test split of the model-input figure (Fig. 3b): Task II, wide graphs
-ablation:                             # the GIWT ablation (issue 10): its table and the variant
+ablation:                             # the GIWT ablation: its table and the variant
   data: ds4                           #   giwt_best trains, chosen on validation accuracy only
   seeds: [0]
   grid: null                          # null: the full grid of +experiment=giwt_ablation

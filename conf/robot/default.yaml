@@ -1,4 +1,4 @@
-# SPEC 1 and 6: 15 homogeneous disc robots with unicycle limits.
+# 15 homogeneous disc robots with unicycle limits (docs/design.md#world, #planner-and-rollouts).
 count: 15
 radius: 0.2                 # [m]
 r_protect: 0.25             # [m]

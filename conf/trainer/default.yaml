@@ -1,4 +1,4 @@
-# Training (SPEC 5): cross-entropy, Adam, early stopping on validation accuracy.
+# Training (docs/design.md#models): cross-entropy, Adam, early stopping on validation accuracy.
 max_epochs: 12
 patience: 4                # epochs without val-acc improvement before stopping
 lr: 1.0e-3
@@ -11,7 +11,7 @@ cuda_batch_size: null      # graphs per batch on a GPU; null = data.batch_size
 threads: 1                 # torch intra-op threads on CPU, in training and in the rollouts' model
 batching: nodes            # nodes: training batches of a fixed node count (batch_size x mean nodes
                            # per graph), so activation buffers keep one size and the CPU heap stays
-                           # bounded (issue 9); graphs: batch_size graphs a batch (node count varies)
+                           # bounded; graphs: batch_size graphs a batch (node count varies)
 seeds: [0]                 # seeds trained per (dataset, model) by the workflow
 group: null                # MLflow tag grouping runs of one sweep (set by the workflow)
 experiment: train          # MLflow experiment (logger.experiments key): train, or fov for sweep points

@@ -1,7 +1,7 @@
 """giwt: reproducible pipeline for GIWT collaborative multi-robot navigation.
 
-The subpackages follow the pipeline (SPEC 0): config/tracking -> world -> sensing ->
-expert -> data -> models -> train -> planner -> sim -> report -> bench.
+The subpackages follow the pipeline (docs/design.md#package-layout): config/tracking ->
+world -> sensing -> expert -> data -> models -> train -> planner -> sim -> report -> bench.
 Nothing heavy happens at import time.
 """
 

@@ -1,4 +1,4 @@
-"""Config composition and validation shared by every stage (SPEC 0, STYLE 6).
+"""Config composition and validation shared by every stage (docs/design.md#package-layout).
 
 All parameters live in the Hydra configs under ``conf/``. Scripts, the Snakefile and the
 tests compose them through :func:`compose_cfg`; apps use ``@hydra.main`` on the same
@@ -25,9 +25,9 @@ TASKS = ("I", "II")
 BETA_VARIANTS = ("paper", "taylor", "geometric", "none")
 LIDAR_BACKENDS = ("fast", "pybullet")
 TRAIN_DEVICES = ("auto", "cpu", "cuda")
-#: Training precisions (issue 9): bf16 autocast where the device supports it, else fp32.
+#: Training precisions: bf16 autocast where the device supports it, else fp32.
 TRAIN_PRECISIONS = ("fp32", "bf16")
-#: Training batches (issue 9): a fixed node count (bounded CPU heap), or a fixed graph count.
+#: Training batches: a fixed node count (bounded CPU heap), or a fixed graph count.
 TRAIN_BATCHING = ("nodes", "graphs")
 #: Sections that say where files go or how runs are logged, never what a job computes:
 #: they are left out of every rule's rerun digest.
@@ -154,7 +154,7 @@ def _check_world(cfg: DictConfig) -> None:
     _positive(cfg, "world", ("resolution", "wall_thickness", "box_min", "box_max",
                              "cylinder_min", "cylinder_max", "max_resample"))
     _check(w.cylinder_size in ("diameter", "radius"), "world.cylinder_size", w.cylinder_size,
-           "must be 'diameter' or 'radius' (SPEC D1)")
+           "must be 'diameter' or 'radius'")
     _check(0 <= w.min_obstacles <= w.max_obstacles, "world.min_obstacles", w.min_obstacles,
            f"must be in [0, world.max_obstacles={w.max_obstacles}]")
     _check(w.box_min <= w.box_max, "world.box_min", w.box_min,
@@ -277,7 +277,7 @@ def _check_expert(cfg: DictConfig) -> None:
     _check(e.lidar_backend in LIDAR_BACKENDS, "expert.lidar_backend", e.lidar_backend,
            f"must be one of {LIDAR_BACKENDS}")
     _check(e.label_path in ("taut", "grid"), "expert.label_path", e.label_path,
-           "must be 'taut' or 'grid' (SPEC D7)")
+           "must be 'taut' or 'grid'")
     _check(e.straight_label in (-1, 1), "expert.straight_label", e.straight_label,
            "must be 1 (left) or -1 (right)")
     _check(e.snap_cells >= 0, "expert.snap_cells", e.snap_cells, "must be >= 0")
@@ -307,7 +307,7 @@ def _check_data(cfg: DictConfig) -> None:
     validate_keypoints_cfg(d)
 
 
-# ---------------------------------------------------------------- SPEC D12-D13 (issue 10)
+# ---------------------------------------------- planner key points and DAgger (data section)
 #: Where dataset labels come from: robot redraws (the paper's) or DHbug's own key points.
 KEYPOINTS = ("snapshot", "planner")
 
@@ -317,25 +317,27 @@ def _is_number(v) -> bool:
 
 
 def validate_keypoints_cfg(d: DictConfig) -> None:
-    """Refuse bad planner-key-point and DAgger values of the ``data`` section (SPEC D12, D13)."""
+    """Refuse bad planner-key-point and DAgger values of the ``data`` section.
+
+    See docs/design.md#planner-key-points and docs/design.md#dagger.
+    """
     _check(d.keypoints in KEYPOINTS, "data.keypoints", d.keypoints,
-           f"must be one of {KEYPOINTS} (SPEC D12)")
+           f"must be one of {KEYPOINTS}")
     _check(isinstance(d.dagger_rounds, int) and not isinstance(d.dagger_rounds, bool)
            and d.dagger_rounds >= 0, "data.dagger_rounds", d.dagger_rounds,
-           "must be an integer >= 0 (SPEC D13)")
+           "must be an integer >= 0")
     if d.keypoints == "planner":
         _check(_is_number(d.expert_mix) and 0.0 <= d.expert_mix <= 1.0, "data.expert_mix",
-               d.expert_mix, "must be a probability in [0, 1] with data.keypoints=planner "
-               "(SPEC D12)")
+               d.expert_mix, "must be a probability in [0, 1] with data.keypoints=planner")
     for task in TASKS:
         n = d.planner_episodes.get(task)
         _check(isinstance(n, int) and not isinstance(n, bool) and n >= 1,
-               f"data.planner_episodes.{task}", n, "must be an integer >= 1 (SPEC D12)")
+               f"data.planner_episodes.{task}", n, "must be an integer >= 1")
 
 
 @section_check("model")
 def _check_model(cfg: DictConfig) -> None:
-    from giwt.model_options import validate_model_cfg  # SPEC D9, D11: self_term, beta
+    from giwt.model_options import validate_model_cfg  # self_term, beta, pos_embedding
 
     validate_model_cfg(cfg.model)
 
@@ -387,7 +389,7 @@ def _check_planner(cfg: DictConfig) -> None:
               ("follow_lost_dist", pl.follow_lost_dist > 0, "> 0"),
               ("safety_dist", pl.safety_dist > 0, "> 0"),
               ("goal_fix_tol", pl.goal_fix_tol > 0, "> 0")]
-    if "disc_horizon" in pl:  # issue 8: its own key, split from follow_lost_dist
+    if "disc_horizon" in pl:  # its own key, split from follow_lost_dist
         ranges.append(("disc_horizon", pl.disc_horizon > 0, "> 0"))
     for name, ok, why in ranges:
         _check(ok, f"planner.{name}", pl[name], f"must be {why}")
@@ -516,7 +518,7 @@ def available_profiles() -> list[str]:
 
 def reads(*keys: str) -> Callable:
     """Declare the config sections (``world``) or dotted keys (``data.scenes``) that a
-    pipeline entry point reads: its rule's rerun digest is built from them (issue 8).
+    pipeline entry point reads: its rule's rerun digest is built from them.
 
     The declaration lives next to the function, as ``fn.config_reads``; leave out only the
     bookkeeping sections (:data:`BOOKKEEPING_SECTIONS`), which never change a result.
@@ -672,7 +674,7 @@ _MISSING = object()
 
 
 def seed_everything(seed: int) -> None:
-    """Seed python, numpy and (when imported) torch (STYLE 10)."""
+    """Seed python, numpy and (when imported) torch."""
     random.seed(seed)
     np.random.seed(seed % 2**32)
     try:
@@ -706,7 +708,7 @@ def default_cfg() -> DictConfig:
 
 
 def script_config(smk) -> DictConfig:
-    """Set up a Snakemake script (STYLE 5): stderr and logging to its log, then the config.
+    """Set up a Snakemake script: stderr and logging to its log, then the config.
 
     ``smk`` is the ``snakemake`` object; the config comes from ``smk.params.overrides``.
     """

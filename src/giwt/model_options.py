@@ -1,4 +1,6 @@
-"""The GIWT layer's option names and their parse-time check (SPEC D9, D11).
+"""The GIWT layer's option names and their parse-time check.
+
+See docs/design.md#information-gain-beta and docs/design.md#giwt-self-term.
 
 It lives beside :mod:`giwt.config` (the common stage) and imports no torch, so that
 :func:`giwt.config.validate_cfg`, and with it the Snakefile's parse, can refuse a bad
@@ -14,9 +16,10 @@ from typing import Any
 
 from giwt.config import BETA_VARIANTS, ConfigError
 
-#: SPEC D11: how node i's own feature enters its output.
+#: How node i's own feature enters its output (docs/design.md#giwt-self-term).
 SELF_TERMS = ("paper", "skip", "root")
-#: SPEC D9 formulas, plus ``learned`` (the paper's formula times a learnable scalar, D11).
+#: The beta formulas (docs/design.md#information-gain-beta), plus ``learned`` (the paper's
+#: formula times a learnable scalar).
 GIWT_BETAS = (*BETA_VARIANTS, "learned")
 
 
@@ -32,17 +35,17 @@ def validate_model_cfg(model_cfg: Mapping[str, Any]) -> None:
         ConfigError: the message names the field ``model.<key>``, the value and the
             valid choices.
     """
-    for key, allowed, spec in (("self_term", SELF_TERMS, "SPEC D11"),
-                               ("beta", GIWT_BETAS, "SPEC D9, D11")):
+    for key, allowed in (("self_term", SELF_TERMS), ("beta", GIWT_BETAS)):
         if key in model_cfg and model_cfg[key] not in allowed:
             raise ConfigError(f"config field model.{key}={model_cfg[key]!r}: must be one of "
-                              f"{', '.join(allowed)} ({spec})")
+                              f"{', '.join(allowed)}")
     if "pos_embedding" in model_cfg and not isinstance(model_cfg["pos_embedding"], bool):
         raise ConfigError(f"config field model.pos_embedding={model_cfg['pos_embedding']!r}: "
                           "must be true or false")
 
 
-#: The GIWT options the ablation chooses among (SPEC D9, D11; ``+experiment=giwt_ablation``).
+#: The GIWT options the ablation chooses among (``+experiment=giwt_ablation``;
+#: docs/design.md#giwt-self-term).
 VARIANT_KEYS = ("self_term", "beta", "pos_embedding")
 
 

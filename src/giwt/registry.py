@@ -1,4 +1,4 @@
-"""One registry per kind (issue 8): models from ``conf/model/``, and the policy table.
+"""One registry per kind: models from ``conf/model/``, and the policy table.
 
 Adding a model is one file in ``conf/model/`` plus its row here; every other place (the
 workflow, the planner's policy factory, the tables and figures) reads these functions.
@@ -15,7 +15,8 @@ KINDS = ("rule", "model", "oracle")
 
 
 #: Where a model policy's training labels come from: the paper's snapshot datasets, the
-#: planner's own key points (SPEC D12), or the last DAgger round on top of those (SPEC D13).
+#: planner's own key points (docs/design.md#planner-key-points), or the last DAgger round on
+#: top of those (docs/design.md#dagger).
 SOURCES = ("snapshot", "planner", "dagger")
 
 
@@ -41,10 +42,10 @@ _BASE_POLICIES: tuple[Policy, ...] = (
     Policy("cnn", "CNN", "#56b4e9", "model", "cnn"),             # light blue
     Policy("sage", "GraphSAGE", "#029e73", "model", "sage"),     # green
     Policy("gat", "GAT", "#ca9161", "model", "gat"),             # brown
-    Policy("giwt_skip", "GIWT (skip, D11)", "#c2a5cf", "model", "giwt_skip"),  # variants
-    Policy("giwt_root", "GIWT (root, D11)", "#a6dba0", "model", "giwt_root"),
+    Policy("giwt_skip", "GIWT (skip)", "#c2a5cf", "model", "giwt_skip"),  # variants
+    Policy("giwt_root", "GIWT (root)", "#a6dba0", "model", "giwt_root"),
     Policy("giwt", "GIWT (as published)", "#7b3294", "model", "giwt"),  # the paper's method
-    Policy("giwt_best", "GIWT (best on val)", "#d7191c", "model", "giwt_best"),  # D11, val only
+    Policy("giwt_best", "GIWT (best on val)", "#d7191c", "model", "giwt_best"),  # val only
 )
 _ORACLE = Policy("astar", "A*", "#222222", "oracle")  # black: the oracle
 _SOURCE_LABELS = {"planner": "planner key points", "dagger": "DAgger"}
@@ -57,8 +58,11 @@ def _shade(colour: str, towards: int, share: float) -> str:
 
 
 def _trained_on(base: Policy, source: str) -> Policy:
-    """The policy of ``base``'s model trained on the ``source`` labels (SPEC D12, D13): its
-    colour a lighter (planner key points) or darker (DAgger) shade of the model's."""
+    """The policy of ``base``'s model trained on the ``source`` labels: its
+    colour a lighter (planner key points) or darker (DAgger) shade of the model's.
+
+    See docs/design.md#planner-key-points and docs/design.md#dagger.
+    """
     colour = _shade(base.colour, 255, 0.45) if source == "planner" else _shade(base.colour, 0, 0.4)
     return Policy(f"{base.name}_{source}", f"{base.label}, {_SOURCE_LABELS[source]}",
                   colour, "model", base.model, source)

@@ -1,4 +1,6 @@
-"""MLflow helpers every stage uses (SPEC 7, 10): one local SQLite store, an experiment per stage.
+"""MLflow helpers every stage uses: one local SQLite store, an experiment per stage.
+
+See docs/design.md#experiments-and-outputs and docs/design.md#tool-pitfalls.
 
 The store is created once by :func:`init_store` (Snakemake's ``mlflow_init`` rule) before
 parallel jobs start, because several processes creating a fresh SQLite store race. The
@@ -60,7 +62,7 @@ class MlflowOnThread:
 
     A training step's activation buffers are reused in the main thread's glibc heap.
     MLflow's per-call allocations (SQLAlchemy sessions, caches) made on that thread land
-    between them and fragment it: about 30 MB more resident set per logged epoch (issue 9).
+    between them and fragment it: about 30 MB more resident set per logged epoch.
     On a thread of its own MLflow allocates from another arena. The caller waits for each
     call, so the order, return values and exceptions are those of a direct call; the
     active run lives on the worker, where every call of :func:`mlflow_run` is made.

@@ -1,5 +1,6 @@
-# GIWT ablation (SPEC D9, D11; issue 10): every cell of the grid on one dataset, its table,
-# and the variant chosen on validation accuracy only, which model=giwt_best then trains.
+# GIWT ablation (docs/design.md#information-gain-beta, #giwt-self-term): every cell of the
+# grid on one dataset, its table, and the variant chosen on validation accuracy only, which
+# model=giwt_best then trains.
 
 
 rule ablation_train:

@@ -1,5 +1,6 @@
-# Table IV (SPEC 7): the simulated analogue of the paper's physical test, five robots
-# crossing an 8 m x 10 m arena on 10 maps (conf/arena), every Table IV policy.
+# Table IV (docs/design.md#experiments-and-outputs): the simulated analogue of the paper's
+# physical test, five robots crossing an 8 m x 10 m arena on 10 maps (conf/arena), every
+# Table IV policy.
 
 
 rule arena_scenes:

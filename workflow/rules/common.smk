@@ -1,4 +1,4 @@
-# Config and helpers of the workflow (STYLE 3): the Hydra config is composed once at parse
+# Config and helpers of the workflow: the Hydra config is composed once at parse
 # time; rules get their parameters as Hydra override strings, never as a second copy.
 import os
 import shlex
@@ -199,10 +199,13 @@ TASK_POOLS = {"I": "task1", "II": "task2"}
 
 
 def policy_checkpoint(task, name):
-    """The per-task pooled checkpoint of model policy ``name`` (SPEC 6), one path: trained on
-    the snapshot datasets, on the planner's key points (D12) or after the last DAgger round
-    (D13); none for the others (a one-file list would reach the script as a list on a
-    cluster's job step)."""
+    """The per-task pooled checkpoint of model policy ``name``, one path: trained on the
+    snapshot datasets, on the planner's key points (docs/design.md#planner-key-points) or
+    after the last DAgger round (docs/design.md#dagger); none for the others (a one-file
+    list would reach the script as a list on a cluster's job step).
+
+    See docs/design.md#planner-and-rollouts.
+    """
     if name not in model_policies():
         return []
     entry, data, seed = policy(name), TASK_POOLS[task], CFG.trainer.seeds[0]
@@ -418,14 +421,14 @@ def get_final_output():
     return targets
 
 
-# ---- planner key points and DAgger (SPEC D12, D13; workflow/rules/planner.smk) ----
+# ---- planner key points and DAgger (workflow/rules/planner.smk; docs/design.md#dagger) ----
 wildcard_constraints:
     round=r"[1-9][0-9]*",
     cell=r"[a-z]+-[a-z]+-(pos|nopos)",
 
 
 def get_planner_overrides(wildcards):
-    """Overrides of a planner-key-point data job (SPEC D12)."""
+    """Overrides of a planner-key-point data job (docs/design.md#planner-key-points)."""
     return get_fov_overrides(wildcards) + ["data.keypoints=planner"]
 
 
@@ -512,7 +515,7 @@ def get_policy_checkpoint_all_tasks(name):
     return [policy_checkpoint(task, name) for task in TASK_POOLS]
 
 
-# ---- the GIWT ablation and its val-chosen variant (issue 10; workflow/rules/ablation.smk) ----
+# ---- the GIWT ablation and its val-chosen variant (workflow/rules/ablation.smk) ----
 from giwt.report.ablation import ablation_cells, cell_overrides
 
 #: The model trained with the ablation's choice, and where that choice is written (its
@@ -545,7 +548,7 @@ def get_variant_choice(wildcards):
     return [BEST_VARIANT_FILE] if wildcards.model == BEST_MODEL else []
 
 
-# ---- Table II offline accuracy (issue 10; workflow/rules/eval.smk, rule rollout_tables) ----
+# ---- Table II offline accuracy (workflow/rules/eval.smk, rule rollout_tables) ----
 def get_offline_metrics():
     """The training metrics.json beside the checkpoint that each model policy rolls out,
     keyed ``task:policy`` (e.g. ``I:cnn``), for Table II's offline accuracy."""

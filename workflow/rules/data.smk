@@ -1,4 +1,5 @@
-# Data stage (SPEC 1-4): MLflow store, scenes, expert shards, datasets with 3:1:1 splits.
+# Data stage (docs/design.md#world, #sensing, #key-points-and-labels, #expert-datasets):
+# MLflow store, scenes, expert shards, datasets with 3:1:1 splits.
 
 
 rule mlflow_init:

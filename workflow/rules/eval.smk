@@ -1,4 +1,5 @@
-# Rollout stage (SPEC 6): new evaluation maps, every turn policy on both tasks, Tables II-III.
+# Rollout stage (docs/design.md#planner-and-rollouts): new evaluation maps, every turn
+# policy on both tasks, Tables II-III.
 
 
 rule eval_scenes:

@@ -1,4 +1,5 @@
-# FOV sweep (SPEC 7): data regenerated at each perception radius, every model trained on it.
+# FOV sweep (docs/design.md#experiments-and-outputs): data regenerated at each perception
+# radius, every model trained on it.
 
 
 rule fov_train:

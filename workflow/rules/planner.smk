@@ -1,5 +1,6 @@
-# Planner key points (SPEC D12) and DAgger (SPEC D13): datasets labelled where DHbug itself
-# stops, the per-task pools trained on them, and a chain of data.dagger_rounds DAgger rounds.
+# Planner key points (docs/design.md#planner-key-points) and DAgger (docs/design.md#dagger):
+# datasets labelled where DHbug itself stops, the per-task pools trained on them, and a
+# chain of data.dagger_rounds DAgger rounds.
 # Not part of `all` yet: `snakemake -j2 dagger` builds them (README "Planner key points").
 
 

@@ -1,4 +1,5 @@
-# Report stage (SPEC 7): figures from saved data, t-SNE, the LaTeX paper and its PDF.
+# Report stage (docs/design.md#experiments-and-outputs): figures from saved data, t-SNE, the
+# LaTeX paper and its PDF.
 # Every figure comes from the registry giwt.report.figure_registry: one rule draws any of them.
 # The run summary (rule summary) comes last: every table as Markdown, with the provenance.
 

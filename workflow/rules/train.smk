@@ -1,4 +1,5 @@
-# Train stage (SPEC 5): every model on every dataset and seed, the per-task pools, Table I.
+# Train stage (docs/design.md#models): every model on every dataset and seed, the per-task
+# pools, Table I.
 
 
 rule train:

@@ -1,4 +1,7 @@
-"""Snakemake: one DAgger round of a pool: roll the previous policy out, label, aggregate (D13)."""
+"""Snakemake: one DAgger round of a pool: roll the previous policy out, label, aggregate.
+
+See docs/design.md#dagger.
+"""
 
 from giwt.config import script_config
 from giwt.sim.dagger import dagger_round_tracked, pool_members

@@ -1,4 +1,7 @@
-"""Snakemake: merge a dataset's shards into 3:1:1 splits by map with a manifest (SPEC 4)."""
+"""Snakemake: merge a dataset's shards into 3:1:1 splits by map with a manifest.
+
+See docs/design.md#expert-datasets.
+"""
 
 from pathlib import Path
 

@@ -1,4 +1,7 @@
-"""Snakemake: the evaluation maps of one task, seeds disjoint from training (SPEC 6)."""
+"""Snakemake: the evaluation maps of one task, seeds disjoint from training.
+
+See docs/design.md#planner-and-rollouts.
+"""
 
 from giwt.config import script_config
 from giwt.sim.evaluate import generate_eval_scenes_atomic

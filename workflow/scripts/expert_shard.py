@@ -1,4 +1,7 @@
-"""Snakemake: label the key points of one shard of a dataset's scenes (SPEC 3-4)."""
+"""Snakemake: label the key points of one shard of a dataset's scenes.
+
+See docs/design.md#key-points-and-labels and docs/design.md#expert-datasets.
+"""
 
 from giwt.config import script_config
 from giwt.data.generate import generate_shard_tracked

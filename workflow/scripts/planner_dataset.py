@@ -1,4 +1,7 @@
-"""Snakemake: merge a planner-key-point dataset's shards into 3:1:1 splits by map (SPEC D12)."""
+"""Snakemake: merge a planner-key-point dataset's shards into 3:1:1 splits by map.
+
+See docs/design.md#planner-key-points.
+"""
 
 from pathlib import Path
 

@@ -1,4 +1,7 @@
-"""Snakemake: label the planner's own key points on one shard of a dataset's maps (SPEC D12)."""
+"""Snakemake: label the planner's own key points on one shard of a dataset's maps.
+
+See docs/design.md#planner-key-points.
+"""
 
 from giwt.config import script_config
 from giwt.sim.planner_data import generate_planner_shard_tracked

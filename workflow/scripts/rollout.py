@@ -1,4 +1,7 @@
-"""Snakemake: one turn policy on one shard of a task's evaluation maps (SPEC 6)."""
+"""Snakemake: one turn policy on one shard of a task's evaluation maps.
+
+See docs/design.md#planner-and-rollouts.
+"""
 
 from giwt.config import script_config
 from giwt.sim.evaluate import run_shard_tracked

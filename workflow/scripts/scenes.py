@@ -1,4 +1,4 @@
-"""Snakemake: generate one dataset's scene set (SPEC 1), tracked as an MLflow run."""
+"""Snakemake: generate one dataset's scene set (docs/design.md#world), tracked as an MLflow run."""
 
 from giwt.config import script_config
 from giwt.data.generate import generate_scenes_tracked

@@ -1,4 +1,4 @@
-# Checks of a SLURM run before any job is submitted (issue 11): account and partition set and
+# Checks of a SLURM run before any job is submitted: account and partition set and
 # known to the cluster, slurmctld and slurmdbd answering. Runs as `onstart`, so only when the
 # workflow executes (not on a dry run, not inside the jobs, which run with --no-hooks).
 import ast

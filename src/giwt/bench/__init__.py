@@ -1,4 +1,6 @@
-"""Bench stage (SPEC 9): each kernel beside its baseline, on the same inputs, in one process.
+"""Bench stage: each kernel beside its baseline, on the same inputs, in one process.
+
+See docs/design.md#performance-targets.
 
 ``python -m giwt.bench lidar|astar|expert|sim|train|all`` prints one JSON line per
 benchmark. :data:`BENCHES` is the one registry of them: name -> the module whose

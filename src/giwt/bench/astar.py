@@ -1,4 +1,6 @@
-"""``python -m giwt.bench astar``: the numba A* against the plain-Python heapq A* (SPEC 9).
+"""``python -m giwt.bench astar``: the numba A* against the plain-Python heapq A*.
+
+See docs/design.md#performance-targets.
 
 Both planners answer the same queries on the same grids: occupancy grids of generated
 scenes (map types A, B, C in turn) inflated by r_protect, with random free start/goal

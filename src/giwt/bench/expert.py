@@ -1,4 +1,6 @@
-"""``python -m giwt.bench expert``: expert samples per second of the data stage (SPEC 9).
+"""``python -m giwt.bench expert``: expert samples per second of the data stage.
+
+See docs/design.md#performance-targets.
 
 Each sample is what the data stage does per robot and snapshot: the pybullet lidar, the
 key-point test, the A* label and the graph (:func:`giwt.data.generate.expert_samples`).

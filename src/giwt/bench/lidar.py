@@ -1,4 +1,6 @@
-"""``python -m giwt.bench lidar``: rays per second of the fast and pybullet lidars (SPEC 9).
+"""``python -m giwt.bench lidar``: rays per second of the fast and pybullet lidars.
+
+See docs/design.md#performance-targets.
 
 Both backends scan the same random free poses of one scene; the target is a ratio of at
 least 20 (pybullet ``rayTestBatch`` on one thread: about 0.23 M rays/s upstream). The

@@ -1,4 +1,6 @@
-"""``python -m giwt.bench sim``: real-time factor of a Task II rollout (SPEC 9).
+"""``python -m giwt.bench sim``: real-time factor of a Task II rollout.
+
+See docs/design.md#performance-targets.
 
 The target is an RTF of 200 for 15 moving robots. The same episode is run with and
 without the expert labelling every decision (``sim.expert_labels``); the labels are only

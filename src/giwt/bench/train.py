@@ -4,7 +4,7 @@ process on the same batches, for every model at the ``quick`` and ``paper`` widt
 
 Rounds alternate old and new on the same batches, so CPU time taken by other processes
 hits both alike; each path's figure is its best round and the ratio is taken per round
-(median). The bench measures, it asserts nothing (SPEC 9).
+(median). The bench measures, it asserts nothing (docs/design.md#performance-targets).
 """
 
 from __future__ import annotations

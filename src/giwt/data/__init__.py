@@ -1,4 +1,6 @@
-"""Data stage (SPEC 4): star-graph samples, expert shards, 3:1:1 splits by map, the PyG dataset.
+"""Data stage: star-graph samples, expert shards, 3:1:1 splits by map, the PyG dataset.
+
+See docs/design.md#expert-datasets.
 
 Names are imported lazily, so the light steps (scene sets) do not pay for torch.
 """

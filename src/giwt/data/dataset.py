@@ -12,7 +12,8 @@ from torch_geometric.data import Batch, Data, Dataset
 from giwt.config import KEYPOINTS, fov_tag
 from giwt.data.store import GraphStore
 
-#: Directory under ``paths.data_dir`` of each ``data.keypoints`` mode (SPEC D12).
+#: Directory under ``paths.data_dir`` of each ``data.keypoints`` mode
+#: (docs/design.md#planner-key-points).
 KEYPOINT_DIRS = dict(zip(KEYPOINTS, ("datasets", "planner"), strict=True))
 
 
@@ -23,8 +24,9 @@ class DatasetMismatchError(ValueError):
 def dataset_dir(cfg: DictConfig, name: str, r_fov: float | None = None) -> Path:
     """Directory of dataset ``name`` built at ``r_fov`` (the config's radius by default).
 
-    The root is ``data.dagger_dir`` when set (a DAgger round, SPEC D13), else the
-    ``data.keypoints`` mode's directory under ``paths.data_dir`` (SPEC D12).
+    The root is ``data.dagger_dir`` when set (a DAgger round, docs/design.md#dagger), else the
+    ``data.keypoints`` mode's directory under ``paths.data_dir``
+    (docs/design.md#planner-key-points).
     """
     r = cfg.sensor.r_fov if r_fov is None else r_fov
     d = cfg.data
@@ -57,7 +59,9 @@ def pool_stores(stores: list[GraphStore]) -> GraphStore:
 
 
 class ExpertGraphDataset(Dataset):
-    """Star-graph samples of one split (SPEC 4), read from one or more store files.
+    """Star-graph samples of one split, read from one or more store files.
+
+    See docs/design.md#expert-datasets.
 
     Args:
         files: ``<split>.npz`` store files; several are pooled in order.

@@ -1,4 +1,6 @@
-"""Expert dataset generation (SPEC 4): scene sets, sharded key-point labelling, splits.
+"""Expert dataset generation: scene sets, sharded key-point labelling, splits.
+
+See docs/design.md#expert-datasets.
 
 The pipeline is scenes -> shards -> dataset. Each step is deterministic given the
 config and seed, writes atomically, and returns a summary dict (counts, timing) that the
@@ -23,7 +25,7 @@ from giwt.world.generate import free_components, redraw_robots
 
 log = logging.getLogger(__name__)
 
-SPLITS = ("train", "test", "val")  # SPEC D8 ratio order 3:1:1
+SPLITS = ("train", "test", "val")  # the order of data.splits (3:1:1)
 
 
 def scene_files(scenes_dir: str | Path, n: int) -> list[Path]:
@@ -69,7 +71,7 @@ def expert_samples(scene: Scene, scene_index: int, cfg: DictConfig, store) -> in
     added = 0
     try:
         for snap_index in range(cfg.data.snapshots_per_scene):
-            rng = np.random.default_rng([scene.seed, snap_index, 4])  # SPEC D10 redraw
+            rng = np.random.default_rng([scene.seed, snap_index, 4])  # robot redraw
             snap = redraw_robots(scene, rng, p, components)
             if not snap.robots:
                 continue
@@ -128,7 +130,10 @@ def generate_shard(cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | 
 
 
 def split_of_scenes(n_scenes: int, splits, seed: int) -> np.ndarray:
-    """Assign each map index a split name, 3:1:1 by map (SPEC D8): no test map is trained on."""
+    """Assign each map index a split name, 3:1:1 by map: no test map is trained on.
+
+    See docs/design.md#splits-by-map.
+    """
     splits = [int(v) for v in splits]
     order = np.random.default_rng(seed).permutation(n_scenes)
     n_train = int(round(n_scenes * splits[0] / sum(splits)))
@@ -161,7 +166,10 @@ def data_config(cfg: DictConfig) -> dict:
 
 def merge_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
                  out_dir: str | Path) -> dict:
-    """Merge shards into ``train/test/val.npz`` and a ``manifest.json`` (SPEC 4)."""
+    """Merge shards into ``train/test/val.npz`` and a ``manifest.json``.
+
+    See docs/design.md#expert-datasets.
+    """
     from giwt.data.store import GraphStore
 
     t0 = time.perf_counter()

@@ -1,4 +1,6 @@
-"""One sample: the star graph of a deciding robot and its communicating teammates (SPEC 4).
+"""One sample: the star graph of a deciding robot and its communicating teammates.
+
+See docs/design.md#expert-datasets.
 
 Node 0 is the deciding robot, the others its neighbours in ascending robot index. Every
 node carries its local map in the deciding robot's goal frame; edges run j -> 0 with the
@@ -32,7 +34,7 @@ def build_graph(i: int, positions: np.ndarray, goal_xy: np.ndarray, scans: np.nd
         goal_xy: (2,) the deciding robot's goal [m].
         scans: (N, beams) ranges [m] (+inf = no return), beam k at yaw - pi + 2 pi k / beams.
         yaws: (N,) headings [rad] at which the scans were taken.
-        adjacency: (N, N) bool communication graph (SPEC D5).
+        adjacency: (N, N) bool communication graph (docs/design.md#communication-graph).
         cfg: composed config (``sensor`` section).
     """
     s = cfg.sensor

@@ -1,4 +1,6 @@
-"""Compact columnar storage of many star graphs in one ``.npz`` file (SPEC 4).
+"""Compact columnar storage of many star graphs in one ``.npz`` file.
+
+See docs/design.md#expert-datasets.
 
 Maps are uint8; per-node, per-edge and per-graph arrays are concatenated with a node
 pointer, so a split of thousands of graphs loads as a handful of arrays. ``np.savez``

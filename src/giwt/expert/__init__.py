@@ -1,12 +1,14 @@
-"""Expert stage (SPEC 3): exact grid shortest paths, key points and turn labels.
+"""Expert stage: exact grid shortest paths, key points and turn labels.
+
+See docs/design.md#key-points-and-labels.
 
 - :func:`shortest_path` is the exact 8-connected MovingAI-rules path (numba A* over jump
   points); :func:`shortest_path_reference` is the plain-Python heapq A* it is checked and
-  benchmarked against (``python -m giwt.bench astar``, SPEC 9).
+  benchmarked against (``python -m giwt.bench astar``, docs/design.md#performance-targets).
 - :func:`is_key_point` tells from a lidar scan whether the way to the goal is blocked
-  (SPEC D6).
+  (docs/design.md#key-points).
 - :func:`expert_label` / :func:`turn_label` read the side on which the optimal path on
-  the r_protect-inflated grid leaves (SPEC D7): +1 left, -1 right.
+  the r_protect-inflated grid leaves (docs/design.md#expert-label): +1 left, -1 right.
 """
 
 from giwt.expert.astar import shortest_path

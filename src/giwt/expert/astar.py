@@ -1,4 +1,6 @@
-"""Grid shortest path: A* over jump points, compiled with numba (SPEC 3).
+"""Grid shortest path: A* over jump points, compiled with numba.
+
+See docs/design.md#key-points-and-labels.
 
 Exact 8-connected shortest paths on a boolean free grid under the MovingAI rules
 (straight step 1, diagonal step sqrt(2), a diagonal step only when both orthogonal
@@ -71,9 +73,9 @@ def _jump_straight(pad, x, off, side, goal):
 def _jump_diag(pad, x, offr, offc, w2, goal):
     """Walk diagonally (row offset ``offr``, column offset ``offc``) from x.
 
-    Each step needs both orthogonal cells free (SPEC 3, no corner cutting). A cell is a
-    jump point when it is the goal or a straight jump from it along either component
-    finds one. Returns the cell or -1.
+    Each step needs both orthogonal cells free (no corner cutting). A cell is a jump point
+    when it is the goal or a straight jump from it along either component finds one. Returns
+    the cell or -1.
     """
     while True:
         if not (pad[x + offr] and pad[x + offc] and pad[x + offr + offc]):

@@ -1,4 +1,4 @@
-"""Expert demo on a tiny hard-coded scene (STYLE 1): key point, optimal path, label."""
+"""Expert demo on a tiny hard-coded scene: key point, optimal path, label."""
 
 from __future__ import annotations
 

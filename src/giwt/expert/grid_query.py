@@ -1,4 +1,6 @@
-"""Input checks and path helpers shared by both shortest-path implementations (SPEC 3).
+"""Input checks and path helpers shared by both shortest-path implementations.
+
+See docs/design.md#key-points-and-labels.
 
 Both :func:`giwt.expert.shortest_path` (numba) and
 :func:`giwt.expert.shortest_path_reference` (plain Python) follow the MovingAI grid

@@ -1,4 +1,4 @@
-"""Key points of the expert data: is the way to the goal blocked? (SPEC 3, D6).
+"""Key points of the expert data: is the way to the goal blocked? (docs/design.md#key-points).
 
 A robot at a key point faces its goal and sees an obstacle straight ahead: some lidar
 hit lies in the corridor of half-width r_protect along the line to the goal, within
@@ -21,7 +21,7 @@ def corridor_hits(ranges, yaw: float, pos, goal) -> np.ndarray:
 
     Args:
         ranges: (beams,) ranges [m]; beam k points at ``yaw - pi + 2 pi k / beams``
-            (SPEC 2), +inf (or any non-finite value) = no return.
+            (docs/design.md#sensing), +inf (or any non-finite value) = no return.
         yaw: heading [rad] at which the scan was taken.
         pos: robot position (x, y) [m].
         goal: goal position (x, y) [m].
@@ -40,7 +40,7 @@ def corridor_hits(ranges, yaw: float, pos, goal) -> np.ndarray:
 
 
 def is_key_point(ranges, yaw: float, pos, goal, r_protect: float, key_dist: float) -> bool:
-    """Whether a robot facing its goal is blocked straight ahead (SPEC D6).
+    """Whether a robot facing its goal is blocked straight ahead (docs/design.md#key-points).
 
     The scan is expected to be taken facing the goal (``yaw`` = goal bearing); the
     corridor is laid along the line to the goal either way.

@@ -1,4 +1,4 @@
-"""Expert turn labels from the optimal grid path (SPEC 3, D7).
+"""Expert turn labels from the optimal grid path (docs/design.md#expert-label).
 
 The expert plans the exact shortest path on the occupancy grid inflated by r_protect and
 reads the side on which it leaves: in the goal frame (+x from the start toward the goal,
@@ -27,7 +27,7 @@ from giwt.expert.astar import shortest_path
 from giwt.expert.grid_query import check_free
 from giwt.expert.taut import densify, taut_vertices
 
-#: The paths a label can be read from (SPEC D7, ``expert.label_path``).
+#: The paths a label can be read from (``expert.label_path``, docs/design.md#expert-label).
 LABEL_PATHS = ("taut", "grid")
 
 #: Lateral offsets [m] smaller than this count as zero (rounding of exactly 0).
@@ -100,7 +100,7 @@ def snap_to_free(free: np.ndarray, xy, resolution: float, max_cells: int) -> tup
 
 def label_from_path(path_xy: np.ndarray, start_xy, goal_xy, label_dist: float,
                     straight_label: int) -> int:
-    """Turn label of a path (SPEC D7): +1 left, -1 right.
+    """Turn label of a path (docs/design.md#expert-label): +1 left, -1 right.
 
     The sign of the lateral offset (goal frame) at the first point farther than
     ``label_dist`` from the start; when that offset is zero, the next point with a
@@ -135,7 +135,7 @@ def label_from_path(path_xy: np.ndarray, start_xy, goal_xy, label_dist: float,
 
 def expert_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, *,
                  cfg: DictConfig) -> ExpertLabel:
-    """The expert's turn label and optimal path at one pose (SPEC 3, D7).
+    """The expert's turn label and optimal path at one pose (docs/design.md#expert-label).
 
     Args:
         scene: a :class:`giwt.world.Scene`.
@@ -192,7 +192,7 @@ def expert_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, *,
 
 def turn_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, *,
                cfg: DictConfig) -> int:
-    """The expert's turn at one pose: +1 left, -1 right (SPEC D7).
+    """The expert's turn at one pose: +1 left, -1 right (docs/design.md#expert-label).
 
     Args:
         scene: a :class:`giwt.world.Scene`.

@@ -67,7 +67,7 @@ def shortest_path_reference(free, start, goal) -> tuple[np.ndarray | None, float
             if not grid[nb] or nb in closed:
                 continue
             if di and dj and not (grid[ni * w + cj] and grid[ci * w + nj]):
-                continue  # SPEC 3: no corner cutting
+                continue  # no corner cutting
             cand = gc + cost
             if cand < g.get(nb, math.inf):
                 g[nb] = cand

@@ -1,4 +1,4 @@
-"""Taut version of a grid path by line-of-sight shortcutting (for the SPEC D7 label).
+"""Taut version of a grid path by line-of-sight shortcutting (for the expert label).
 
 Many 8-connected paths share the optimal length and differ only in the order of their
 straight and diagonal moves, so the lateral offset of one of them 1 m from the start can

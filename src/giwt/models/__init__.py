@@ -1,4 +1,4 @@
-"""Models stage (SPEC 5): encoder, mapper, the CNN / SAGE / GAT / GIWT networks.
+"""Models stage (docs/design.md#models): encoder, mapper, the CNN / SAGE / GAT / GIWT networks.
 
 ``build_model(name, **overrides)`` builds a network from ``conf/model/<name>.yaml``;
 every network maps a PyG batch of star graphs to the (left, right) logits of node 0.

@@ -1,4 +1,4 @@
-"""Build a model from its config group ``conf/model/<name>.yaml`` (SPEC 5, STYLE 8)."""
+"""Build a model from its config group ``conf/model/<name>.yaml`` (docs/design.md#models)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The feature encoder f_i = Encoder(Input_i) (SPEC 5, paper eq. 3): a mini VGG."""
+"""The feature encoder f_i = Encoder(Input_i) (paper eq. 3, docs/design.md#models): a mini VGG."""
 
 from __future__ import annotations
 

@@ -1,6 +1,5 @@
 """Drop-in encoder layers that run faster on the CPU: same parameters, state-dict keys,
-values and gradients as their ``torch.nn`` parents; only the layout and kernels change
-(issue 9)."""
+values and gradients as their ``torch.nn`` parents; only the layout and kernels change."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The GIWT message-passing layer and its self-term variants (SPEC 5, D11, STYLE 11)."""
+"""The GIWT message-passing layer and its self-term variants (docs/design.md#giwt-self-term)."""
 
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ class GIWTConv(MessagePassing):
         \qquad \beta(i,i) = 0,
 
     and the output aggregates the positional features with both weights. How node
-    :math:`i`'s own feature enters is SPEC D11's :obj:`self_term`. With
+    :math:`i`'s own feature enters is :obj:`self_term` (docs/design.md#giwt-self-term). With
     :obj:`"paper"` (the literal equations, "GIWT (as published)"):
 
     .. math::
@@ -93,14 +93,14 @@ class GIWTConv(MessagePassing):
         r_fov (float, optional): Perception radius :math:`R_{FOV}` [m] that scales
             the distances in :math:`\beta`. (default: :obj:`2.5`)
         beta (str, optional): Information gain variant, one of :obj:`"paper"`,
-            :obj:`"taylor"`, :obj:`"geometric"` or :obj:`"none"` (SPEC D9; with
-            :obj:`"none"` the layer is plain positional attention), or
-            :obj:`"learned"`, the paper's formula times a learnable scalar
-            (SPEC D11). (default: :obj:`"paper"`)
+            :obj:`"taylor"`, :obj:`"geometric"` or :obj:`"none"`
+            (docs/design.md#information-gain-beta; with :obj:`"none"` the layer is plain
+            positional attention), or :obj:`"learned"`, the paper's formula times a
+            learnable scalar (docs/design.md#giwt-self-term). (default: :obj:`"paper"`)
         pos_embedding (bool, optional): If set to :obj:`False`, the layer uses
             :math:`PF(i) = \mathbf{W} f_i` (an ablation). (default: :obj:`True`)
         self_term (str, optional): How node :math:`i`'s own feature enters
-            :math:`h_i` (SPEC D11): :obj:`"paper"` (the literal equations),
+            :math:`h_i` (docs/design.md#giwt-self-term): :obj:`"paper"` (the literal equations),
             :obj:`"skip"` (plus :math:`\mathbf{W}_s f_i`) or :obj:`"root"` (a
             separate weight :math:`\mathbf{W}_r`). (default: :obj:`"paper"`)
         num_cells (int, optional): Number of grid cells embedded by :math:`PE`.
@@ -159,7 +159,7 @@ class GIWTConv(MessagePassing):
         self.out_channels = out_channels
         self.r_fov = float(r_fov)
         self.beta = beta
-        self.beta_formula = "paper" if beta == "learned" else beta  # SPEC D11: paper's q
+        self.beta_formula = "paper" if beta == "learned" else beta  # learned: paper's q
         self.self_term = self_term
         self.pos_embedding = bool(pos_embedding)
         self.num_cells = num_cells
@@ -178,7 +178,7 @@ class GIWTConv(MessagePassing):
         else:
             self.register_parameter("bias", None)
         self.act = activation_resolver(act)
-        # SPEC D11 extras, built after the paper's weights so that "paper" draws the
+        # self-term extras, built after the paper's weights so that "paper" draws the
         # same initial values as before they existed
         self.lin_skip = (Linear(in_channels, out_channels, bias=False,
                                 weight_initializer="glorot")
@@ -255,7 +255,7 @@ class GIWTConv(MessagePassing):
 
         if self.lin_root is None:
             out = self.propagate(edge_index, x=self.lin2(pf), coef=alpha + beta)
-        else:  # SPEC D11 root: the neighbours through W2, node i itself through W_r
+        else:  # root: the neighbours through W2, node i itself through W_r
             num_edges = edge_index.size(1) - num_nodes
             out = self.propagate(edge_index[:, :num_edges], x=self.lin2(pf),
                                  coef=(alpha + beta)[:num_edges])
@@ -263,7 +263,7 @@ class GIWTConv(MessagePassing):
         if self.bias is not None:
             out = out + self.bias
         out = self.act(out)
-        if self.lin_skip is not None:  # SPEC D11 skip: a residual of f_i
+        if self.lin_skip is not None:  # skip: a residual of f_i
             out = out + self.lin_skip(x)
 
         if return_attention_weights:

@@ -1,4 +1,4 @@
-"""The information gain weight beta of GIWT (SPEC 5, paper eqs. 9-10, SPEC D9).
+"""The information gain weight beta of GIWT (paper eqs. 9-10, docs/design.md#information-gain-beta).
 
 For two robots whose sensing discs of radius ``R`` lie ``r`` apart, the share of robot j's
 disc that robot i does not see is
@@ -6,7 +6,7 @@ disc that robot i does not see is
     1 - 2 arccos(q) / pi + 2 q sqrt(1 - q^2) / pi,   q = r / (2 R).
 
 The paper writes the same expression with q = r / R (variant ``paper``, the default), and
-its third-order Taylor expansion 4 q / pi - 2 q^3 / (3 pi) (variant ``taylor``). SPEC D9
+its third-order Taylor expansion 4 q / pi - 2 q^3 / (3 pi) (variant ``taylor``). The config
 offers the geometric value (``geometric``) and no weight at all (``none``) for ablations.
 """
 
@@ -21,7 +21,7 @@ import torch
 
 from giwt.config import BETA_VARIANTS
 
-#: The beta variants of SPEC D9 (the list the config validation uses).
+#: The beta variants (the list the config validation uses).
 VARIANTS = BETA_VARIANTS
 
 ArrayT = TypeVar("ArrayT", np.ndarray, torch.Tensor, float)
@@ -42,7 +42,7 @@ def _taylor(r, r_fov, lib):
 
 
 def _geometric(r, r_fov, lib):
-    # SPEC D9: two discs of radius R at distance r; j's share outside i's disc.
+    # two discs of radius R at distance r; j's share outside i's disc
     return _disc_gain(lib.clip(r / (2.0 * r_fov), 0.0, 1.0), lib)
 
 
@@ -59,7 +59,9 @@ _FORMULAS: dict[str, Callable] = {
 
 
 def info_gain_weight(r: ArrayT, r_fov: float, variant: str = "paper") -> ArrayT:
-    """Information gain weight beta(i, j) of a neighbour at distance ``r`` (SPEC D9).
+    """Information gain weight beta(i, j) of a neighbour at distance ``r``.
+
+    See docs/design.md#information-gain-beta.
 
     Args:
         r: distances r_ij [m]; a numpy array, a torch tensor or a float.

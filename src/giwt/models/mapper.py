@@ -1,4 +1,4 @@
-"""The direction mapper (SPEC 5): an MLP F -> 16 -> 2 with one non-linearity."""
+"""The direction mapper (docs/design.md#models): an MLP F -> 16 -> 2 with one non-linearity."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The four turn-direction networks of SPEC 5: CNN, GraphSAGE, GAT and GIWT.
+"""The four turn-direction networks (docs/design.md#models): CNN, GraphSAGE, GAT and GIWT.
 
 Each network reads a PyG ``Batch`` (or one ``Data``) of star graphs in the data stage's
 sample format (node 0 of every graph is the deciding robot, edges j -> 0, ``x`` uint8
@@ -83,7 +83,9 @@ class TurnNet(nn.Module, abc.ABC):
         return self.mapper(self.root_features(batch)[1])
 
     def forward_features(self, batch: Data) -> dict[str, Tensor]:
-        """Node-0 features at every stage, for the t-SNE figure (SPEC 7).
+        """Node-0 features at every stage, for the t-SNE figure.
+
+        See docs/design.md#experiments-and-outputs.
 
         Returns:
             ``input`` (flattened map), ``encoder``, ``graph`` (the graph layer's output;
@@ -172,10 +174,12 @@ class GIWTNet(TurnNet):
 
     Args:
         r_fov: perception radius R_FOV [m] of the information gain weight.
-        beta: information gain variant, ``paper|taylor|geometric|none`` (SPEC D9) or
-            ``learned`` (the paper's times a learnable scalar, SPEC D11).
+        beta: information gain variant, ``paper|taylor|geometric|none``
+            (docs/design.md#information-gain-beta) or ``learned`` (the paper's times a
+            learnable scalar, docs/design.md#giwt-self-term).
         pos_embedding: learnable embedding of the 7 x 7 cell index (ablation: false).
-        self_term: how node 0 keeps its own view, ``paper|skip|root`` (SPEC D11).
+        self_term: how node 0 keeps its own view, ``paper|skip|root``
+            (docs/design.md#giwt-self-term).
         attn_dropout: dropout of the attention coefficients.
         negative_slope: LeakyReLU slope of the attention.
         act: the layer's sigma (``elu``).

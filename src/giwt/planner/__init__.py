@@ -1,4 +1,7 @@
-"""Planner stage (SPEC 3, 6): the DHbug node, its messages, the safe zone and turn policies.
+"""Planner stage: the DHbug node, its messages, the safe zone and turn policies.
+
+See docs/design.md#planner-and-rollouts and, for the safe zone,
+docs/design.md#key-points-and-labels.
 
 - :class:`DHBugNode` (:mod:`giwt.planner.node`) is one robot's node with ROS's shape
   (LaserScan, odometry, goal observation and teammate messages in; a Twist out);

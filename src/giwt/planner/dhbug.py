@@ -1,4 +1,6 @@
-"""DHbug: the fundamental planner of GIWT for a whole team at once (SPEC 6).
+"""DHbug: the fundamental planner of GIWT for a whole team at once.
+
+See docs/design.md#planner-and-rollouts.
 
 At ``planner.rate`` (10 Hz) the node reads a LaserScan, its odometry, the goal bearing (and
 the goal distance while the goal is in view) and its teammates' messages, and writes a
@@ -23,12 +25,12 @@ least ``planner.v_safe_min``. Choices the paper leaves open, each a config value
   This keeps about follow_dist off a wall, circles corners and turns into openings wider
   than 2 follow_dist (a Bug boundary follower); narrower passages take any safe
   direction.
-- Leaving an obstacle (SPEC 6): the goal must be on the free side (goal and obstacle on
-  opposite sides, the paper's rule), the direction to the goal must be safe, and the
-  robot must be closer to the goal than the point where it met this obstacle by
-  ``planner.leave_margin`` (DistBug / Bug2). Each leave point is closer to the goal than
-  the last hit point and motion in B never moves away from the goal, so hit distances
-  strictly decrease and a reachable goal is reached given time.
+- Leaving an obstacle (docs/design.md#planner-and-rollouts): the goal must be on the free
+  side (goal and obstacle on opposite sides, the paper's rule), the direction to the goal
+  must be safe, and the robot must be closer to the goal than the point where it met this
+  obstacle by ``planner.leave_margin`` (DistBug / Bug2). Each leave point is closer to the
+  goal than the last hit point and motion in B never moves away from the goal, so hit
+  distances strictly decrease and a reachable goal is reached given time.
 - Loops: back within ``planner.loop_radius`` of the hit point after turning
   ``planner.loop_winding`` round the obstacle (and driving ``planner.loop_min_length``)
   reports the goal *unreachable*. A loop closed round another boundary (the follower
@@ -36,17 +38,18 @@ least ``planner.v_safe_min``. Choices the paper leaves open, each a config value
   such loop reports unreachable.
 - A robot with no safe direction at all (boxed in, mostly by teammates) holds still.
 
-The robot has no global position (SPEC 2): the goal distance needed by the leave rule is
-the odometry-frame goal fix, triangulated from the bearings seen along the path (exact
-once the robot has moved off the line to the goal) or read directly while in view.
+The robot has no global position (docs/design.md#sensing): the goal distance needed by the
+leave rule is the odometry-frame goal fix, triangulated from the bearings seen along the
+path (exact once the robot has moved off the line to the goal) or read directly while in
+view.
 
-Collision avoidance (SPEC 6): priority by robot index (lower = higher priority). A robot
-that sees a moving higher-priority teammate approach within ``planner.safety_dist`` waits
-until every such teammate is beyond that distance; every other detected teammate
-(lower-priority, waiting, standing or done) is drawn into the planner's own copy of the
-scan as a disc, inflated by its stopping distance while it still moves, when the disc lies
-within ``planner.disc_horizon``. A robot that stands (told v = 0 and stopped) broadcasts
-"waiting", so nobody waits for a robot that is itself blocked.
+Collision avoidance (docs/design.md#planner-and-rollouts): priority by robot index (lower =
+higher priority). A robot that sees a moving higher-priority teammate approach within
+``planner.safety_dist`` waits until every such teammate is beyond that distance; every other
+detected teammate (lower-priority, waiting, standing or done) is drawn into the planner's
+own copy of the scan as a disc, inflated by its stopping distance while it still moves, when
+the disc lies within ``planner.disc_horizon``. A robot that stands (told v = 0 and stopped)
+broadcasts "waiting", so nobody waits for a robot that is itself blocked.
 
 Sources: Xu et al., "Distance histogram bug" (DH-bug); Lumelsky and Stepanov, Bug2;
 Kamon and Rivlin, DistBug; the GIWT paper, Section III-B.
@@ -205,7 +208,7 @@ class PlanOutputs(NamedTuple):
 # --------------------------------------------------------------------------- planner
 # --------------------------------------------------------------------------- planner
 def planner_params(cfg) -> PlannerParams:
-    """Kernel parameters from cfg.planner and cfg.robot (SPEC 6)."""
+    """Kernel parameters from cfg.planner and cfg.robot (docs/design.md#planner-and-rollouts)."""
     pl, r = cfg.planner, cfg.robot
     zone = SafeZone.from_cfg(cfg)
     return PlannerParams(

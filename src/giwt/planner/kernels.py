@@ -1,4 +1,6 @@
-"""Numba kernels of the DHbug planner (SPEC 6): one tick of modes A-F for N robots at once.
+"""Numba kernels of the DHbug planner: one tick of modes A-F for N robots at once.
+
+See docs/design.md#planner-and-rollouts.
 
 :func:`plan_step` is the whole tick; the rest are its steps (teammate discs, waiting, the
 goal fix, the safe-direction searches of B and of following, the loop test). They read the
@@ -101,7 +103,7 @@ def merge_teammates(i, raw, a0, inc, out, team, prio_i, p):  # pragma: no cover 
 
 @njit(cache=True)
 def must_wait(i, waiting, own_v, team, prio_i, safety_dist):  # pragma: no cover - compiled
-    """Collision avoidance (SPEC 6): does robot i wait this step?
+    """Collision avoidance (docs/design.md#planner-and-rollouts): does robot i wait this step?
 
     Start waiting when a moving higher-priority teammate within the safety distance is
     approaching (range rate < 0); keep waiting until none is within the safety distance.
@@ -369,7 +371,7 @@ def plan_step(inp, team, st, p, out):  # pragma: no cover - compiled
         st.nearest[i] = merge_teammates(i, ranges[i], a0, inc, merged, team, prio[i], p)
         st.waiting[i] = must_wait(i, st.waiting[i], speed[i], team, prio[i], p.safety_dist)
         if st.waiting[i]:
-            continue  # SPEC 6 collision avoidance: v = w = 0, the mode is kept
+            continue  # collision avoidance: v = w = 0, the mode is kept
         n_pts = close_points(merged, cos_a, sin_a, p.reach_all, pts[0], pts[1], pts[2])
         if m == STANDBY:
             m = MODE_A
@@ -385,7 +387,7 @@ def plan_step(inp, team, st, p, out):  # pragma: no cover - compiled
                 out_w[i] = clip(p.k * tg, -p.w_max, p.w_max)
             else:
                 phi = find_goal_direction(tg, pts, n_pts, inc, p)
-                if math.isnan(phi):  # key point (SPEC 6): no safe |theta| < pi/2 - theta_1
+                if math.isnan(phi):  # key point: no safe |theta| < pi/2 - theta_1
                     out_key[i] = True
                     st.hit[i, 0], st.hit[i, 1] = x, y
                 else:
@@ -416,7 +418,7 @@ def plan_step(inp, team, st, p, out):  # pragma: no cover - compiled
                     d_hit = math.hypot(st.goal_xy[i, 0] - st.hit[i, 0],
                                        st.goal_xy[i, 1] - st.hit[i, 1])
                     closer = closer or d_now < d_hit - p.leave_margin
-                leave = closer and is_safe(tg, pts, n_pts, p)  # SPEC 6 leave rule
+                leave = closer and is_safe(tg, pts, n_pts, p)  # the leave rule
             looped = closes_loop(i, x, y, side, st, p)
             if (to_hit < p.loop_radius and -side * st.winding[i] >= p.loop_winding
                     and st.follow_len[i] >= p.loop_min_length):

@@ -1,4 +1,6 @@
-"""Message types of the DHbug node, shaped like the ROS messages a robot exchanges (SPEC 6).
+"""Message types of the DHbug node, shaped like the ROS messages a robot exchanges.
+
+See docs/design.md#planner-and-rollouts.
 
 - :class:`LaserScan` follows ``sensor_msgs/LaserScan`` (angle_min, angle_increment,
   range_min, range_max, ranges; +inf = no return, ROS REP 117).
@@ -6,7 +8,7 @@
   angular.z -> ``w``.
 - :class:`Odometry` is the pose part of ``nav_msgs/Odometry`` in the robot's own odom frame.
 - :class:`GoalObservation` is what a robot knows of its goal: the bearing always, the
-  distance only while the goal is in view (SPEC 2).
+  distance only while the goal is in view (docs/design.md#sensing).
 - :class:`TeammateMessage` is one teammate as the receiving robot sees it: its relative
   position and velocity in the receiver's body frame, its priority (robot index) and its
   state, plus the optional encoded local-map feature it broadcasts.
@@ -93,7 +95,7 @@ class Odometry:
 
 @dataclass(frozen=True)
 class GoalObservation:
-    """What the robot knows of its goal (SPEC 2).
+    """What the robot knows of its goal (docs/design.md#sensing).
 
     Attributes:
         bearing: goal direction relative to the heading [rad], counter-clockwise positive;
@@ -117,7 +119,8 @@ class TeammateMessage:
         vy: teammate velocity to the receiver's left [m/s].
         state: "moving", "waiting" (collision-avoidance hold) or "static" (done, stopped
             or a standing teammate).
-        feature: optional encoded local-map feature the teammate broadcasts (SPEC 6).
+        feature: optional encoded local-map feature the teammate broadcasts
+            (docs/design.md#planner-and-rollouts).
     """
 
     index: int

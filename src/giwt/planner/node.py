@@ -1,4 +1,6 @@
-"""The ROS-shaped DHbug node (SPEC 6): one robot's messages in, a Twist out.
+"""The ROS-shaped DHbug node: one robot's messages in, a Twist out.
+
+See docs/design.md#planner-and-rollouts.
 
 :class:`DHBugNode` wraps a one-row :class:`giwt.planner.dhbug.DHBugPlanner`: it reads a
 LaserScan, its odometry, the goal observation and its teammates' messages

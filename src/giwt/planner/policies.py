@@ -1,4 +1,6 @@
-"""Turn policies of the DHbug key points (SPEC 6): left, right, random, astar and the models.
+"""Turn policies of the DHbug key points: left, right, random, astar and the models.
+
+See docs/design.md#planner-and-rollouts.
 
 A policy is called at each key point with a :class:`DecisionContext` and returns +1 (left,
 mode C) or -1 (right, mode D). :meth:`TurnPolicy.decide_many` decides for several robots
@@ -7,7 +9,7 @@ at once, so the learned policies run one batched forward pass per planner tick.
 - ``left`` / ``right``: fixed turns (the paper's baselines).
 - ``random``: a fair coin from a seeded generator.
 - ``astar``: the expert label at the current pose (the optimal path on the inflated grid,
-  SPEC 3 D7), the oracle upper bound.
+  docs/design.md#expert-label), the oracle upper bound.
 - ``cnn`` / ``sage`` / ``gat`` / ``giwt``: a trained checkpoint fed the same star graph as in
   training (:func:`giwt.data.graph.build_graph`), built live from the current scans and
   communication neighbours; logits column 0 = left, 1 = right.
@@ -45,8 +47,8 @@ class WorldSnapshot:
 
     Attributes:
         positions: (N, 2) robot positions [m]. yaws: (N,) headings [rad].
-        scans: (N, beams) raw scans [m] (no teammates drawn, SPEC D4).
-        adjacency: (N, N) bool communication graph (SPEC D5).
+        scans: (N, beams) raw scans [m] (no teammates drawn, docs/design.md#robots-in-the-scan).
+        adjacency: (N, N) bool communication graph (docs/design.md#communication-graph).
         goals: (N, 2) goal positions [m].
     """
 
@@ -149,7 +151,9 @@ def scene_free_grid(scene, cfg) -> np.ndarray:
 
 
 class ExpertOracle:
-    """The expert label (SPEC 3, D7) at any pose of one scene; the grid is built lazily.
+    """The expert label at any pose of one scene; the grid is built lazily.
+
+    See docs/design.md#expert-label.
 
     Args:
         scene: the :class:`giwt.world.Scene`.

@@ -1,4 +1,6 @@
-"""Turn policies that label the planner's own key points (SPEC D12, D13).
+"""Turn policies that label the planner's own key points.
+
+See docs/design.md#planner-key-points and docs/design.md#dagger.
 
 :class:`RecordingTurn` wraps any turn policy. At every key point that DHbug declares it
 builds the star graph exactly as :class:`giwt.planner.policies.ModelTurn` does (the same
@@ -6,9 +8,10 @@ builds the star graph exactly as :class:`giwt.planner.policies.ModelTurn` does (
 are at that moment), asks the expert for the A* label at that pose, keeps both as a
 :class:`KeyPointRecord`, and returns the wrapped policy's turn. Two wrapped policies:
 
-- :class:`ExpertMixTurn` (D12, exploration): the expert's turn with probability
-  ``data.expert_mix``, a fair coin otherwise, from a seeded generator;
-- the trained :class:`~giwt.planner.policies.ModelTurn` of the previous DAgger round (D13).
+- :class:`ExpertMixTurn` (exploration, docs/design.md#planner-key-points): the expert's turn
+  with probability ``data.expert_mix``, a fair coin otherwise, from a seeded generator;
+- the trained :class:`~giwt.planner.policies.ModelTurn` of the previous DAgger round
+  (docs/design.md#dagger).
 
 :class:`LabelCache` shares one A* query per pose between the recorder and the exploration
 policy, so labelling costs one shortest path per key point.
@@ -57,7 +60,8 @@ class LabelCache(ExpertOracle):
 
 
 class ExpertMixTurn(TurnPolicy):
-    """SPEC D12 exploration: the expert's turn with probability ``mix``, else a fair coin.
+    """Exploration of the planner key points: the expert's turn with probability ``mix``, else
+    a fair coin (docs/design.md#planner-key-points).
 
     Two uniforms are drawn per decision whatever the outcome, so the stream of draws, and
     with it the episode, depends only on the seed and the sequence of key points. Where

@@ -1,4 +1,6 @@
-"""Safe zone l(theta) and safe speed of the DHbug planner (paper eqs. 1-2, SPEC 3).
+"""Safe zone l(theta) and safe speed of the DHbug planner (paper eqs. 1-2).
+
+See docs/design.md#key-points-and-labels.
 
 With planning step dt, top speed v_max and protective radius r_protect:
 

@@ -1,4 +1,6 @@
-"""Report stage (SPEC 7): LaTeX/CSV tables, figures, t-SNE and the paper document.
+"""Report stage: LaTeX/CSV tables, figures, t-SNE and the paper document.
+
+See docs/design.md#experiments-and-outputs.
 
 The table helpers are imported on first use, so that a module of this package which needs
 no pandas (the ablation grid the workflow reads at parse time) does not load it.

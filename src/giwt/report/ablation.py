@@ -1,5 +1,7 @@
-"""The GIWT ablation (SPEC D9, D11; issue 10): its cells, its table, and the variant chosen
+"""The GIWT ablation: its cells, its table, and the variant chosen
 on the validation split only, which ``model=giwt_best`` trains everywhere.
+
+See docs/design.md#information-gain-beta and docs/design.md#giwt-self-term.
 
 The grid is ``+experiment=giwt_ablation``'s sweep (self_term x beta x pos_embedding), or
 ``report.ablation.grid`` where a profile cuts it. The choice is the cell with the highest
@@ -176,7 +178,7 @@ def write_ablation(cfg: DictConfig, metrics_files: Iterable[str | os.PathLike], 
     seeds = int(frame.seeds.max())
     caption = (f"GIWT ablation on dataset {_ds_col(best.dataset)} (profile {cfg.profile}, {seeds} "
                f"seed{'s' if seeds > 1 else ''}, {len(frame)} cells): the self term and "
-               "information-gain weight of D11 and the positional embedding. The variant "
+               "information-gain weight and the positional embedding. The variant "
                "trained as ``GIWT (best on val)'' is the cell with the highest mean validation "
                "accuracy (bold); test accuracy, with a 95\\% seed x test-graph bootstrap "
                "interval, is shown but not used to choose.")

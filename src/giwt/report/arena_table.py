@@ -1,4 +1,6 @@
-"""Table IV (SPEC 7): APL per arena map and per policy, the simulated physical test.
+"""Table IV: APL per arena map and per policy, the simulated physical test.
+
+See docs/design.md#experiments-and-outputs.
 
 Each map's APL is the mean path length of its robots that reached their goals (as in
 Table III). The average row is the mean over maps, with a 95 % percentile bootstrap

@@ -1,5 +1,6 @@
 """Entry points of the report rules: each draws one figure, saves the t-SNE features or
-builds the paper from saved data, so restyling never reruns an experiment (SPEC 7).
+builds the paper from saved data, so restyling never reruns an experiment
+(docs/design.md#experiments-and-outputs).
 
 Each declares the config keys it reads (:func:`giwt.config.reads`); a figure's reads are
 in its :mod:`giwt.report.figure_registry` entry.

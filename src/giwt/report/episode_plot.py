@@ -1,4 +1,6 @@
-"""One rollout episode drawn over its map: trajectories, key-point decisions, goals (SPEC 6).
+"""One rollout episode drawn over its map: trajectories, key-point decisions, goals.
+
+See docs/design.md#planner-and-rollouts.
 
 The sim stage computes episodes and draws nothing; this is its plot (report is a later
 stage, so it may read :class:`giwt.sim.EpisodeResult`).

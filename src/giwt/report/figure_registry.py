@@ -1,4 +1,4 @@
-"""The figure registry (issue 8): every paper figure once, with its plot, inputs,
+"""The figure registry: every paper figure once, with its plot, inputs,
 caption and config reads.
 
 The workflow makes one rule per entry (its named inputs from :attr:`Figure.inputs`), the

@@ -1,4 +1,6 @@
-"""Paper figures (SPEC 7): one style, atomic deterministic saving, and the plots.
+"""Paper figures: one style, atomic deterministic saving, and the plots.
+
+See docs/design.md#experiments-and-outputs.
 
 Every plot function reads saved results (CSV, JSON, scene files), draws one figure in the
 shared paper style, writes ``<stem>.pdf`` and ``<stem>.png`` and returns a small summary
@@ -250,8 +252,9 @@ def plot_ft_hist(episodes_csv: str | os.PathLike, stem: str | os.PathLike,
                  formats: Sequence[str] | None = None) -> dict:
     """Flowtime-increase histograms of ``policy`` against ``baseline``, one panel per task.
 
-    FT = (l - l*) / l* (SPEC 6), taken from the rollout episode CSV. Both policies are
-    compared on the same episodes: those that both solved. Dashed lines mark the means.
+    FT = (l - l*) / l* (docs/design.md#planner-and-rollouts), taken from the rollout episode
+    CSV. Both policies are compared on the same episodes: those that both solved. Dashed
+    lines mark the means.
 
     Returns:
         ``{"tasks": {task: {"episodes", policy: mean FT, baseline: mean FT}}, "paths"}``.

@@ -1,4 +1,6 @@
-"""The model-input figure (SPEC 7, the paper's Fig. 3b): one decision as the network sees it.
+"""The model-input figure (the paper's Fig. 3b): one decision as the network sees it.
+
+See docs/design.md#experiments-and-outputs.
 
 The left panel is the deciding robot's goal frame over [-r_fov, r_fov]^2 (+x toward its
 goal): its own local map, the 7 x 7 grid of cells 0..48 whose indices feed GIWT's

@@ -1,4 +1,6 @@
-"""The results document (SPEC 7): a small LaTeX paper that inputs every table and figure.
+"""The results document: a small LaTeX paper that inputs every table and figure.
+
+See docs/design.md#experiments-and-outputs.
 
 :func:`write_paper` writes ``main.tex`` with ``\\input`` of each booktabs table and an
 ``\\includegraphics`` of each figure, all by paths relative to ``main.tex``; every

@@ -1,4 +1,6 @@
-"""Tables II and III and their CSVs from the rollout episodes (SPEC 6-7; issue 10).
+"""Tables II and III and their CSVs from the rollout episodes.
+
+See docs/design.md#planner-and-rollouts and docs/design.md#experiments-and-outputs.
 
 Table II pairs every policy with turn-left on the same evaluation maps: the relative APL
 reduction and the share of the turn-left to A* gap closed come with paired bootstrap
@@ -135,7 +137,7 @@ def _own_view_columns(task: str, per: Mapping[str, tuple], policy: str, n_boot: 
 def paired_apl_metrics(df: pd.DataFrame, n_boot: int, seed: int) -> pd.DataFrame:
     """Per task and policy, APL reduction vs turn-left and left-to-A* gap closed, by map.
 
-    Every policy but turn-left gets a row (issue 10), with paired bootstrap intervals
+    Every policy but turn-left gets a row, with paired bootstrap intervals
     that resample the maps. A graph model's row also has its APL reduction against the
     CNN on the same labels (``own_view``, ``apl_red_vs_own``; see :func:`own_view_policy`).
 

@@ -1,4 +1,4 @@
-"""Bootstrap intervals for Table I and Table II (SPEC 6, 7; issue 10 "power").
+"""Bootstrap intervals for Table I and Table II (docs/design.md#intervals).
 
 Accuracy over seeds and test graphs. Every seed of a (model, dataset) cell is scored on
 the same test split, so a score matrix ``values[s, g]`` (seed s, test graph g) has two

@@ -1,4 +1,4 @@
-"""Tables as booktabs LaTeX plus a CSV beside each (SPEC 7).
+"""Tables as booktabs LaTeX plus a CSV beside each (docs/design.md#experiments-and-outputs).
 
 Values are aggregated from the runs' saved metrics, so restyling a table never reruns
 an experiment. The best value of each column is bold.
@@ -219,7 +219,7 @@ class _Column(NamedTuple):
     unranked: tuple[str, ...] = ()
 
 
-#: Table II's columns per task, in order (issue 10: agreement beside offline accuracy,
+#: Table II's columns per task, in order (agreement beside offline accuracy,
 #: and the paired APL statistics against turn-left, which is their reference).
 TABLE2_COLUMNS = (
     _Column("Acc", "acc", ".3f"),

@@ -32,7 +32,7 @@ from giwt.report.figures import (  # noqa: E402
 )
 from giwt.world import Scene  # noqa: E402
 
-#: Task of an episode from its ``moving`` field (SPEC 6).
+#: Task of an episode from its ``moving`` field (docs/design.md#planner-and-rollouts).
 TASK_OF_MOVING = {"observed": "I", "all": "II"}
 #: Decision markers: left turns point up, right turns down.
 DECISION_MARKERS = {1: "^", -1: "v"}

@@ -1,4 +1,6 @@
-"""t-SNE of a trained model's features at four depths (SPEC 7, paper Fig. 5).
+"""t-SNE of a trained model's features at four depths (paper Fig. 5).
+
+See docs/design.md#experiments-and-outputs.
 
 :func:`tsne_features` runs a checkpoint on a sample of a test split and keeps node 0's
 features at the input (the flattened local map), after the encoder, after the graph

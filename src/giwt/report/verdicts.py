@@ -1,4 +1,4 @@
-"""The paper's three questions answered from the tables' numbers (issue 10, "Verdicts").
+"""The paper's three questions answered from the tables' numbers ("Verdicts").
 
 Every sentence is generated from the CSVs the tables are drawn from, so the text can never
 disagree with them: a difference counts as shown only when its 95 % interval excludes 0.
@@ -19,9 +19,9 @@ import pandas as pd
 
 from giwt.registry import labels, model_policies, policy
 
-#: Rollout agreement within this much of offline accuracy counts as closed (issue 10).
+#: Rollout agreement within this much of offline accuracy counts as closed.
 AGREEMENT_TOLERANCE = 0.03
-#: The share of the turn-left to A* APL gap the issue asks of the best policy, and what the
+#: The share of the turn-left to A* APL gap asked of the best policy, and what the
 #: paper's GIWT closes (its Table II: Task I 62 %, Task II 70 %).
 GAP_TARGET = 0.75
 PAPER_GAP = {"I": 0.62, "II": 0.70}

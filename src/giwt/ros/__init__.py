@@ -1,4 +1,4 @@
-"""ROS 1 layer (issue 12): the DHbug node on rospy, the simulator as a ROS world.
+"""ROS 1 layer: the DHbug node on rospy, the simulator as a ROS world.
 
 A thin layer over :class:`giwt.planner.DHBugNode`; no planning happens here.
 

@@ -1,4 +1,4 @@
-"""Timings of the ROS layer (issue 12): scan -> cmd_vel latency and the bridge's RTF.
+"""Timings of the ROS layer: scan -> cmd_vel latency and the bridge's RTF.
 
 ``python -m giwt.ros bench [--out DIR]`` runs, each through a live roscore:
 

@@ -2,11 +2,12 @@
 
 For every robot i of the scene (namespace ``robot<i>``) the bridge publishes
 ``/robot<i>/scan`` (sensor_msgs/LaserScan, the ``sensor.backend`` lidar, teammates not
-drawn, SPEC D4), ``/robot<i>/odom`` (nav_msgs/Odometry, the true pose in ``ros.frame_id``
-and the speeds) and, once and latched, ``/robot<i>/goal`` (geometry_msgs/PoseStamped) and
-``/map`` (nav_msgs/OccupancyGrid of the scene). It moves the robots by their
-``/robot<i>/cmd_vel`` (geometry_msgs/Twist) through :class:`giwt.sim.MultiRobotSim`: the
-same unicycle, limits, sub-steps and collision checks as :func:`giwt.sim.run_episode`.
+drawn, docs/design.md#robots-in-the-scan), ``/robot<i>/odom`` (nav_msgs/Odometry, the true
+pose in ``ros.frame_id`` and the speeds) and, once and latched, ``/robot<i>/goal``
+(geometry_msgs/PoseStamped) and ``/map`` (nav_msgs/OccupancyGrid of the scene). It moves the
+robots by their ``/robot<i>/cmd_vel`` (geometry_msgs/Twist) through
+:class:`giwt.sim.MultiRobotSim`: the same unicycle, limits, sub-steps and collision checks
+as :func:`giwt.sim.run_episode`.
 
 It runs in lock-step on simulated time: each tick it publishes ``/clock``, the odometry
 and the scans of time t, waits for one cmd_vel and one team message of t from every

@@ -1,4 +1,4 @@
-"""Conversion between ROS 1 messages and the planner's ROS-shaped messages (issue 12).
+"""Conversion between ROS 1 messages and the planner's ROS-shaped messages.
 
 Only standard message types are used, so nothing needs a catkin build:
 
@@ -70,7 +70,7 @@ def check_scan(msg, beams: int, r_fov: float, tol: float = 1e-5) -> None:
     """Refuse a scan whose beams or angles differ from the configured full-circle lidar.
 
     The planner's lidar has ``sensor.beams`` beams from angle_min = -pi by 2 pi / beams
-    (SPEC 2). The check tolerates float32 rounding of the message's angles.
+    (docs/design.md#sensing). The check tolerates float32 rounding of the message's angles.
 
     Raises:
         ScanMismatch: the message names both geometries.

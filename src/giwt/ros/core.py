@@ -1,4 +1,4 @@
-"""The planner node's I/O logic without rospy: message intake, faults, one tick (issue 12).
+"""The planner node's I/O logic without rospy: message intake, faults, one tick.
 
 :class:`NodeCore` holds one robot's latest scan, odometry, goal, map and teammate
 messages and turns them into the planner's ROS-shaped messages for
@@ -15,10 +15,11 @@ meets and a simulator does not:
   reads 0).
 
 The goal distance is known only while the goal is within r_fov and in line of sight
-(SPEC 2); on a robot, line of sight is read from the scan: the beam nearest the goal
-bearing reaches the goal. Teammates are detected the same way: within r_fov, the beam
-toward the teammate reaching its centre, or its body with ``sensor.robots_in_scan: true``
-(a real lidar sees teammates; the simulator does not draw them, SPEC D4).
+(docs/design.md#sensing); on a robot, line of sight is read from the scan: the beam nearest
+the goal bearing reaches the goal. Teammates are detected the same way: within r_fov, the
+beam toward the teammate reaching its centre, or its body with
+``sensor.robots_in_scan: true`` (a real lidar sees teammates; the simulator does not draw
+them, docs/design.md#robots-in-the-scan).
 """
 
 from __future__ import annotations
@@ -247,7 +248,7 @@ class NodeCore:
         return bool(ranges[k] >= dist - body)
 
     def observe(self, ranges: np.ndarray) -> tuple[GoalObservation, list[TeammateMessage]]:
-        """Goal observation and detected teammates in the body frame (SPEC 2)."""
+        """Goal observation and detected teammates in the body frame (docs/design.md#sensing)."""
         o = self.odom
         dx, dy = self.goal[0] - o.x, self.goal[1] - o.y
         bearing = float((np.arctan2(dy, dx) - o.yaw + np.pi) % (2 * np.pi) - np.pi)

@@ -1,4 +1,4 @@
-"""Make Debian's ROS 1 Python packages visible to the project's Python (issue 12).
+"""Make Debian's ROS 1 Python packages visible to the project's Python.
 
 Debian ships rospy and the message packages for its system Python 3.11 under
 ``/usr/lib/python3/dist-packages``; the project runs on its own Python 3.11 (pyenv or a

@@ -1,4 +1,6 @@
-"""Sensing stage (SPEC 2): lidar backends, local maps, line of sight, goals and neighbours.
+"""Sensing stage: lidar backends, local maps, line of sight, goals and neighbours.
+
+See docs/design.md#sensing.
 
 - :func:`make_lidar` builds a lidar of a registered backend (:data:`BACKENDS`: ``fast``,
   numba, or ``pybullet``) with ``sensor_msgs/LaserScan`` conventions;
@@ -6,12 +8,13 @@
 - :func:`cast_rays`, :func:`line_of_sight` and :func:`los_matrix` are the exact 2D ray
   kernels (:mod:`giwt.sensing.raycast`) that the fast lidar and the rest share.
 - :func:`local_map` / :func:`local_maps` rasterise scans into the goal frame.
-- :func:`comm_neighbours` (SPEC D5), :func:`cell_index` (the 7 x 7 neighbour grid),
+- :func:`comm_neighbours` (docs/design.md#communication-graph), :func:`cell_index` (the
+  7 x 7 neighbour grid),
   :func:`observe_goals` / :func:`goal_observation` (what a robot knows of its goal).
 - :func:`random_free_poses` draws poses in the free space (tests and benchmarks).
 
-Teammates are not drawn into the obstacle scan by default (SPEC D4,
-``sensor.robots_in_scan``); :func:`scan_team` draws them when that flag is set.
+Teammates are not drawn into the obstacle scan by default (``sensor.robots_in_scan``,
+docs/design.md#robots-in-the-scan); :func:`scan_team` draws them when that flag is set.
 """
 
 from giwt.sensing.demo import main

@@ -1,4 +1,4 @@
-"""Sensing demo on a tiny hard-coded scene (STYLE 1): scan, local map, neighbours."""
+"""Sensing demo on a tiny hard-coded scene: scan, local map, neighbours."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""What a robot knows of its goal (SPEC 2): the bearing always, the distance when in view.
+"""What a robot knows of its goal: the bearing always, the distance when in view.
+
+See docs/design.md#sensing.
 
 The goal is in view when it lies within r_fov and the ray from the robot toward it
 reaches it (:func:`giwt.sensing.cast_rays`: an obstacle holding the robot is ignored, as
@@ -66,7 +68,7 @@ def observe_goals(poses: np.ndarray, goals: np.ndarray, geometry, r_fov: float
 
 
 def goal_observation(pos, goal, geometry, r_fov: float) -> tuple[float, float | None]:
-    """One robot's goal observation (SPEC 2).
+    """One robot's goal observation (docs/design.md#sensing).
 
     Args:
         pos: (2,) robot position [m].

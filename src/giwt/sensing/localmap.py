@@ -1,4 +1,6 @@
-"""Local-map rasteriser: a scan drawn as a two-channel image in a chosen frame (SPEC 2).
+"""Local-map rasteriser: a scan drawn as a two-channel image in a chosen frame.
+
+See docs/design.md#sensing.
 
 The image is ``size`` x ``size`` pixels of ``resolution`` metres, centred on the scanning
 robot (pixel [size // 2, size // 2]). Its axes are those of the frame rotated by
@@ -104,7 +106,7 @@ def local_map(ranges: np.ndarray, yaw: float, frame_yaw: float, r_fov: float, si
 
 def local_maps(ranges: np.ndarray, yaws: np.ndarray, frame_yaw, r_fov: float, size: int,
                resolution: float) -> np.ndarray:
-    """Batched :func:`local_map`: every scan in the same frame orientation (SPEC 2).
+    """Batched :func:`local_map`: every scan in the same frame orientation (docs/design.md#sensing).
 
     Args:
         ranges: (N, beams) scans [m].

@@ -1,8 +1,9 @@
-"""Teammates, communication links and the 7 x 7 cell grid (SPEC 2, 4).
+"""Teammates, communication links and the 7 x 7 cell grid (docs/design.md#sensing).
 
 Line of sight is the exact segment test of :mod:`giwt.sensing.raycast` against the obstacles
-and walls (robots do not block it). Communication follows SPEC D5: j is a neighbour of i
-when r_ij < ``comm.r_com`` and, when ``comm.require_los``, j is in line of sight of i.
+and walls (robots do not block it). Communication (docs/design.md#communication-graph): j is a
+neighbour of i when r_ij < ``comm.r_com`` and, when ``comm.require_los``, j is in line of
+sight of i.
 """
 
 from __future__ import annotations
@@ -14,13 +15,14 @@ from numba import njit
 
 from giwt.sensing.raycast import _blocked, prepared_geometry
 
-#: Cells per side of the neighbour position grid over [-r_fov, r_fov]^2 (SPEC 4).
+#: Cells per side of the neighbour position grid over [-r_fov, r_fov]^2
+#: (docs/design.md#expert-datasets).
 GRID_CELLS = 7
 
 
 def comm_neighbours(positions: np.ndarray, geometry, r_com: float,
                     require_los: bool = True) -> np.ndarray:
-    """Communication graph (SPEC D5).
+    """Communication graph (docs/design.md#communication-graph).
 
     Args:
         positions: (N, 2) robot positions [m].

@@ -1,4 +1,4 @@
-"""Exact 2D ray casting and line of sight, compiled with numba (SPEC 2).
+"""Exact 2D ray casting and line of sight, compiled with numba (docs/design.md#sensing).
 
 Every ray is intersected analytically with rotated rectangles (slab test in the box's own
 frame) and with circles (the quadratic's near root). Spatial culling keeps, for each ray

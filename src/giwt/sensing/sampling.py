@@ -1,4 +1,7 @@
-"""Random robot poses in the free space of a scene: test and benchmark inputs (SPEC 9)."""
+"""Random robot poses in the free space of a scene: test and benchmark inputs.
+
+See docs/design.md#performance-targets.
+"""
 
 from __future__ import annotations
 

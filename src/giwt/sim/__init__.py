@@ -1,4 +1,6 @@
-"""Sim stage (SPEC 6): the multi-robot simulator and the rollout episodes.
+"""Sim stage: the multi-robot simulator and the rollout episodes.
+
+See docs/design.md#planner-and-rollouts.
 
 - :func:`run_episode` rolls out the DHbug team on a scene with a turn policy and returns an
   :class:`EpisodeResult` (per-robot trajectories, mode traces, key-point decisions with the

@@ -1,4 +1,6 @@
-"""The Table IV arena (SPEC 7): a simulated analogue of the paper's physical test.
+"""The Table IV arena: a simulated analogue of the paper's physical test.
+
+See docs/design.md#experiments-and-outputs.
 
 The paper's five robots crossed an 8 m x 10 m field on 10 random maps, each with a 2.5 m
 lidar. Here the arena maps are Task II scenes of :func:`giwt.world.generate_scene` built

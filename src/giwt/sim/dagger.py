@@ -1,13 +1,14 @@
-"""DAgger on the planner's own key points (SPEC D13): one round of rollouts, labels, aggregation.
+"""DAgger on the planner's own key points: one round of rollouts, labels, aggregation.
+
+See docs/design.md#dagger.
 
 Round k rolls the policy trained after round k - 1 out on the TRAINING maps of each dataset
-of a pool (the train split of its base dataset, SPEC D8; never its test or validation maps,
-never the rollout evaluation maps), records every key point it meets with the A* label
-(:class:`giwt.planner.recording.RecordingTurn` around the trained
+of a pool (the train split of its base dataset, docs/design.md#splits-by-map; never its test
+or validation maps, never the rollout evaluation maps), records every key point it meets
+with the A* label (:class:`giwt.planner.recording.RecordingTurn` around the trained
 :class:`~giwt.planner.policies.ModelTurn`), and writes, per dataset, the round-(k-1) train
 split with the new graphs appended; test and validation are carried over unchanged. A
 training run reads round k through ``data.dagger_dir`` (``giwt.data.dataset.dataset_dir``).
-
 Layout of a round directory (the same as ``data/datasets``): ``summary.json`` and, per
 dataset, ``<dataset>/<r_fov>/`` holding ``train.npz``, ``test.npz``, ``val.npz`` and
 ``manifest.json`` (the base manifest with a ``dagger`` list, one entry per round so far).
@@ -40,8 +41,8 @@ from giwt.world import Scene
 
 log = logging.getLogger(__name__)
 
-#: Config values :func:`dagger_round` reads (its rule's digest, SPEC D13); the model comes
-#: with the checkpoint, the maps and splits with the previous round's manifests.
+#: Config values :func:`dagger_round` reads (its rule's digest); the model comes with the
+#: checkpoint, the maps and splits with the previous round's manifests.
 DAGGER_SECTIONS = ("world", "robot", "task", "sensor", "comm", "expert", "planner", "sim",
                    "data.planner_episodes", "data.pools", "data.catalog", "data.dagger_rounds",
                    "trainer.device", "trainer.threads")  # the policy's model (ModelTurn)
@@ -62,7 +63,10 @@ def pool_members(cfg: DictConfig, pool: str) -> list[str]:
 
 
 def train_maps(manifest: Mapping) -> np.ndarray:
-    """Map indices of the train split of a dataset, from its manifest (SPEC D8)."""
+    """Map indices of the train split of a dataset, from its manifest.
+
+    See docs/design.md#splits-by-map.
+    """
     d = manifest["config"]["data"]
     assign = split_of_scenes(int(d["scenes"]), d["splits"], int(manifest["split_seed"]))
     return np.flatnonzero(assign == "train")

@@ -1,4 +1,6 @@
-"""Rollout episodes of the DHbug team (SPEC 6): ``run_episode`` and its result.
+"""Rollout episodes of the DHbug team: ``run_episode`` and its result.
+
+See docs/design.md#planner-and-rollouts.
 
 Task I (``moving="observed"``) moves one robot while the other 14 stand still as sensing
 teammates; Task II (``moving="all"``) moves all 15. An episode ends when every moving
@@ -211,7 +213,8 @@ def run_episode(scene, policy: str | TurnPolicy = "right", moving: str = "observ
     Args:
         scene: a :class:`giwt.world.Scene` with its robots.
         policy: turn policy, one of :data:`giwt.planner.POLICIES`, or a
-            :class:`~giwt.planner.TurnPolicy` instance (e.g. a recording wrapper, SPEC D12).
+            :class:`~giwt.planner.TurnPolicy` instance (e.g. a recording wrapper,
+            docs/design.md#planner-key-points).
         moving: "observed" (Task I: only robot ``observed`` moves) or "all" (Task II).
         observed: the moving robot of Task I.
         max_time: simulated time limit [s]; ``sim.max_time`` when None.
@@ -255,8 +258,8 @@ def run_episode(scene, policy: str | TurnPolicy = "right", moving: str = "observ
     tick = 0
     while tick < n_ticks:
         poses, t_now = sim.poses, sim.time
-        scans = sim.scan()  # SPEC D4: teammates are not in the scans
-        # SPEC 2: teammates are detected within r_fov and in line of sight
+        scans = sim.scan()  # teammates are not in the scans (docs/design.md#robots-in-the-scan)
+        # teammates are detected within r_fov and in line of sight (docs/design.md#sensing)
         detect = comm_neighbours(poses[:, :2], sim.geometry, r_fov, require_los=True)
         states = planner.broadcast_states(active, sim.speeds)
         team = team_view(poses, sim.speeds, detect, states)
@@ -266,7 +269,7 @@ def run_episode(scene, policy: str | TurnPolicy = "right", moving: str = "observ
             if r_com == r_fov and need_los:
                 adjacency = detect
             else:
-                adjacency = comm_neighbours(poses[:, :2], sim.geometry, r_com, need_los)  # D5
+                adjacency = comm_neighbours(poses[:, :2], sim.geometry, r_com, need_los)
             world = WorldSnapshot(poses[:, :2].copy(), poses[:, 2].copy(), scans.copy(),
                                   adjacency, sim.goals)
             contexts = [DecisionContext(

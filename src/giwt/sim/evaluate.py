@@ -1,4 +1,6 @@
-"""Rollout evaluation (SPEC 6): evaluation maps, sharded episodes, metrics with bootstrap CIs.
+"""Rollout evaluation: evaluation maps, sharded episodes, metrics with bootstrap CIs.
+
+See docs/design.md#planner-and-rollouts.
 
 Evaluation maps are new: seeds disjoint from every training set, map types A, B, C in
 turn. Each episode is summarised by its observed robot: reached, path length, time and

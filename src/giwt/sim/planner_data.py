@@ -1,4 +1,6 @@
-"""Datasets labelled at the planner's own key points (SPEC D12), sharded like the snapshots.
+"""Datasets labelled at the planner's own key points, sharded like the snapshots.
+
+See docs/design.md#planner-key-points.
 
 ``data.keypoints: planner`` runs DHbug episodes on a dataset's maps with an exploration turn
 policy (the expert's turn with probability ``data.expert_mix``, a fair coin otherwise) and
@@ -6,10 +8,11 @@ stores, at every key point that DHbug itself declares, the star graph a live pol
 there and the A* label from that pose (:mod:`giwt.planner.recording`).
 
 Episodes of one map: episode 0 keeps the map's own robots, episode e >= 1 redraws them as the
-snapshots do (SPEC D10); ``data.planner_episodes[task]`` of them. Task I moves one robot,
-chosen by the episode's seeded generator, Task II moves all. The store rows reuse the
-snapshot columns: ``snapshot`` holds the episode and ``robot`` the deciding robot, and rows
-keep their decision order, so ``merge_shards`` splits them 3:1:1 by map unchanged (SPEC D8).
+snapshots do (docs/design.md#robot-redraws); ``data.planner_episodes[task]`` of them. Task I
+moves one robot, chosen by the episode's seeded generator, Task II moves all. The store rows
+reuse the snapshot columns: ``snapshot`` holds the episode and ``robot`` the deciding robot,
+and rows keep their decision order, so ``merge_shards`` splits them 3:1:1 by map unchanged
+(docs/design.md#splits-by-map).
 Per-map counts (decisions, first and later ones) ride in the shard's side JSON and end up in
 the manifest.
 """
@@ -43,7 +46,8 @@ from giwt.world.generate import free_components, redraw_robots
 
 log = logging.getLogger(__name__)
 
-#: Config values :func:`generate_planner_shard` reads (its rule's digest, SPEC D12).
+#: Config values :func:`generate_planner_shard` reads (its rule's digest;
+#: docs/design.md#planner-key-points).
 PLANNER_SECTIONS = ("world", "robot", "task", "sensor", "comm", "expert", "planner", "sim",
                     "data.keypoints", "data.expert_mix", "data.planner_episodes",
                     "data.scenes", "data.shards", "data.seed")
@@ -51,7 +55,7 @@ PLANNER_SECTIONS = ("world", "robot", "task", "sensor", "comm", "expert", "plann
 PLANNER_MERGE_SECTIONS = ("data.splits", "data.seed", "data.scenes", "data.shards",
                           "data.expert_mix", "data.planner_episodes")
 #: Seed tags of the two kinds of rollouts, so that they draw different robots.
-EXPLORE_TAG, DAGGER_TAG = 12, 13  # SPEC D12, D13
+EXPLORE_TAG, DAGGER_TAG = 12, 13  # seed tags of the exploration and DAgger rollouts
 
 
 @dataclass
@@ -66,7 +70,10 @@ class RecordedEpisode:
 
 
 def moving_of(task: str) -> str:
-    """``run_episode``'s ``moving`` for a task: Task I one robot, Task II all (SPEC 6)."""
+    """``run_episode``'s ``moving`` for a task: Task I one robot, Task II all.
+
+    See docs/design.md#planner-and-rollouts.
+    """
     return "observed" if task == "I" else "all"
 
 
@@ -75,7 +82,8 @@ def record_map(scene: Scene, episodes: int, cfg: DictConfig, key: tuple[int, ...
     """Roll ``episodes`` recorded episodes out on one map.
 
     Args:
-        scene: the map with its own robots (episode 0); later episodes redraw them (D10).
+        scene: the map with its own robots (episode 0); later episodes redraw them
+            (docs/design.md#robot-redraws).
         episodes: how many episodes.
         cfg: composed config.
         key: seed tags after the map's seed (e.g. ``(EXPLORE_TAG,)``); episode e draws its
@@ -149,7 +157,7 @@ def planner_samples(scene: Scene, scene_index: int, cfg: DictConfig, store) -> d
 
 def generate_planner_shard(cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | Path,
                            out_path: str | Path) -> dict:
-    """Record the maps ``shard, shard + shards, ...`` of a dataset into one store (D12)."""
+    """Record the maps ``shard, shard + shards, ...`` of a dataset into one store."""
     from giwt.data.store import GraphStore
 
     if cfg.data.keypoints != "planner":
@@ -206,7 +214,7 @@ def merge_planner_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | 
         total = add_counts(total, c)
     _, task, _ = dataset_spec(cfg, dataset)
     manifest["keypoints"] = "planner"
-    manifest["config"]["data"].update(  # the D12 values that made these labels
+    manifest["config"]["data"].update(  # the planner-key-point values that made these labels
         keypoints="planner", expert_mix=float(cfg.data.expert_mix),
         planner_episodes=OmegaConf.to_container(cfg.data.planner_episodes))
     manifest["planner"] = {

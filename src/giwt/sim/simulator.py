@@ -1,4 +1,6 @@
-"""Vectorised multi-robot simulator: unicycle kinematics, lidar, exact collision checks (SPEC 6).
+"""Vectorised multi-robot simulator: unicycle kinematics, lidar, exact collision checks.
+
+See docs/design.md#planner-and-rollouts.
 
 Every robot is a disc of ``robot.radius``. A step applies the limits 0 <= v <= v_max,
 |w| <= w_max and |dv/dt| <= a_max to the commands, integrates the unicycle exactly (an arc
@@ -9,7 +11,7 @@ pushed back.
 
 Scans come from the ``sensor.backend`` lidar (``fast`` by default), one ``scan_many`` call
 per step for the robots that moved; a robot that has not moved keeps its scan (the scene
-is static and teammates are not drawn into scans, SPEC D4).
+is static and teammates are not drawn into scans, docs/design.md#robots-in-the-scan).
 """
 
 from __future__ import annotations

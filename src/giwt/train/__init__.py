@@ -1,4 +1,4 @@
-"""Train stage (SPEC 5): the Hydra training app and model checkpoints."""
+"""Train stage (docs/design.md#models): the Hydra training app and model checkpoints."""
 
 from giwt.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from giwt.train.loop import evaluate, train

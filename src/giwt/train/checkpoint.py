@@ -1,10 +1,10 @@
-"""Model checkpoints that carry their model config (issue 3, item 5).
+"""Model checkpoints that carry their model config.
 
 A checkpoint is a ``torch.save`` dict: ``format``, ``model_cfg`` (the resolved model
 config, ``_target_`` included), ``state_dict`` and ``meta`` (dataset, seed, metrics).
 Loading into a mismatched config fails with a message naming both configs.
 
-A checkpoint is data, never code (issue 12): it holds only tensors and plain containers
+A checkpoint is data, never code: it holds only tensors and plain containers
 (dicts, lists, strings, numbers, booleans, None), it is read with
 ``torch.load(weights_only=True)``, and a file that needs anything else to unpickle (an
 object with ``__reduce__``, a class instance) is refused with :class:`CheckpointError`

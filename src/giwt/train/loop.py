@@ -1,5 +1,5 @@
 """Training of one model on one (pooled) dataset: cross-entropy, Adam, early stopping on
-validation accuracy, the best checkpoint kept, test accuracy reported (SPEC 5)."""
+validation accuracy, the best checkpoint kept, test accuracy reported (docs/design.md#models)."""
 
 from __future__ import annotations
 
@@ -53,10 +53,10 @@ def node_batches(sizes: np.ndarray, batch_size: int, rng: np.random.Generator | 
     order (``rng``; store order without it) while they fit; the rest of a batch is filled
     with the earliest graph of the largest size that still fits. Every batch but the last
     few then has the same node count, so the encoder's activation buffers keep one size
-    from step to step and the kept heap is reused instead of fragmenting (issue 9). Every
+    from step to step and the kept heap is reused instead of fragmenting. Every
     graph appears once. A last batch of fewer than half the target nodes and the one before
     it are cut into two halves by node count (each at least a quarter of the target), so no
-    batch is a few graphs (issue 10) and none is larger than the target, which would need a
+    batch is a few graphs and none is larger than the target, which would need a
     larger buffer than any before it.
     """
     sizes = np.asarray(sizes, dtype=np.int64)
@@ -268,9 +268,10 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
     # model=giwt_best: the ablation's choice, so the checkpoint holds concrete options
     model_cfg = resolve_variant(OmegaConf.to_container(cfg.model, resolve=True))
     expected = {"r_fov": cfg.model.get("r_fov", cfg.sensor.r_fov), "map_size": cfg.model.map_size}
-    # SPEC D8 splits; every split must exist, be non-empty and match the model config. The
-    # test split is checked here and read again after training, so that its maps are not
-    # resident beside the training activations (issue 9's memory bound)
+    # splits by map (docs/design.md#splits-by-map); every split must exist, be non-empty and
+    # match the model config. The test split is checked here and read again after training,
+    # so that its maps are not resident beside the training activations (the training memory
+    # bound)
     splits = {name: GraphBatcher(load_split(cfg, name, expected).store, rt.pin_memory)
               for name in ("train", "val")}
     test_stamps = _check_test_split(cfg, expected)

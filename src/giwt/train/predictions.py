@@ -1,4 +1,6 @@
-"""Per-graph test predictions written beside ``metrics.json`` (SPEC 7, issue 10).
+"""Per-graph test predictions written beside ``metrics.json``.
+
+See docs/design.md#experiments-and-outputs.
 
 The tables bootstrap over test graphs (:mod:`giwt.report.stats`), so each training run
 keeps, for every graph of its test split in split order: its index, the expert label,

@@ -1,6 +1,6 @@
 """Where and how a model runs: the device (``trainer.device``), the autocast precision
 (``trainer.precision``) and the memory format (``trainer.channels_last``), resolved and
-checked once at start-up with the reason logged (issue 9)."""
+checked once at start-up with the reason logged."""
 
 from __future__ import annotations
 

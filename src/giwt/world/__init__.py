@@ -1,4 +1,7 @@
-"""World stage (SPEC 1): scenes, their JSON format, generation, and the occupancy grid."""
+"""World stage: scenes, their JSON format, generation, and the occupancy grid.
+
+See docs/design.md#world.
+"""
 
 from giwt.world.generate import SceneParams, generate_scene, scene_seed
 from giwt.world.grid import inflate_distance, occupancy_grid, world_to_cell, cell_to_world

@@ -1,4 +1,8 @@
-"""Random scene generation for map types A/B/C and tasks I/II (SPEC 1, D1-D3, D10).
+"""Random scene generation for map types A/B/C and tasks I/II.
+
+See docs/design.md#world and, for the choices the paper leaves open, docs/design.md#cylinder-size,
+docs/design.md#goal-distance, docs/design.md#start-and-goal-strips and
+docs/design.md#robot-redraws.
 
 Everything is drawn from ``numpy.random.default_rng`` seeded by the scene seed, so the
 same seed and parameters give the same scene, byte for byte once saved.
@@ -35,18 +39,18 @@ class SceneParams:
     box_max: float  # [m]
     cylinder_min: float  # [m]
     cylinder_max: float  # [m]
-    cylinder_size: str  # SPEC D1
+    cylinder_size: str  # diameter|radius (docs/design.md#cylinder-size)
     mix_box_prob: float
     max_resample: int
     count: int
     radius: float  # [m]
     r_protect: float  # [m]
-    min_goal_dist: float  # [m] SPEC D2
+    min_goal_dist: float  # [m] (docs/design.md#goal-distance)
     column_x: float  # [m]
     goal_x: float  # [m]
-    strip_width: float  # [m] SPEC D3
+    strip_width: float  # [m] (docs/design.md#start-and-goal-strips)
     goal_jitter: float  # [m]
-    snapshot_column_x: tuple[float, float]  # [m] SPEC D10
+    snapshot_column_x: tuple[float, float]  # [m] (docs/design.md#robot-redraws)
     snapshot_jitter: float  # [m]
 
     @classmethod
@@ -122,8 +126,9 @@ def draw_obstacles(map_type: str, task: str, rng: np.random.Generator,
             o = Box(center, size, float(rng.uniform(0, math.pi)))
         else:
             s = float(rng.uniform(p.cylinder_min, p.cylinder_max))
-            o = Cylinder(center, s / 2 if p.cylinder_size == "diameter" else s)  # SPEC D1
-        if task == "II":  # SPEC D3: start and goal strips stay free
+            # docs/design.md#cylinder-size: s is the diameter by default
+            o = Cylinder(center, s / 2 if p.cylinder_size == "diameter" else s)
+        if task == "II":  # start and goal strips stay free (docs/design.md#start-and-goal-strips)
             x0, _, x1, _ = o.extent()
             if x0 < p.strip_width or x1 > p.size[0] - p.strip_width:
                 continue
@@ -156,7 +161,10 @@ def _facing(start, goal) -> float:
 
 def place_task1_robots(scene: Scene, labels: np.ndarray, rng: np.random.Generator,
                        p: SceneParams) -> list[Robot] | None:
-    """Uniform free starts and reachable goals at least ``min_goal_dist`` away (SPEC D2)."""
+    """Uniform free starts and reachable goals at least ``min_goal_dist`` away.
+
+    See docs/design.md#goal-distance.
+    """
     starts: list[tuple[float, float]] = []
     goals: list[tuple[float, float]] = []
     tries = 0
@@ -181,7 +189,9 @@ def place_task1_robots(scene: Scene, labels: np.ndarray, rng: np.random.Generato
 def place_task2_robots(scene: Scene, labels: np.ndarray, rng: np.random.Generator,
                        p: SceneParams, column_x: float | None = None,
                        jitter: float = 0.0) -> list[Robot] | None:
-    """A column at ``column_x`` evenly spaced in y, goals at ``goal_x`` (SPEC 1, D10).
+    """A column at ``column_x`` evenly spaced in y, goals at ``goal_x``.
+
+    See docs/design.md#robot-redraws.
 
     Robots whose jittered start is not clear are skipped when ``jitter`` > 0 (snapshots);
     in a full scene every robot must be placed and reach its goal, or None is returned.
@@ -206,7 +216,10 @@ def place_task2_robots(scene: Scene, labels: np.ndarray, rng: np.random.Generato
 
 def redraw_robots(scene: Scene, rng: np.random.Generator, p: SceneParams,
                   labels: np.ndarray | None = None) -> Scene:
-    """A snapshot of the same map with redrawn robots (SPEC D10, expert data)."""
+    """A snapshot of the same map with redrawn robots (expert data).
+
+    See docs/design.md#robot-redraws.
+    """
     if labels is None:
         labels = free_components(~occupancy_grid(scene, p.resolution, p.r_protect))
     if scene.task == "I":

@@ -1,4 +1,4 @@
-"""Occupancy grid of a scene (SPEC 1): 0.05 m cells, obstacles inflated by r_protect.
+"""Occupancy grid of a scene (docs/design.md#world): 0.05 m cells, obstacles inflated by r_protect.
 
 Cell (i, j) covers x in [j res, (j+1) res) and y in [i res, (i+1) res): row i is y,
 column j is x. A cell is occupied when its centre lies closer than ``inflate`` to an

@@ -1,4 +1,4 @@
-"""Scene objects and the ``giwt-scene/1`` JSON interchange format (SPEC 1).
+"""Scene objects and the ``giwt-scene/1`` JSON interchange format (docs/design.md#world).
 
 A scene is one 20 m x 20 m walled map with its obstacles and robots. Coordinates are
 metres, origin at a corner, x right, y up; angles are radians, counter-clockwise.
@@ -107,7 +107,7 @@ class Scene:
     # ------------------------------------------------------------------ geometry
     def wall_boxes(self, thickness: float) -> list[Box]:
         """The four boundary walls, ``thickness`` [m] (``world.wall_thickness``) thick,
-        their inner faces on the map edges (SPEC 1)."""
+        their inner faces on the map edges (docs/design.md#world)."""
         w, h, t = self.size[0], self.size[1], thickness
         return [
             Box((w / 2, -t / 2), (w + 2 * t, t)),

@@ -1,4 +1,4 @@
-"""Planar lidar backends and the factory that picks one by name (SPEC 2).
+"""Planar lidar backends and the factory that picks one by name (docs/design.md#sensing).
 
 Two backends give the same ranges: ``fast`` (:class:`FastLidar`, a numba 2D caster, for
 the rollouts) and ``pybullet`` (:class:`BulletLidar`, ``rayTestBatch``, the reference for
@@ -96,7 +96,7 @@ def lidar_from_cfg(scene: Any, cfg: Any, backend: str | None = None) -> Lidar:
 def scan_team(lidar: Lidar, poses: Any, radius: float, robots_in_scan: bool) -> np.ndarray:
     """Scans of a whole team, drawing the robots into each other's scans only if asked.
 
-    SPEC D4: teammates are not drawn into the obstacle scan by default
+    Teammates are not drawn into the obstacle scan by default
     (``sensor.robots_in_scan: false``); they are detected separately (within r_fov and in
     line of sight, :func:`giwt.sensing.comm_neighbours`). With ``robots_in_scan`` true,
     every robot is a disc of ``radius`` in the others' scans (its own disc holds its pose
@@ -112,7 +112,7 @@ def scan_team(lidar: Lidar, poses: Any, radius: float, robots_in_scan: bool) -> 
         (N, beams) ranges [m].
     """
     poses = as_poses(poses)
-    if not robots_in_scan:  # SPEC D4
+    if not robots_in_scan:  # docs/design.md#robots-in-the-scan
         return lidar.scan_many(poses)
     discs = np.column_stack([poses[:, :2], np.full(poses.shape[0], float(radius))])
     return lidar.scan_many(poses, extra_circles=discs)

@@ -1,4 +1,4 @@
-"""Planar lidar: the common interface and the beam convention (SPEC 2).
+"""Planar lidar: the common interface and the beam convention (docs/design.md#sensing).
 
 A scan follows ``sensor_msgs/LaserScan``: ``angle_min`` = -pi relative to the robot's
 heading, ``angle_increment`` = 2 pi / beams, ``range_max`` = r_fov, and a beam with no
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-#: Height [m] to which the obstacles are extruded for the 3D backend (SPEC 2).
+#: Height [m] to which the obstacles are extruded for the 3D backend (docs/design.md#sensing).
 OBSTACLE_HEIGHT = 1.0
 
 
@@ -129,8 +129,8 @@ class Lidar(abc.ABC):
         Args:
             poses: (N, 3) [x [m], y [m], yaw [rad]].
             extra_circles: optional (K, 3) discs [cx, cy, r] [m] added to the scene for
-                this call only (e.g. other robots, SPEC D4); a disc holding a pose is
-                ignored for that pose's beams.
+                this call only (e.g. other robots, docs/design.md#robots-in-the-scan); a
+                disc holding a pose is ignored for that pose's beams.
 
         Returns:
             (N, beams) float64 ranges [m], +inf where a beam has no return.

@@ -1,4 +1,6 @@
-"""The ``pybullet`` lidar backend: ``rayTestBatch`` on the extruded scene (SPEC 2, SPEC 10).
+"""The ``pybullet`` lidar backend: ``rayTestBatch`` on the extruded scene.
+
+See docs/design.md#sensing and docs/design.md#tool-pitfalls.
 
 Each lidar owns a DIRECT-mode physics client (every call passes its ``physicsClientId``,
 so several lidars coexist). Obstacles are extruded to 1 m: boxes as ``GEOM_BOX`` with half
@@ -7,8 +9,9 @@ height 1, and the four boundary walls as boxes. Rays are cast horizontally at z 
 a range is ``hitFraction * r_fov`` and a ray with no hit (objectUniqueId -1) reads +inf.
 
 ``rayTestBatch`` returns at most 16,383 results a call on Linux (passing 16,384 silently
-drops one, SPEC 10), so the rays are sent in chunks of :data:`RAY_BATCH_CAP`. It uses one
-thread by default (``numThreads=1``), which is what the benchmark compares against.
+drops one, docs/design.md#tool-pitfalls), so the rays are sent in chunks of
+:data:`RAY_BATCH_CAP`. It uses one thread by default (``numThreads=1``), which is what the
+benchmark compares against.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import numpy as np
 
 from giwt.sensing.lidar.base import OBSTACLE_HEIGHT, Lidar
 
-#: Largest batch ``rayTestBatch`` answers in full (SPEC 10).
+#: Largest batch ``rayTestBatch`` answers in full (docs/design.md#tool-pitfalls).
 RAY_BATCH_CAP = 16383
 
 

@@ -1,4 +1,6 @@
-"""The ``fast`` lidar backend: the exact numba 2D caster of :mod:`giwt.sensing.raycast` (SPEC 2).
+"""The ``fast`` lidar backend: the exact numba 2D caster of :mod:`giwt.sensing.raycast`.
+
+See docs/design.md#sensing.
 
 A scan culls the shapes within range of each pose once, then intersects every beam with
 them analytically (see :mod:`giwt.sensing.raycast`; a shape holding the pose is ignored).
