@@ -61,6 +61,9 @@ class TestValidation:
     @pytest.mark.parametrize("override, field", [
         ("sensor.beams=4", "sensor.beams"),
         ("logger.defer=maybe", "logger.defer"),
+        ("model.feature_dim=0", "model.feature_dim"),
+        ("model.mapper_hidden=-1", "model.mapper_hidden"),
+        ("model.encoder_channels=[4,8]", "model.encoder_channels"),
         ("trainer.seeds=[1,1]", "trainer.seeds"),
         ("robot.radius=-0.2", "robot.radius"),
         ("robot.r_protect=-1", "robot.r_protect"),

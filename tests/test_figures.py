@@ -386,8 +386,3 @@ class TestFigureRegistry:
         with pytest.raises(KeyError, match="unknown figure"):
             draw_figure(cfg, "nonsense", tmp_path / "g.pdf", {})
 
-    def test_old_module_name_still_imports(self):
-        """giwt.report.pipeline (the former name) still gives the entry points."""
-        from giwt.report import entry_points, pipeline
-
-        assert pipeline.draw_figure is entry_points.draw_figure

@@ -71,7 +71,8 @@ class TestWorkflowStatic:
         assert not (tmp_path / "data").exists()
 
     @pytest.mark.parametrize("override, field", [("sensor.beams=4", "sensor.beams"),
-                                                 ("planner.theta_0=120", "planner.theta_0")])
+                                                 ("planner.theta_0=120", "planner.theta_0"),
+                                                 ("model.feature_dim=0", "model.feature_dim")])
     def test_bad_override(self, tmp_path, repo_env, override, field):
         """A bad value in any section (planner included) is refused at parse time, naming
         the field, before any job runs."""

@@ -340,6 +340,13 @@ def _check_model(cfg: DictConfig) -> None:
     from giwt.model_options import validate_model_cfg  # self_term, beta, pos_embedding
 
     validate_model_cfg(cfg.model)
+    m = cfg.model
+    for key in ("in_channels", "feature_dim", "mapper_hidden"):
+        _check(isinstance(m[key], int) and not isinstance(m[key], bool) and m[key] >= 1,
+               f"model.{key}", m[key], "must be an integer >= 1")
+    widths = list(m.encoder_channels)
+    _check(len(widths) == 3 and all(isinstance(w, int) and w >= 1 for w in widths),
+           "model.encoder_channels", widths, "must be three integer widths >= 1")
 
 
 @section_check("trainer")

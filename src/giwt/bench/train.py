@@ -195,9 +195,9 @@ def bench_train(cfg, seed: int = 0, device: str = "cpu", models: tuple[str, ...]
     if dev.type == "cpu":
         torch.set_num_threads(int(cfg.trainer.threads) if threads is None else threads)
         tune_cpu_allocator()
-    bs = int(cfg.data.batch_size)
-    if dev.type == "cuda" and cfg.trainer.get("cuda_batch_size") is not None:
-        bs = int(cfg.trainer.cuda_batch_size)
+    from giwt.train.loop import batch_size_for
+
+    bs = batch_size_for(cfg, dev)
     out: dict[str, Any] = {}
     printer(f"{'model':6} {'profile':7} {'widths':12} {'old g/s':>9} {'new g/s':>9} "
             f"{'ratio':>6} {'peak RSS MB':>11}  ({dev.type}, {torch.get_num_threads()} "

@@ -206,7 +206,7 @@ def _reload_test_split(cfg: DictConfig, expected: dict, stamps: dict[str, tuple[
 
 def batch_size_for(cfg: DictConfig, device: torch.device) -> int:
     """``data.batch_size``, or ``trainer.cuda_batch_size`` (when set) on a GPU."""
-    cuda_bs = cfg.trainer.get("cuda_batch_size")
+    cuda_bs = cfg.trainer.cuda_batch_size
     if device.type == "cuda" and cuda_bs is not None:
         return int(cuda_bs)
     return int(cfg.data.batch_size)
@@ -288,7 +288,7 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
             "group": group or "single"}
     run_name = f"{cfg.data.name}-{cfg.model.name}-seed{cfg.seed}"
     history, best, best_state, best_epoch, stale = [], -1.0, None, -1, 0
-    stage = str(cfg.trainer.get("experiment", "train"))
+    stage = str(cfg.trainer.experiment)
     tags["r_fov"] = float(cfg.sensor.r_fov)
     tags.update(cell_tags(cfg))  # seeds of one Table I cell share `cell` (UI Group by)
     with mlflow_run(cfg, stage, run_name, params=cfg, tags=tags) as mlflow:
