@@ -261,7 +261,9 @@ def log_split_inputs(mlflow: Any, cfg: DictConfig) -> None:
 def run_reference(mlflow: Any) -> dict[str, str]:
     """What a metrics file keeps to find its MLflow run: the run id, or for a recorded run
     the key that its ``giwt.run_key`` tag carries once it is logged."""
-    if hasattr(mlflow, "reference"):
+    from giwt.run_records import RunRecord
+
+    if isinstance(mlflow, RunRecord):
         return mlflow.reference()
     return {"mlflow_run_id": mlflow.active_run().info.run_id}
 
