@@ -13,6 +13,7 @@ include: "workflow/rules/eval.smk"
 include: "workflow/rules/fov.smk"
 include: "workflow/rules/arena.smk"
 include: "workflow/rules/planner.smk"
+include: "workflow/rules/fusion.smk"
 include: "workflow/rules/report.smk"
 
 
@@ -21,6 +22,12 @@ rule all:
     input:
         rules.summary.input.run,  # get_final_output(), after which the summary is written
         rules.summary.output,
+
+
+rule fusion:
+    # the fusion study (workflow/rules/fusion.smk): its own target, not part of `all`
+    input:
+        rules.table1_by_neighbours.output,
 
 
 # the jobs' MLflow runs are recorded as JSON; they reach the store here, whatever the outcome

@@ -56,7 +56,8 @@ def repo_env(tmp_path):
 @pytest.fixture
 def fake_training_run(tmp_path):
     """Writes a training run's metrics.json and test_predictions.npz (what Table I reads):
-    ``correct`` is the 0/1 outcome per test graph; returns the metrics path."""
+    ``correct`` is the 0/1 outcome per test graph; returns the metrics path.
+    """
     import json
 
     import numpy as np
@@ -69,19 +70,35 @@ def fake_training_run(tmp_path):
         run.mkdir(parents=True, exist_ok=True)
         label = (np.arange(len(correct)) % 2).astype(np.uint8)
         predicted = np.where(correct == 1, label, 1 - label).astype(np.uint8)
-        write_predictions(run / "test_predictions.npz", {
-            "index": np.arange(len(correct)), "label": label, "predicted": predicted,
-            "correct": correct, "scene_seed": np.arange(len(correct)) // 4})
-        (run / "metrics.json").write_text(json.dumps({
-            "dataset": dataset, "model": model, "seed": seed,
-            "test_acc": float(correct.mean())}))
+        write_predictions(
+            run / "test_predictions.npz",
+            {
+                "index": np.arange(len(correct)),
+                "label": label,
+                "predicted": predicted,
+                "correct": correct,
+                "scene_seed": np.arange(len(correct)) // 4,
+            },
+        )
+        (run / "metrics.json").write_text(
+            json.dumps(
+                {
+                    "dataset": dataset,
+                    "model": model,
+                    "seed": seed,
+                    "test_acc": float(correct.mean()),
+                }
+            )
+        )
         return str(run / "metrics.json")
+
     return write
 
 
 def skip_or_fail(reason: str, require_var: str) -> None:
     """Skip with ``reason``, or fail when ``require_var=1`` (CI sets it, so that a missing
-    service can never pass as a silent skip)."""
+    service can never pass as a silent skip).
+    """
     if os.environ.get(require_var) == "1":
         pytest.fail(f"{reason}; {require_var}=1 forbids skipping these tests")
     pytest.skip(reason)

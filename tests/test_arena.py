@@ -54,8 +54,13 @@ class TestArenaScenes:
 
     def test_values_come_from_the_config(self, cfg, tmp_path):
         """Another arena size and team in conf give scenes of that size and team."""
-        other = _set(cfg, arena__maps=1, arena__scene__world__size=[9.0, 6.0],
-                     arena__scene__robot__count=3, arena__scene__task__goal_x=8.0)
+        other = _set(
+            cfg,
+            arena__maps=1,
+            arena__scene__world__size=[9.0, 6.0],
+            arena__scene__robot__count=3,
+            arena__scene__task__goal_x=8.0,
+        )
         s = Scene.load(generate_arena_scenes(other, tmp_path)[0])
         assert s.size == (9.0, 6.0) and len(s.robots) == 3
         assert {float(r.goal[0]) for r in s.robots} == {8.0}
@@ -76,15 +81,18 @@ class TestArenaScenes:
         eval_max = int(cfg.eval.seed) + 1_000_000 * 2 + 999_999  # task II, any map index
         assert first > max(data_max, eval_max)
 
-    @pytest.mark.parametrize("key, value, field", [
-        ("arena__maps", 0, "arena.maps"),
-        ("arena__policies", ["left", "sideways"], "arena.policies"),
-        ("arena__scene__world__sizee", [8.0, 8.0], "arena.scene.world.sizee"),
-        ("arena__scene__task__goal_x", 12.0, "arena.scene.task.goal_x"),
-        ("arena__scene__task__column_x", 3.0, "arena.scene.task.column_x"),
-        ("arena__scene__robot__count", 40, "arena.scene.robot.count"),
-        ("arena__scene__world__min_obstacles", 9, "arena.scene.world.min_obstacles"),
-    ])
+    @pytest.mark.parametrize(
+        "key, value, field",
+        [
+            ("arena__maps", 0, "arena.maps"),
+            ("arena__policies", ["left", "sideways"], "arena.policies"),
+            ("arena__scene__world__sizee", [8.0, 8.0], "arena.scene.world.sizee"),
+            ("arena__scene__task__goal_x", 12.0, "arena.scene.task.goal_x"),
+            ("arena__scene__task__column_x", 3.0, "arena.scene.task.column_x"),
+            ("arena__scene__robot__count", 40, "arena.scene.robot.count"),
+            ("arena__scene__world__min_obstacles", 9, "arena.scene.world.min_obstacles"),
+        ],
+    )
     def test_bad_config_named(self, cfg, key, value, field):
         """Each bad arena value is refused with its field's name."""
         with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
@@ -92,10 +100,23 @@ class TestArenaScenes:
 
 
 def _episode(policy, scene, lengths, reached):
-    return {"task": "II", "policy": policy, "scene": scene, "map_type": "A", "seed": scene,
-            "observed": 0, "reached": bool(reached[0]), "unreachable": False,
-            "path_length": lengths[0], "time": 1.0, "collisions": 0, "sim_time": 1.0,
-            "decisions": [], "moving_reached": list(reached), "moving_lengths": list(lengths)}
+    return {
+        "task": "II",
+        "policy": policy,
+        "scene": scene,
+        "map_type": "A",
+        "seed": scene,
+        "observed": 0,
+        "reached": bool(reached[0]),
+        "unreachable": False,
+        "path_length": lengths[0],
+        "time": 1.0,
+        "collisions": 0,
+        "sim_time": 1.0,
+        "decisions": [],
+        "moving_reached": list(reached),
+        "moving_lengths": list(lengths),
+    }
 
 
 class TestTable4:
@@ -104,12 +125,14 @@ class TestTable4:
     @pytest.fixture
     def episodes(self):
         """Two maps, two policies; one map where no GIWT robot arrived."""
-        return pd.DataFrame([
-            _episode("left", 7, [10.0, 12.0, 14.0], [True, True, True]),    # APL 12
-            _episode("left", 9, [20.0, 9.0, 1.0], [True, False, True]),     # APL 10.5
-            _episode("giwt", 7, [8.0, 10.0, 12.0], [True, True, True]),     # APL 10
-            _episode("giwt", 9, [5.0, 5.0, 5.0], [False, False, False]),    # none arrived
-        ])
+        return pd.DataFrame(
+            [
+                _episode("left", 7, [10.0, 12.0, 14.0], [True, True, True]),  # APL 12
+                _episode("left", 9, [20.0, 9.0, 1.0], [True, False, True]),  # APL 10.5
+                _episode("giwt", 7, [8.0, 10.0, 12.0], [True, True, True]),  # APL 10
+                _episode("giwt", 9, [5.0, 5.0, 5.0], [False, False, False]),  # none arrived
+            ]
+        )
 
     def test_means_and_cells(self, episodes):
         """Maps are numbered in scene order; the average skips a map with no arrival."""
@@ -132,8 +155,11 @@ class TestTable4:
 
     def test_same_maps_resampled(self):
         """Two policies with equal per-map APLs get equal intervals (same resampled maps)."""
-        rows = [_episode(p, k, [8.0 + 3 * (k % 4), 9.0], [True, True])
-                for p in ("right", "cnn") for k in range(8)]
+        rows = [
+            _episode(p, k, [8.0 + 3 * (k % 4), 9.0], [True, True])
+            for p in ("right", "cnn")
+            for k in range(8)
+        ]
         frame, _ = table4(pd.DataFrame(rows), ["right", "cnn"], n_boot=300, seed=1)
         for key in ("average", "ci_lo", "ci_hi"):
             assert frame.loc[key, "turn right"] == frame.loc[key, "CNN"]
@@ -155,8 +181,11 @@ def giwt_checkpoint(tmp_path_factory):
 
     torch.manual_seed(0)
     path = tmp_path_factory.mktemp("ckpt") / "giwt.pt"
-    save_checkpoint(path, build_model("giwt", encoder_channels=[4, 8, 8]),
-                    model_cfg("giwt", encoder_channels=[4, 8, 8]))
+    save_checkpoint(
+        path,
+        build_model("giwt", encoder_channels=[4, 8, 8]),
+        model_cfg("giwt", encoder_channels=[4, 8, 8]),
+    )
     return path
 
 
@@ -171,8 +200,9 @@ class TestArenaRollouts:
         files = []
         for policy, ckpt in (("left", None), ("giwt", str(giwt_checkpoint))):
             out = tmp_path / f"{policy}.jsonl"
-            result = run_arena_tracked(small, policy, scenes, out,
-                                       tmp_path / f"{policy}_traj.json", checkpoint=ckpt)
+            result = run_arena_tracked(
+                small, policy, scenes, out, tmp_path / f"{policy}_traj.json", checkpoint=ckpt
+            )
             (e,) = result["episodes"]
             assert len(e["moving_reached"]) == small.arena.scene.robot.count
             assert e["collisions"] == 0 and e["task"] == "II"

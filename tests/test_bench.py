@@ -46,8 +46,9 @@ class TestSameAnswers:
         from giwt.bench.lidar import benchmark_lidar
         from giwt.world import generate_scene
 
-        res = benchmark_lidar(generate_scene("A", "I", 0, cfg), cfg, n_poses=20, beams=90,
-                              min_time=0.0)
+        res = benchmark_lidar(
+            generate_scene("A", "I", 0, cfg), cfg, n_poses=20, beams=90, min_time=0.0
+        )
         assert res["rays"] == 20 * 90
         assert res["agree_1cm"] >= 0.99
 

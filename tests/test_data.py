@@ -47,8 +47,9 @@ class TestExpertShards:
         # recompute one label independently from the saved scene and pose
         g = 0
         scene = Scene.load(files[int(store.meta["scene_index"][g])])
-        lab = expert_label(scene, store.meta["pos"][g].astype(float),
-                           store.meta["goal"][g].astype(float), cfg=cfg)
+        lab = expert_label(
+            scene, store.meta["pos"][g].astype(float), store.meta["goal"][g].astype(float), cfg=cfg
+        )
         assert (0 if lab.label > 0 else 1) == int(store.meta["y"][g])
         assert lab.length_m == pytest.approx(float(store.meta["path_length"][g]), rel=1e-5)
 
@@ -69,12 +70,15 @@ class TestExpertShards:
 
 class TestSplitsByMap:
     """No map appears in two splits (docs/design.md#splits-by-map); the manifest records counts
-    and balance."""
+    and balance.
+    """
 
     def test_disjoint_maps(self, built):
         cfg, _, _, out, manifest = built
-        maps = {s: set(GraphStore.load(out / f"{s}.npz").meta["scene_index"].tolist())
-                for s in ("train", "test", "val")}
+        maps = {
+            s: set(GraphStore.load(out / f"{s}.npz").meta["scene_index"].tolist())
+            for s in ("train", "test", "val")
+        }
         assert not (maps["train"] & maps["test"]) and not (maps["train"] & maps["val"])
         assert not (maps["test"] & maps["val"])
         assert sum(manifest["counts"][s]["maps"] for s in maps) == cfg.data.scenes

@@ -45,7 +45,7 @@ def assert_valid_path(free, path, start, goal, length):
     steps = np.diff(path, axis=0)
     assert (np.abs(steps).max(axis=1) == 1).all()
     total = 0.0
-    for (i, j), (di, dj) in zip(path[:-1], steps):
+    for (i, j), (di, dj) in zip(path[:-1], steps, strict=True):
         if di and dj:
             assert free[i + di, j] and free[i, j + dj]
             total += SQRT2
@@ -78,7 +78,7 @@ def random_grid(rng, h, w, density, blocks=0):
     free = rng.random((h, w)) >= density
     for _ in range(blocks):
         i, j = rng.integers(0, h), rng.integers(0, w)
-        free[i:i + rng.integers(1, h // 3 + 2), j:j + rng.integers(1, w // 3 + 2)] = False
+        free[i : i + rng.integers(1, h // 3 + 2), j : j + rng.integers(1, w // 3 + 2)] = False
     return free
 
 
@@ -122,17 +122,24 @@ def facing(start, goal):
 def mirror_y(scene: Scene) -> Scene:
     """The scene mirrored about y = H / 2 (left and right swap)."""
     h = scene.size[1]
-    obs = [Box((o.center[0], h - o.center[1]), o.size, -o.yaw) if isinstance(o, Box)
-           else Cylinder((o.center[0], h - o.center[1]), o.radius) for o in scene.obstacles]
+    obs = [
+        Box((o.center[0], h - o.center[1]), o.size, -o.yaw)
+        if isinstance(o, Box)
+        else Cylinder((o.center[0], h - o.center[1]), o.radius)
+        for o in scene.obstacles
+    ]
     return Scene(scene.size, scene.map_type, scene.task, scene.seed, obs)
 
 
 def rotate_90(scene: Scene) -> Scene:
     """The scene turned a quarter turn counter-clockwise about the map centre."""
     w = scene.size[0]
-    obs = [Box((w - o.center[1], o.center[0]), o.size, o.yaw + math.pi / 2)
-           if isinstance(o, Box) else Cylinder((w - o.center[1], o.center[0]), o.radius)
-           for o in scene.obstacles]
+    obs = [
+        Box((w - o.center[1], o.center[0]), o.size, o.yaw + math.pi / 2)
+        if isinstance(o, Box)
+        else Cylinder((w - o.center[1], o.center[0]), o.radius)
+        for o in scene.obstacles
+    ]
     return Scene(scene.size, scene.map_type, scene.task, scene.seed, obs)
 
 
@@ -151,16 +158,14 @@ class TestShortestPathContract:
         assert solve(free, (2, 1), (2, 7))[1] == pytest.approx(6.0, abs=1e-12)
 
     def test_start_equals_goal(self, name):
-        """start == goal gives the one-cell path and length 0."""
+        """Start == goal gives the one-cell path and length 0."""
         path, length = IMPLEMENTATIONS[name](np.ones((3, 3), bool), (1, 2), (1, 2))
         assert path.tolist() == [[1, 2]] and length == 0.0
 
     def test_no_corner_cutting(self, name):
         """A diagonal squeeze between two blocked cells is refused (MovingAI rules)."""
         solve = IMPLEMENTATIONS[name]
-        free = np.array([[1, 0, 1],
-                         [0, 1, 1],
-                         [1, 1, 1]], dtype=bool)
+        free = np.array([[1, 0, 1], [0, 1, 1], [1, 1, 1]], dtype=bool)
         # (0, 0) touches (1, 1) only diagonally between two walls: unreachable
         assert solve(free, (0, 0), (1, 1)) == (None, math.inf)
         # one wall removed: the diagonal is still refused, the detour costs 2
@@ -204,16 +209,19 @@ class TestShortestPathContract:
         path, length = IMPLEMENTATIONS[name](np.ones((3, 4), dtype=np.int64), (0, 0), (2, 3))
         assert length == pytest.approx(1 + 2 * SQRT2)
 
-    @pytest.mark.parametrize("free, start, goal, arg", [
-        (np.ones((3, 3, 2), bool), (0, 0), (1, 1), "free"),
-        (np.ones(9, bool), (0, 0), (1, 1), "free"),
-        (np.full((3, 3), "x"), (0, 0), (1, 1), "free"),
-        (np.full((3, 3), 2), (0, 0), (1, 1), "free"),
-        (np.ones((3, 3), bool), (0, 0, 0), (1, 1), "start"),
-        (np.ones((3, 3), bool), (0.5, 0), (1, 1), "start"),
-        (np.ones((3, 3), bool), (0, 0), [1], "goal"),
-        (np.ones((3, 3), bool), (0, 0), ("a", "b"), "goal"),
-    ])
+    @pytest.mark.parametrize(
+        "free, start, goal, arg",
+        [
+            (np.ones((3, 3, 2), bool), (0, 0), (1, 1), "free"),
+            (np.ones(9, bool), (0, 0), (1, 1), "free"),
+            (np.full((3, 3), "x"), (0, 0), (1, 1), "free"),
+            (np.full((3, 3), 2), (0, 0), (1, 1), "free"),
+            (np.ones((3, 3), bool), (0, 0, 0), (1, 1), "start"),
+            (np.ones((3, 3), bool), (0.5, 0), (1, 1), "start"),
+            (np.ones((3, 3), bool), (0, 0), [1], "goal"),
+            (np.ones((3, 3), bool), (0, 0), ("a", "b"), "goal"),
+        ],
+    )
     def test_bad_input_names_argument(self, name, free, start, goal, arg):
         """Malformed input raises ValueError naming the argument."""
         with pytest.raises(ValueError, match=arg):
@@ -351,13 +359,19 @@ class TestKeyPointSynthetic:
         cfg = default_cfg()
         r = cfg.expert.key_dist
         pos, goal = (5.0, 5.0), (10.0, 5.0)
-        assert is_key_point(self.scan({180: r - 0.01}), 0.0, pos, goal, CFG.robot.r_protect, CFG.expert.key_dist)
-        assert not is_key_point(self.scan({180: r + 0.01}), 0.0, pos, goal, CFG.robot.r_protect, CFG.expert.key_dist)
+        assert is_key_point(
+            self.scan({180: r - 0.01}), 0.0, pos, goal, CFG.robot.r_protect, CFG.expert.key_dist
+        )
+        assert not is_key_point(
+            self.scan({180: r + 0.01}), 0.0, pos, goal, CFG.robot.r_protect, CFG.expert.key_dist
+        )
 
     def test_bad_scan(self):
         """A scan that is not 1-D is refused, naming ranges."""
         with pytest.raises(ValueError, match="ranges"):
-            is_key_point(np.ones((2, 3)), 0.0, (0, 0), (1, 1), CFG.robot.r_protect, CFG.expert.key_dist)
+            is_key_point(
+                np.ones((2, 3)), 0.0, (0, 0), (1, 1), CFG.robot.r_protect, CFG.expert.key_dist
+            )
 
 
 class TestKeyPointScenes:
@@ -397,8 +411,10 @@ class TestKeyPointScenes:
         goal = (pos[0] + 8 * math.cos(a), pos[1] + 8 * math.sin(a))
         centre = (pos[0] + 1.2 * math.cos(a), pos[1] + 1.2 * math.sin(a))
         assert self.key([Box(centre, (0.4, 2.0), a)], pos, goal)
-        centre = (pos[0] + 1.2 * math.cos(a) - 1.4 * math.sin(a),
-                  pos[1] + 1.2 * math.sin(a) + 1.4 * math.cos(a))
+        centre = (
+            pos[0] + 1.2 * math.cos(a) - 1.4 * math.sin(a),
+            pos[1] + 1.2 * math.sin(a) + 1.4 * math.cos(a),
+        )
         assert not self.key([Box(centre, (0.4, 2.0), a)], pos, goal)
 
     def test_matches_fast_lidar(self, cfg):
@@ -408,10 +424,22 @@ class TestKeyPointScenes:
         with sensing.lidar_from_cfg(scene, cfg, backend="fast") as lidar:
             for r in scene.robots:
                 yaw = facing(r.start, r.goal)
-                exact = is_key_point(cast(scene, *r.start, yaw), yaw, r.start, r.goal,
-                                     CFG.robot.r_protect, CFG.expert.key_dist)
-                fast = is_key_point(lidar.scan(*r.start, yaw), yaw, r.start, r.goal,
-                                    CFG.robot.r_protect, CFG.expert.key_dist)
+                exact = is_key_point(
+                    cast(scene, *r.start, yaw),
+                    yaw,
+                    r.start,
+                    r.goal,
+                    CFG.robot.r_protect,
+                    CFG.expert.key_dist,
+                )
+                fast = is_key_point(
+                    lidar.scan(*r.start, yaw),
+                    yaw,
+                    r.start,
+                    r.goal,
+                    CFG.robot.r_protect,
+                    CFG.expert.key_dist,
+                )
                 assert exact == fast
 
 
@@ -441,12 +469,15 @@ class TestLabelScenes:
         scene = Scene(obstacles=[Box((10.0, 10.6), (0.5, 4.0))])  # y in [8.6, 12.6]
         assert turn_label(scene, self.START, self.GOAL, cfg=CFG) == -1
 
-    @pytest.mark.parametrize("obstacles", [
-        [Box((10.0, 7.0), (0.4, 14.0))],
-        [Box((10.0, 10.6), (0.5, 4.0))],
-        [Box((10.0, 10.5), (0.6, 3.0), 0.4), Cylinder((12.0, 8.0), 0.8)],
-        [Cylinder((10.0, 10.7), 1.5)],
-    ])
+    @pytest.mark.parametrize(
+        "obstacles",
+        [
+            [Box((10.0, 7.0), (0.4, 14.0))],
+            [Box((10.0, 10.6), (0.5, 4.0))],
+            [Box((10.0, 10.5), (0.6, 3.0), 0.4), Cylinder((12.0, 8.0), 0.8)],
+            [Cylinder((10.0, 10.7), 1.5)],
+        ],
+    )
     def test_mirror_flips_label(self, obstacles):
         """Mirroring the scene about the start-goal line flips the label."""
         scene = Scene(obstacles=obstacles)
@@ -498,7 +529,10 @@ class TestExpertLabel:
         """Passing the scene's inflated free grid gives the same answer."""
         scene = Scene(obstacles=[Box((10.0, 10.6), (0.5, 4.0))])
         free = expert_free_grid(scene, CFG)
-        a, b = expert_label(scene, self.START, self.GOAL, cfg=CFG), expert_label(scene, self.START, self.GOAL, free=free, cfg=CFG)
+        a, b = (
+            expert_label(scene, self.START, self.GOAL, cfg=CFG),
+            expert_label(scene, self.START, self.GOAL, free=free, cfg=CFG),
+        )
         assert a.label == b.label and a.length_m == b.length_m
         assert np.array_equal(a.path_xy, b.path_xy)
 
@@ -509,8 +543,12 @@ class TestExpertLabel:
 
     def test_unreachable(self):
         """A goal inside a closed ring: label 0 / inf / None, and turn_label raises."""
-        ring = [Box((13.0, 11.5), (3.4, 0.4)), Box((13.0, 8.5), (3.4, 0.4)),
-                Box((11.5, 10.0), (0.4, 3.4)), Box((14.5, 10.0), (0.4, 3.4))]
+        ring = [
+            Box((13.0, 11.5), (3.4, 0.4)),
+            Box((13.0, 8.5), (3.4, 0.4)),
+            Box((11.5, 10.0), (0.4, 3.4)),
+            Box((14.5, 10.0), (0.4, 3.4)),
+        ]
         scene = Scene(obstacles=ring)
         out = expert_label(scene, self.START, self.GOAL, cfg=CFG)
         assert (out.label, out.length_m, out.path_xy) == (0, math.inf, None)

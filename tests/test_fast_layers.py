@@ -1,5 +1,6 @@
 """The encoder's CPU-fast layers against their torch.nn parents: the same values,
-gradients, running statistics and state-dict keys, ties and odd sizes included."""
+gradients, running statistics and state-dict keys, ties and odd sizes included.
+"""
 
 from __future__ import annotations
 
@@ -117,8 +118,7 @@ class TestEncoderLayouts:
         enc = MiniVGG(2, 21, [4, 8, 16], 32)
         bns = [m for m in enc.features if isinstance(m, LayoutBatchNorm2d)]
         pools = [m for m in enc.features if isinstance(m, PairMaxPool2d)]
-        assert [b.run_contiguous for b in bns] == [b.num_features < NARROW_CHANNELS
-                                                   for b in bns]
+        assert [b.run_contiguous for b in bns] == [b.num_features < NARROW_CHANNELS for b in bns]
         assert [p.use_pairs for p in pools] == [True, False, False]
         # the narrow block's second batch norm feeds a channels-last conv again
         assert [b.restore_channels_last for b in bns] == [False, True] + [False] * 4
@@ -138,8 +138,7 @@ class TestEncoderLayouts:
         torch.testing.assert_close(y_fast, y_ref, rtol=1e-4, atol=1e-5)
         y_ref.sum().backward()
         y_fast.sum().backward()
-        for (name, p), q in zip(contiguous.named_parameters(), fast.parameters(),
-                                strict=True):
+        for (name, p), q in zip(contiguous.named_parameters(), fast.parameters(), strict=True):
             torch.testing.assert_close(q.grad, p.grad, rtol=1e-3, atol=1e-4, msg=name)
 
     def test_state_dict_keys_of_the_plain_layers(self):

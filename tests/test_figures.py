@@ -49,12 +49,18 @@ def _assert_written(paths):
 
 # --------------------------------------------------------------------------- builders
 def _scene(task="I", map_type="C", shift=0.0) -> Scene:
-    robots = [Robot(np.array([2.0, 10.0 + shift]), 0.0, np.array([18.0, 10.0])),
-              Robot(np.array([10.0, 3.0]), 1.57, np.array([10.0, 17.0])),
-              Robot(np.array([12.0, 6.0]), 3.14, np.array([4.0, 4.0]))]
-    return Scene(map_type=map_type, task=task, seed=7,
-                 obstacles=[Box((10.0, 10.0), (2.0, 4.0), 0.3), Cylinder((5.0, 15.0), 1.0)],
-                 robots=robots)
+    robots = [
+        Robot(np.array([2.0, 10.0 + shift]), 0.0, np.array([18.0, 10.0])),
+        Robot(np.array([10.0, 3.0]), 1.57, np.array([10.0, 17.0])),
+        Robot(np.array([12.0, 6.0]), 3.14, np.array([4.0, 4.0])),
+    ]
+    return Scene(
+        map_type=map_type,
+        task=task,
+        seed=7,
+        obstacles=[Box((10.0, 10.0), (2.0, 4.0), 0.3), Cylinder((5.0, 15.0), 1.0)],
+        robots=robots,
+    )
 
 
 def _line(a, b, ticks):
@@ -72,21 +78,48 @@ def _episode(scene, index, policy, moving, decisions, ticks=50, dt=0.1, modes=No
     for i, rb in enumerate(scene.robots):
         moves = i == 0 or moving == "all"
         traj = _line(rb.start, rb.goal, ticks) if moves else _line(rb.start, rb.start, ticks)
-        robots.append({"index": i, "moving": moves, "reached": moves, "unreachable": False,
-                       "path_length": float(np.linalg.norm(rb.goal - rb.start)) if moves else 0.0,
-                       "time": ticks * dt, "decisions": decisions if i == 0 else [],
-                       "start": rb.start.tolist(), "goal": rb.goal.tolist(),
-                       "trajectory": traj.tolist(),
-                       "modes": (modes or "A" * ticks) if moves else "I" * ticks})
-    return {"scene": index, "observed": 0, "policy": policy,
-            "result": {"policy": policy, "moving": moving, "observed": 0, "seed": index,
-                       "dt": dt, "sim_time": ticks * dt, "wall_time": 0.0, "collisions": 0,
-                       "collision_events": [], "robots": robots}}
+        robots.append(
+            {
+                "index": i,
+                "moving": moves,
+                "reached": moves,
+                "unreachable": False,
+                "path_length": float(np.linalg.norm(rb.goal - rb.start)) if moves else 0.0,
+                "time": ticks * dt,
+                "decisions": decisions if i == 0 else [],
+                "start": rb.start.tolist(),
+                "goal": rb.goal.tolist(),
+                "trajectory": traj.tolist(),
+                "modes": (modes or "A" * ticks) if moves else "I" * ticks,
+            }
+        )
+    return {
+        "scene": index,
+        "observed": 0,
+        "policy": policy,
+        "result": {
+            "policy": policy,
+            "moving": moving,
+            "observed": 0,
+            "seed": index,
+            "dt": dt,
+            "sim_time": ticks * dt,
+            "wall_time": 0.0,
+            "collisions": 0,
+            "collision_events": [],
+            "robots": robots,
+        },
+    }
 
 
 def _decision(t, pose, choice, neighbours):
-    return {"time": t, "pose": list(pose), "choice": choice, "expert": choice,
-            "neighbours": neighbours}
+    return {
+        "time": t,
+        "pose": list(pose),
+        "choice": choice,
+        "expert": choice,
+        "neighbours": neighbours,
+    }
 
 
 class TestStyleAndSaving:
@@ -94,6 +127,7 @@ class TestStyleAndSaving:
 
     def test_save_both_formats_deterministic(self, tmp_path):
         """Two saves of the same figure give identical PDF and PNG bytes; no temp files."""
+
         def draw():
             fig, ax = plt.subplots()
             ax.plot([0, 1, 2], [1, 0, 1], color=PALETTE["giwt"])
@@ -102,7 +136,7 @@ class TestStyleAndSaving:
         a = save_figure(draw(), tmp_path / "a", FORMATS)
         b = save_figure(draw(), tmp_path / "b", FORMATS)
         _assert_written(a)
-        for pa, pb in zip(a, b):
+        for pa, pb in zip(a, b, strict=True):
             assert pa.read_bytes() == pb.read_bytes()
         assert sorted(p.name for p in tmp_path.iterdir()) == ["a.pdf", "a.png", "b.pdf", "b.png"]
         assert plt.get_fignums() == []
@@ -131,12 +165,18 @@ class TestFovSweep:
     """Accuracy against perception radius: means and sample std over datasets and seeds."""
 
     def test_values_and_files(self, tmp_path):
-        rows = [(1.5, "giwt", "ds4", 0, 0.70), (1.5, "giwt", "ds4", 1, 0.80),
-                (1.5, "giwt", "ds1", 0, 0.90), (2.5, "giwt", "ds4", 0, 0.85),
-                (1.5, "cnn", "ds4", 0, 0.60), (2.5, "cnn", "ds4", 0, 0.65)]
+        rows = [
+            (1.5, "giwt", "ds4", 0, 0.70),
+            (1.5, "giwt", "ds4", 1, 0.80),
+            (1.5, "giwt", "ds1", 0, 0.90),
+            (2.5, "giwt", "ds4", 0, 0.85),
+            (1.5, "cnn", "ds4", 0, 0.60),
+            (2.5, "cnn", "ds4", 0, 0.65),
+        ]
         csv = tmp_path / "fov.csv"
         pd.DataFrame(rows, columns=["r_fov", "model", "dataset", "seed", "test_acc"]).to_csv(
-            csv, index=False)
+            csv, index=False
+        )
         out = plot_fov_sweep(csv, tmp_path / "fov", FORMATS)
         _assert_written(out["paths"])
         (r, mean, std), (r2, mean2, std2) = out["lines"]["giwt"]
@@ -158,12 +198,21 @@ class TestFtHistogram:
 
     def test_paired_means(self, tmp_path):
         rows = []
-        for task, fts in (("I", {"giwt": [0.0, 0.1, 0.2, None], "right": [0.3, 0.0, 0.5, 0.1]}),
-                          ("II", {"giwt": [0.0, 0.05], "right": [0.2, 0.4]})):
+        for task, fts in (
+            ("I", {"giwt": [0.0, 0.1, 0.2, None], "right": [0.3, 0.0, 0.5, 0.1]}),
+            ("II", {"giwt": [0.0, 0.05], "right": [0.2, 0.4]}),
+        ):
             for p, vals in fts.items():
                 for scene, ft in enumerate(vals):
-                    rows.append({"task": task, "policy": p, "scene": scene,
-                                 "reached": ft is not None, "ft": np.nan if ft is None else ft})
+                    rows.append(
+                        {
+                            "task": task,
+                            "policy": p,
+                            "scene": scene,
+                            "reached": ft is not None,
+                            "ft": np.nan if ft is None else ft,
+                        }
+                    )
         rows.append({"task": "I", "policy": "left", "scene": 0, "reached": True, "ft": 9.0})
         csv = tmp_path / "episodes.csv"
         pd.DataFrame(rows).to_csv(csv, index=False)
@@ -196,8 +245,15 @@ class TestModeTrace:
         scene = _scene()
         modes = "SAABBBBDDFFFFAABBBBG"
         plain = _episode(scene, 0, "giwt", "observed", [], ticks=20, modes="A" * 20)
-        busy = _episode(scene, 3, "giwt", "observed",
-                        [_decision(0.7, [3.0, 10.0, 0.0], -1, [1])], ticks=20, modes=modes)
+        busy = _episode(
+            scene,
+            3,
+            "giwt",
+            "observed",
+            [_decision(0.7, [3.0, 10.0, 0.0], -1, [1])],
+            ticks=20,
+            modes=modes,
+        )
         f = tmp_path / "traj.json"
         f.write_text(json.dumps([plain, busy]))
         out = plot_mode_trace(f, tmp_path / "modes", formats=FORMATS)
@@ -221,15 +277,19 @@ class TestTrajectories:
                 _scene(task, shift=0.5 * k).save(d / f"scene_{k:05d}.json")
             dec = {
                 "right": [_decision(1.0, [5.2, 10.0, 0.0], -1, [1])],
-                "giwt": [_decision(1.0, [5.2, 10.0, 0.0], 1, [1, 2]),
-                         _decision(2.0, [8.4, 10.0, 0.0], 1, [])],
+                "giwt": [
+                    _decision(1.0, [5.2, 10.0, 0.0], 1, [1, 2]),
+                    _decision(2.0, [8.4, 10.0, 0.0], 1, []),
+                ],
             }
             for p in traj:
                 f = tmp_path / task / p / "shard0_trajectories.json"
                 f.parent.mkdir(parents=True)
                 # scene 0: no decisions (dull); scene 1: the decisions above
-                entries = [_episode(_scene(task), 0, p, moving, []),
-                           _episode(_scene(task, shift=0.5), 1, p, moving, dec[p])]
+                entries = [
+                    _episode(_scene(task), 0, p, moving, []),
+                    _episode(_scene(task, shift=0.5), 1, p, moving, dec[p]),
+                ]
                 f.write_text(json.dumps(entries))
                 traj[p].append(f)
         return traj, dirs
@@ -266,8 +326,9 @@ class TestTrajectories:
         """A policy without trajectories is named."""
         traj, dirs = files
         with pytest.raises(ValueError, match="astar"):
-            plot_trajectories(traj, dirs, tmp_path / "t", policies=("astar", "giwt"),
-                              formats=FORMATS)
+            plot_trajectories(
+                traj, dirs, tmp_path / "t", policies=("astar", "giwt"), formats=FORMATS
+            )
 
 
 # --------------------------------------------------------------------------- t-SNE
@@ -279,15 +340,27 @@ def _tiny_store(n_graphs, seed=0) -> GraphStore:
         n = int(rng.integers(1, 4))
         x = (rng.random((n, 2, 101, 101)) < 0.05).astype(np.uint8)
         y = g % 2
-        x[0, 0, 40:60, (10 if y == 0 else 80):(20 if y == 0 else 90)] = 1
-        d = Data(x=torch.from_numpy(x),
-                 edge_index=torch.stack([torch.arange(1, n), torch.zeros(n - 1, dtype=torch.long)]),
-                 dist=torch.from_numpy(rng.uniform(0.3, 2.5, n - 1).astype(np.float32)),
-                 bearing=torch.from_numpy(rng.uniform(-3, 3, n - 1).astype(np.float32)),
-                 cell=torch.from_numpy(np.concatenate([[24], rng.integers(0, 49, n - 1)])),
-                 robot_ids=torch.arange(n), num_nodes=n)
-        store.append(d, y=y, path_length=1.0, scene_seed=g, scene_index=g, snapshot=0,
-                     robot=0, pos=np.zeros(2), goal=np.ones(2))
+        x[0, 0, 40:60, (10 if y == 0 else 80) : (20 if y == 0 else 90)] = 1
+        d = Data(
+            x=torch.from_numpy(x),
+            edge_index=torch.stack([torch.arange(1, n), torch.zeros(n - 1, dtype=torch.long)]),
+            dist=torch.from_numpy(rng.uniform(0.3, 2.5, n - 1).astype(np.float32)),
+            bearing=torch.from_numpy(rng.uniform(-3, 3, n - 1).astype(np.float32)),
+            cell=torch.from_numpy(np.concatenate([[24], rng.integers(0, 49, n - 1)])),
+            robot_ids=torch.arange(n),
+            num_nodes=n,
+        )
+        store.append(
+            d,
+            y=y,
+            path_length=1.0,
+            scene_seed=g,
+            scene_index=g,
+            snapshot=0,
+            robot=0,
+            pos=np.zeros(2),
+            goal=np.ones(2),
+        )
     return store.finalize()
 
 
@@ -299,8 +372,9 @@ class TestTsne:
         tmp = tmp_path_factory.mktemp("tsne")
         torch.manual_seed(0)
         cfg = model_cfg("giwt", encoder_channels=[4, 8, 8], map_size=101)
-        save_checkpoint(tmp / "giwt.pt", build_model("giwt", encoder_channels=[4, 8, 8],
-                                                     map_size=101), cfg)
+        save_checkpoint(
+            tmp / "giwt.pt", build_model("giwt", encoder_channels=[4, 8, 8], map_size=101), cfg
+        )
         _tiny_store(20, seed=1).save(tmp / "a.npz")
         _tiny_store(16, seed=2).save(tmp / "b.npz")
         return tmp
@@ -317,18 +391,17 @@ class TestTsne:
         assert np.array_equal(f["labels"], pooled[f["indices"]])
         for k in f:
             assert np.array_equal(f[k], g[k]), k
-        assert not np.array_equal(f["indices"], tsne_features(
-            setup / "giwt.pt", files, n_samples=30, seed=4)["indices"])
+        assert not np.array_equal(
+            f["indices"], tsne_features(setup / "giwt.pt", files, n_samples=30, seed=4)["indices"]
+        )
         assert len(sample_indices(36, 400, 0)) == 36  # fewer graphs than asked: all
 
     def test_plot_deterministic(self, setup):
         """The same features and seed give the same embeddings; perplexity is clipped."""
         f = tsne_features(setup / "giwt.pt", [setup / "a.npz"], n_samples=400, seed=0)
         npz = save_features(setup / "features.npz", f)
-        a = plot_tsne(npz, setup / "tsne_a", perplexity=30, seed=5, max_iter=250,
-                      formats=FORMATS)
-        b = plot_tsne(npz, setup / "tsne_b", perplexity=30, seed=5, max_iter=250,
-                      formats=FORMATS)
+        a = plot_tsne(npz, setup / "tsne_a", perplexity=30, seed=5, max_iter=250, formats=FORMATS)
+        b = plot_tsne(npz, setup / "tsne_b", perplexity=30, seed=5, max_iter=250, formats=FORMATS)
         _assert_written(a["paths"])
         assert a["perplexity"] == 19  # 20 samples
         for k in ("input", "encoder", "graph", "final"):
@@ -361,8 +434,15 @@ class TestFigureRegistry:
 
         from giwt.report.figure_registry import FIGURES, plot_function
 
-        assert list(FIGURES) == ["fov_sweep", "tsne", "ft_hist", "trajectories",
-                                 "mode_trace", "scene_gallery", "model_input"]
+        assert list(FIGURES) == [
+            "fov_sweep",
+            "tsne",
+            "ft_hist",
+            "trajectories",
+            "mode_trace",
+            "scene_gallery",
+            "model_input",
+        ]
         for name, fig in FIGURES.items():
             params = inspect.signature(plot_function(fig)).parameters
             assert {"stem", "formats"} <= set(params), name
@@ -375,8 +455,13 @@ class TestFigureRegistry:
         from giwt.report.entry_points import draw_figure
 
         csv = tmp_path / "fov.csv"
-        pd.DataFrame({"r_fov": [1.5, 2.5, 1.5, 2.5], "model": ["cnn", "cnn", "giwt", "giwt"],
-                      "test_acc": [0.6, 0.7, 0.65, 0.8]}).to_csv(csv, index=False)
+        pd.DataFrame(
+            {
+                "r_fov": [1.5, 2.5, 1.5, 2.5],
+                "model": ["cnn", "cnn", "giwt", "giwt"],
+                "test_acc": [0.6, 0.7, 0.65, 0.8],
+            }
+        ).to_csv(csv, index=False)
         cfg = OmegaConf.create({"report": {"formats": ["pdf", "png"]}})
         out = draw_figure(cfg, "fov_sweep", tmp_path / "f.pdf", {"csv": str(csv)})
         assert [p.name for p in out["paths"]] == ["f.pdf", "f.png"]
@@ -385,4 +470,3 @@ class TestFigureRegistry:
             draw_figure(cfg, "fov_sweep", tmp_path / "g.pdf", {})
         with pytest.raises(KeyError, match="unknown figure"):
             draw_figure(cfg, "nonsense", tmp_path / "g.pdf", {})
-

@@ -36,7 +36,8 @@ def toy_graph(seed: int = 0):
 
 def beta_by_hand(r: float, variant: str) -> float:
     """The beta formulas written out for one distance r [m] (``learned``: the paper's,
-    before its learnable scale)."""
+    before its learnable scale).
+    """
     if variant == "none":
         return 0.0
     if variant == "taylor":
@@ -65,9 +66,15 @@ def dense_reference(conv: GIWTConv, x, edge_index, cell, dist) -> torch.Tensor:
         into_i = [e for e in range(edge_index.size(1)) if int(edge_index[1, e]) == i]
         ks = [i] + [int(edge_index[0, e]) for e in into_i]
         betas = [0.0] + [scale * beta_by_hand(float(dist[e]), conv.beta) for e in into_i]
-        scores = torch.stack([
-            F.leaky_relu((conv.att_dst[0] * pf[i]).sum() + (conv.att_src[0] * pf[k]).sum(),
-                         conv.negative_slope) for k in ks])
+        scores = torch.stack(
+            [
+                F.leaky_relu(
+                    (conv.att_dst[0] * pf[i]).sum() + (conv.att_src[0] * pf[k]).sum(),
+                    conv.negative_slope,
+                )
+                for k in ks
+            ]
+        )
         alpha = torch.softmax(scores, dim=0)
         coef = alpha + torch.tensor(betas)
         if conv.self_term == "root":
@@ -89,10 +96,13 @@ class TestGIWTConvOptions:
     @pytest.mark.parametrize("pos_embedding", [True, False])
     def test_repr_and_shape(self, beta, pos_embedding, self_term):
         """str(layer) names the options; the output is (|V|, F_out)."""
-        conv = GIWTConv(16, 32, r_fov=R_FOV, beta=beta, pos_embedding=pos_embedding,
-                        self_term=self_term)
-        assert str(conv) == (f"GIWTConv(16, 32, beta='{beta}', pos_embedding={pos_embedding}, "
-                             f"self_term='{self_term}')")
+        conv = GIWTConv(
+            16, 32, r_fov=R_FOV, beta=beta, pos_embedding=pos_embedding, self_term=self_term
+        )
+        assert str(conv) == (
+            f"GIWTConv(16, 32, beta='{beta}', pos_embedding={pos_embedding}, "
+            f"self_term='{self_term}')"
+        )
         x, edge_index, cell, dist = toy_graph()
         assert conv(x, edge_index, cell=cell, dist=dist).shape == (5, 32)
 
@@ -100,9 +110,10 @@ class TestGIWTConvOptions:
     @pytest.mark.parametrize("beta", VARIANTS)
     @pytest.mark.parametrize("pos_embedding", [True, False])
     def test_attention_sums_to_one_per_target(self, beta, pos_embedding, self_term):
-        """alpha over {i} + N(i) sums to 1 for every node, self loops included last."""
-        conv = GIWTConv(16, 16, r_fov=R_FOV, beta=beta, pos_embedding=pos_embedding,
-                        self_term=self_term)
+        """Alpha over {i} + N(i) sums to 1 for every node, self loops included last."""
+        conv = GIWTConv(
+            16, 16, r_fov=R_FOV, beta=beta, pos_embedding=pos_embedding, self_term=self_term
+        )
         x, edge_index, cell, dist = toy_graph()
         _, (ei, alpha) = conv(x, edge_index, cell=cell, dist=dist, return_attention_weights=True)
         assert ei.shape == (2, edge_index.size(1) + 5)
@@ -123,9 +134,10 @@ class TestGIWTConvOptions:
             outs.append(conv(x, edge_index, cell=cell, dist=dist))
         assert torch.equal(outs[0], outs[1])
 
-    @pytest.mark.parametrize("self_term, extra", [("paper", set()),
-                                                  ("skip", {"lin_skip.weight"}),
-                                                  ("root", {"lin_root.weight"})])
+    @pytest.mark.parametrize(
+        "self_term, extra",
+        [("paper", set()), ("skip", {"lin_skip.weight"}), ("root", {"lin_root.weight"})],
+    )
     @pytest.mark.parametrize("beta", ["paper", "learned"])
     def test_parameters_per_variant(self, self_term, extra, beta):
         """Each variant adds exactly its own weights; learned beta starts at scale 1."""
@@ -146,8 +158,9 @@ class TestGIWTConvMaths:
     def test_matches_dense_reference(self, beta, pos_embedding, self_term):
         """Output equals the node-by-node evaluation of PF, alpha, beta and h."""
         torch.manual_seed(0)
-        conv = GIWTConv(16, 8, r_fov=R_FOV, beta=beta, pos_embedding=pos_embedding,
-                        self_term=self_term)
+        conv = GIWTConv(
+            16, 8, r_fov=R_FOV, beta=beta, pos_embedding=pos_embedding, self_term=self_term
+        )
         torch.nn.init.normal_(conv.bias)  # a non-zero bias must sit inside sigma
         if beta == "learned":
             torch.nn.init.constant_(conv.beta_scale, 0.37)  # a scale != 1 must reach beta
@@ -176,8 +189,9 @@ class TestGIWTConvMaths:
         x, edge_index, cell, dist = toy_graph()
         loops = torch.cat([edge_index, torch.tensor([[0, 2], [0, 2]])], dim=1)
         loop_dist = torch.cat([dist, torch.tensor([2.0, 1.0])])
-        torch.testing.assert_close(conv(x, loops, cell=cell, dist=loop_dist),
-                                   conv(x, edge_index, cell=cell, dist=dist))
+        torch.testing.assert_close(
+            conv(x, loops, cell=cell, dist=loop_dist), conv(x, edge_index, cell=cell, dist=dist)
+        )
 
     def test_beta_raises_far_neighbours_weight(self):
         """With the paper's beta, moving a neighbour from 0 m to R_FOV adds W2 PF(j)."""
@@ -197,11 +211,14 @@ class TestGIWTConvMaths:
         torch.manual_seed(0)
         conv = GIWTConv(16, 8, r_fov=R_FOV, pos_embedding=False)
         x, edge_index, cell, dist = toy_graph()
-        torch.testing.assert_close(conv(x, edge_index, cell=cell, dist=dist),
-                                   conv(x, edge_index, dist=dist))
+        torch.testing.assert_close(
+            conv(x, edge_index, cell=cell, dist=dist), conv(x, edge_index, dist=dist)
+        )
         with_pe = GIWTConv(16, 8, r_fov=R_FOV, pos_embedding=True)
-        assert not torch.allclose(with_pe(x, edge_index, cell=cell, dist=dist),
-                                  with_pe(x, edge_index, cell=cell.flip(0), dist=dist))
+        assert not torch.allclose(
+            with_pe(x, edge_index, cell=cell, dist=dist),
+            with_pe(x, edge_index, cell=cell.flip(0), dist=dist),
+        )
 
     @pytest.mark.parametrize("self_term", ["skip", "root"])
     def test_isolated_node_variants(self, self_term):
@@ -221,7 +238,8 @@ class TestGIWTConvMaths:
 
     def test_root_keeps_w2_off_the_node_itself(self):
         """In root, a node's own PF enters only through W_r: with W_r = 0, the leaves of a
-        star (no in-edges) output ELU(b), whatever their features."""
+        star (no in-edges) output ELU(b), whatever their features.
+        """
         torch.manual_seed(0)
         conv = GIWTConv(16, 8, r_fov=R_FOV, self_term="root")
         torch.nn.init.normal_(conv.bias)
@@ -236,7 +254,8 @@ class TestGIWTConvMaths:
     def test_learned_beta_scales_only_the_neighbour_weight(self):
         """beta=learned at scale s equals beta=paper with every beta multiplied by s: at
         s = 1 the outputs of the two layers (same weights) are equal, at s = 0 equal to
-        beta=none."""
+        beta=none.
+        """
         torch.manual_seed(0)
         learned = GIWTConv(16, 8, r_fov=R_FOV, beta="learned")
         x, edge_index, cell, dist = toy_graph()
@@ -244,13 +263,18 @@ class TestGIWTConvMaths:
         for variant in ("paper", "none"):
             layers[variant] = GIWTConv(16, 8, r_fov=R_FOV, beta=variant)
             layers[variant].load_state_dict(
-                {k: v for k, v in learned.state_dict().items() if k != "beta_scale"})
+                {k: v for k, v in learned.state_dict().items() if k != "beta_scale"}
+            )
         with torch.no_grad():
-            torch.testing.assert_close(learned(x, edge_index, cell=cell, dist=dist),
-                                       layers["paper"](x, edge_index, cell=cell, dist=dist))
+            torch.testing.assert_close(
+                learned(x, edge_index, cell=cell, dist=dist),
+                layers["paper"](x, edge_index, cell=cell, dist=dist),
+            )
             learned.beta_scale.zero_()
-            torch.testing.assert_close(learned(x, edge_index, cell=cell, dist=dist),
-                                       layers["none"](x, edge_index, cell=cell, dist=dist))
+            torch.testing.assert_close(
+                learned(x, edge_index, cell=cell, dist=dist),
+                layers["none"](x, edge_index, cell=cell, dist=dist),
+            )
 
     @pytest.mark.parametrize("self_term", SELF_TERMS)
     @pytest.mark.parametrize("beta", ["paper", "learned"])
@@ -278,7 +302,7 @@ class TestGIWTConvErrors:
             GIWTConv(16, 16, self_term="residual")
 
     def test_missing_dist(self):
-        """beta != none needs the edge distances."""
+        """Beta != none needs the edge distances."""
         x, edge_index, cell, _ = toy_graph()
         with pytest.raises(ValueError, match="distances"):
             GIWTConv(16, 16)(x, edge_index, cell=cell)
@@ -294,8 +318,9 @@ class TestGIWTConvErrors:
 class TestGIWTVariantConfigs:
     """GIWT variants at config level: variant configs build, bad options fail at parse time."""
 
-    @pytest.mark.parametrize("name, self_term", [("giwt", "paper"), ("giwt_skip", "skip"),
-                                                 ("giwt_root", "root")])
+    @pytest.mark.parametrize(
+        "name, self_term", [("giwt", "paper"), ("giwt_skip", "skip"), ("giwt_root", "root")]
+    )
     def test_variant_config_builds_its_layer(self, name, self_term):
         """model=<name> builds a GIWTNet whose layer has that self term."""
         from giwt.models import build_model
@@ -303,10 +328,14 @@ class TestGIWTVariantConfigs:
         model = build_model(name, map_size=21, encoder_channels=[4, 8, 8], feature_dim=32)
         assert model.conv.self_term == self_term and model.conv.beta == "paper"
 
-    @pytest.mark.parametrize("override, field", [("model.self_term=residual", "model.self_term"),
-                                                 ("model.beta=exact", "model.beta"),
-                                                 ("model.pos_embedding=maybe",
-                                                  "model.pos_embedding")])
+    @pytest.mark.parametrize(
+        "override, field",
+        [
+            ("model.self_term=residual", "model.self_term"),
+            ("model.beta=exact", "model.beta"),
+            ("model.pos_embedding=maybe", "model.pos_embedding"),
+        ],
+    )
     def test_validate_cfg_refuses_bad_option(self, override, field):
         """compose_cfg (validate_cfg) refuses the value, naming the field and the choices."""
         from giwt.config import ConfigError, compose_cfg
@@ -317,18 +346,23 @@ class TestGIWTVariantConfigs:
     def test_validate_cfg_accepts_every_option(self):
         """Every documented value passes; a variant config composes with learned beta."""
         from giwt.config import compose_cfg
-        from giwt.model_options import GIWT_BETAS, SELF_TERMS as TERMS, validate_model_cfg
+        from giwt.model_options import GIWT_BETAS, validate_model_cfg
+        from giwt.model_options import SELF_TERMS as TERMS
 
         for term in TERMS:
             for beta in GIWT_BETAS:
                 validate_model_cfg({"self_term": term, "beta": beta, "pos_embedding": False})
         cfg = compose_cfg(["profile=tiny", "model=giwt_root", "model.beta=learned"])
         assert (cfg.model.name, cfg.model.self_term, cfg.model.beta) == (
-            "giwt_root", "root", "learned")
+            "giwt_root",
+            "root",
+            "learned",
+        )
 
     def test_ablation_sweep_covers_every_combination(self):
         """+experiment=giwt_ablation expands (with Hydra's own basic sweeper) to the 3 x 5 x
-        2 = 30 jobs self_term x beta x pos_embedding, each one valid."""
+        2 = 30 jobs self_term x beta x pos_embedding, each one valid.
+        """
         import itertools
 
         from hydra import compose, initialize_config_dir
@@ -337,20 +371,26 @@ class TestGIWTVariantConfigs:
         from hydra.core.override_parser.overrides_parser import OverridesParser
 
         from giwt.config import CONF_DIR
-        from giwt.model_options import GIWT_BETAS, SELF_TERMS as TERMS, validate_model_cfg
+        from giwt.model_options import GIWT_BETAS, validate_model_cfg
+        from giwt.model_options import SELF_TERMS as TERMS
 
         GlobalHydra.instance().clear()
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            cfg = compose(config_name="config", overrides=["+experiment=giwt_ablation"],
-                          return_hydra_config=True)
+            cfg = compose(
+                config_name="config",
+                overrides=["+experiment=giwt_ablation"],
+                return_hydra_config=True,
+            )
         GlobalHydra.instance().clear()
         params = [f"{k}={v}" for k, v in cfg.hydra.sweeper.params.items()]
-        jobs = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(params),
-                                            None)[0]
+        jobs = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(params), None)[
+            0
+        ]
         combos = {tuple(o.split("=", 1)[1].lower() for o in job) for job in jobs}
         assert len(jobs) == len(combos) == 30
-        assert combos == {(t, b, p) for t, b, p in itertools.product(
-            TERMS, GIWT_BETAS, ("true", "false"))}
+        assert combos == {
+            (t, b, p) for t, b, p in itertools.product(TERMS, GIWT_BETAS, ("true", "false"))
+        }
         for term, beta, pos in combos:
             validate_model_cfg({"self_term": term, "beta": beta, "pos_embedding": pos == "true"})
         assert cfg.trainer.group == "giwt_ablation" and cfg.model.name == "giwt"

@@ -39,9 +39,9 @@ class TestKnownGeometry:
         # the beams that reach the wall within 2.5 m hit |y| <= sqrt(2.5^2 - 1) = 2.29 m
         assert rows.min() >= HALF - 46 and rows.max() <= HALF + 46
         # near the axis (|y| <= 0.5 m) the 1-degree beams hit every 2.2 cm: no gaps
-        assert occ[HALF - 10:HALF + 11, HALF + 20].all()
-        assert free[HALF, HALF:HALF + 20].all()  # between robot and wall
-        assert not free[HALF, HALF + 21:].any() and not occ[HALF, HALF + 21:].any()  # behind
+        assert occ[HALF - 10 : HALF + 11, HALF + 20].all()
+        assert free[HALF, HALF : HALF + 20].all()  # between robot and wall
+        assert not free[HALF, HALF + 21 :].any() and not occ[HALF, HALF + 21 :].any()  # behind
         assert free[HALF, 0] and free[HALF + 50, HALF]  # no return: free up to r_fov
         assert not (occ & free).any()
         assert set(np.unique(img).tolist()) <= {0, 1} and img.dtype == np.uint8
@@ -78,7 +78,7 @@ class TestFrames:
     def test_heading_does_not_matter(self, m, frame_yaw):
         """The same world scan taken at another heading gives the same image."""
         scene = generate_scene("C", "I", 4, default_cfg())
-        (x, y, _), = random_free_poses(scene, 1, 3, 0.2)
+        ((x, y, _),) = random_free_poses(scene, 1, 3, 0.2)
         inc = 2 * math.pi / 360
         with make_lidar(scene, "fast", 360, 2.5, 0.2, wall_thickness=WALLS) as lidar:
             r0, r1 = lidar.scan(x, y, 0.0), lidar.scan(x, y, m * inc)
@@ -90,11 +90,12 @@ class TestFrames:
 
     def test_frame_rotation(self):
         """Goal to the south (frame_yaw = -pi/2): the east wall is on the goal's left
-        (+y_frame), so its pixels move from column 70 to row 70."""
+        (+y_frame), so its pixels move from column 70 to row 70.
+        """
         img = local_map(wall_scan(), 0.0, -math.pi / 2, 2.5, 101, 0.05)
         rows, cols = np.nonzero(img[0])
         assert set(rows.tolist()) == {HALF + 20}
-        assert img[1][HALF:HALF + 20, HALF].all()
+        assert img[1][HALF : HALF + 20, HALF].all()
 
     def test_frame_rotation_matches_transpose(self):
         """A quarter turn of the frame is the image transposed and flipped."""
@@ -118,7 +119,8 @@ class TestBatched:
         batch = local_maps(scans, poses[:, 2], 0.3, 2.5, 101, 0.05)
         assert batch.shape == (4, 2, 101, 101) and batch.dtype == np.uint8
         for i in range(4):
-            np.testing.assert_array_equal(batch[i], local_map(scans[i], poses[i, 2], 0.3,
-                                                              2.5, 101, 0.05))
+            np.testing.assert_array_equal(
+                batch[i], local_map(scans[i], poses[i, 2], 0.3, 2.5, 101, 0.05)
+            )
         per = local_maps(scans, poses[:, 2], poses[:, 2], 2.5, 101, 0.05)
         np.testing.assert_array_equal(per[1], local_map(scans[1], 0.0, 0.0, 2.5, 101, 0.05))

@@ -1,5 +1,6 @@
 """MLflow as a researcher compares runs: experiments open as model training with a saved
-view, training runs carry their splits as dataset inputs and one ``cell`` tag per Table I cell."""
+view, training runs carry their splits as dataset inputs and one ``cell`` tag per Table I cell.
+"""
 
 from __future__ import annotations
 
@@ -12,16 +13,23 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import skip_or_fail
 from omegaconf import OmegaConf, open_dict
 
 from giwt.config import compose_cfg
 from giwt.data.dataset import dataset_dir
 from giwt.data.generate import generate_scenes, generate_shard, merge_shards
 from giwt.data.store import GraphStore
-from giwt.tracking import (KIND_TAG, VIEW_TAG_PREFIX, cell_tags, init_store, mlflow_run,
-                           split_dataset, view_key)
+from giwt.tracking import (
+    KIND_TAG,
+    VIEW_TAG_PREFIX,
+    init_store,
+    mlflow_run,
+    split_dataset,
+    view_key,
+)
 from giwt.train import train
-from conftest import skip_or_fail
+from giwt.train.tracking import cell_tags
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -67,7 +75,8 @@ class TestExperiments:
 
     def test_saved_view_is_what_the_ui_reads(self, mcfg):
         """The train view is a saved-view envelope whose state groups by cell and shows
-        dataset and test accuracy; its keys are ones the UI restores."""
+        dataset and test accuracy; its keys are ones the UI restores.
+        """
         init_store(mcfg)
         exp = _client(mcfg).get_experiment_by_name(mcfg.logger.experiments.train)
         envelope = json.loads(exp.tags[VIEW_TAG_PREFIX + view_key("train")])
@@ -76,7 +85,8 @@ class TestExperiments:
         assert state["groupBy"]["groupByKeys"] == [{"mode": "tag", "groupByData": "cell"}]
         assert state["groupBy"]["aggregateFunction"] == "average"
         assert {"tags.`dataset`", "metrics.`test_acc`", "attributes.`Dataset`"} <= set(
-            state["selectedColumns"])
+            state["selectedColumns"]
+        )
         bundle = _ui_bundle()
         assert f'"{VIEW_TAG_PREFIX}"' in bundle and '"viewStateShareKey"' in bundle
         for key in state:
@@ -86,12 +96,14 @@ class TestExperiments:
 
     def test_old_store_is_upgraded_once(self, mcfg):
         """A store made before the UI tags gets them from init_store; a second call keeps
-        the view as it is (its timestamp too)."""
+        the view as it is (its timestamp too).
+        """
         from mlflow import MlflowClient
 
         Path(mcfg.paths.mlflow_dir).mkdir(parents=True)
         old = MlflowClient(mcfg.logger.tracking_uri).create_experiment(
-            mcfg.logger.experiments.train, tags={"stage": "train"})
+            mcfg.logger.experiments.train, tags={"stage": "train"}
+        )
         init_store(mcfg)
         tags = _client(mcfg).get_experiment(old).tags
         assert tags[KIND_TAG] == "custom_model_development"
@@ -109,7 +121,8 @@ class TestExperiments:
 
 class TestRunOnThread:
     """mlflow_run makes every MLflow call on its own thread and records the run's
-    end as a direct ``mlflow.start_run`` block does."""
+    end as a direct ``mlflow.start_run`` block does.
+    """
 
     def test_finished_run_made_on_the_mlflow_thread(self, mcfg):
         import threading
@@ -121,7 +134,9 @@ class TestRunOnThread:
         run = _client(mcfg).get_run(run_id)
         assert run.info.status == "FINISHED"
         assert run.data.params["a"] == "1" and run.data.tags["k"] == "v"
-        assert [(m.step, m.value) for m in _client(mcfg).get_metric_history(run_id, "m")] == [(3, 0.5)]
+        assert [(m.step, m.value) for m in _client(mcfg).get_metric_history(run_id, "m")] == [
+            (3, 0.5)
+        ]
 
     def test_failed_run_is_marked_and_the_error_kept(self, mcfg):
         with pytest.raises(RuntimeError, match="boom"):
@@ -174,14 +189,16 @@ class TestTrainingRun:
 
     def test_splits_are_dataset_inputs(self, trained):
         """One input per split, context train/val/test, pointing at the split file, with the
-        graph count of that file and a digest shared by runs on the same file."""
+        graph count of that file and a digest shared by runs on the same file.
+        """
         cfg, runs = trained
         inputs = {}
         for key in ("s0", "s1"):
             run = self._run(cfg, runs[key])
             inputs[key] = {
                 next(t.value for t in d.tags if t.key == "mlflow.data.context"): d.dataset
-                for d in run.inputs.dataset_inputs}
+                for d in run.inputs.dataset_inputs
+            }
         assert set(inputs["s0"]) == {"train", "val", "test"}
         assert len(self._run(cfg, runs["s0"]).inputs.dataset_inputs) == 3
         for split, ds in inputs["s0"].items():
@@ -195,7 +212,8 @@ class TestTrainingRun:
 
     def test_digest_follows_content(self, trained, tmp_path):
         """A copy of a split has its digest; one graph less changes it; the maps are not
-        what is read (the digest comes from the zip directory)."""
+        what is read (the digest comes from the zip directory).
+        """
         cfg, _ = trained
         src = dataset_dir(cfg, "ds4") / "train.npz"
         copy = tmp_path / "train.npz"
@@ -209,7 +227,8 @@ class TestTrainingRun:
 
     def test_cell_groups_seeds_and_gives_the_mean(self, trained):
         """The two seeds share one cell, the beta=none variant has its own; the cell's runs
-        in the store average to the mean of the seeds' test accuracies."""
+        in the store average to the mean of the seeds' test accuracies.
+        """
         cfg, runs = trained
         tags = {k: self._run(cfg, m).data.tags for k, m in runs.items()}
         assert tags["s0"]["cell"] == tags["s1"]["cell"] != tags["none"]["cell"]
@@ -218,7 +237,10 @@ class TestTrainingRun:
         assert {"beta=paper", "pos_embedding=true"} <= set(tags["s0"]["variant"].split(","))
         assert "beta=none" in tags["none"]["variant"].split(",")
         assert (tags["s0"]["dataset"], tags["s0"]["model"], tags["s1"]["seed"]) == (
-            "ds4", "giwt", "1")
+            "ds4",
+            "giwt",
+            "1",
+        )
         exp = _client(cfg).get_experiment_by_name(cfg.logger.experiments.train)
         found = _client(cfg).search_runs([exp.experiment_id], f"tags.cell = '{cell}'")
         assert {r.info.run_id for r in found} == {runs[k]["mlflow_run_id"] for k in ("s0", "s1")}
@@ -227,7 +249,8 @@ class TestTrainingRun:
 
     def test_variant_keys(self):
         """Listed keys count where the config has them (the CNN and SAGE configs hold no
-        GIWT keys); the radius is in the cell."""
+        GIWT keys); the radius is in the cell.
+        """
         giwt_keys = {"self_term", "beta", "pos_embedding"}
         cfg = compose_cfg(["profile=tiny", "model=cnn", "data=ds2", "sensor.r_fov=1.5"])
         tags = cell_tags(cfg)
@@ -235,7 +258,8 @@ class TestTrainingRun:
         sage = cell_tags(compose_cfg(["profile=tiny", "model=sage"]))
         for variant in (tags["variant"], sage["variant"]):
             assert variant == "default" or not giwt_keys & {
-                p.split("=")[0] for p in variant.split(",")}
+                p.split("=")[0] for p in variant.split(",")
+            }
         with open_dict(cfg):
             cfg.logger.ui.variant_keys = ["model.beta", "data.extra"]
             cfg.data.extra = "x"
@@ -248,15 +272,19 @@ class TestTrainingRun:
 @pytest.mark.slow
 def test_ui_opens_runs_view(trained, tmp_path):
     """Headless Chromium: the project's link opens the runs table of giwt-train grouped by
-    cell, not the GenAI trace page."""
+    cell, not the GenAI trace page.
+    """
     if shutil.which("chromium") is None:
-        skip_or_fail("chromium is not installed (Debian package chromium)",
-                     "GIWT_REQUIRE_CHROMIUM")
+        skip_or_fail("chromium is not installed (Debian package chromium)", "GIWT_REQUIRE_CHROMIUM")
     cfg, _ = trained
     exp = _client(cfg).get_experiment_by_name(cfg.logger.experiments.train)
-    db = cfg.logger.tracking_uri[len("sqlite:///"):]
-    out = subprocess.run([str(ROOT / "scripts" / "mlflow_ui_check.sh"), db, str(tmp_path),
-                          exp.experiment_id], capture_output=True, text=True, timeout=300)
+    db = cfg.logger.tracking_uri[len("sqlite:///") :]
+    out = subprocess.run(
+        [str(ROOT / "scripts" / "mlflow_ui_check.sh"), db, str(tmp_path), exp.experiment_id],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     page = (tmp_path / "project.html").read_text()
     assert "Send your first trace" not in page
@@ -266,7 +294,8 @@ def test_ui_opens_runs_view(trained, tmp_path):
 
 def test_launcher_links(tmp_path, capsys):
     """`python -m giwt.tracking_ui --links` prints, per experiment, the link to its runs table
-    in the model-training view (the train one with its saved view); the server binds locally."""
+    in the model-training view (the train one with its saved view); the server binds locally.
+    """
     from giwt.tracking_ui import main, server_command
 
     over = ["profile=tiny", f"paths.root_dir={tmp_path}"]
@@ -276,7 +305,8 @@ def test_launcher_links(tmp_path, capsys):
     exp = _client(cfg).get_experiment_by_name("giwt-train")
     assert lines["giwt-train"] == (
         f"http://127.0.0.1:5000/#/experiments/{exp.experiment_id}/runs"
-        "?workflowType=machine_learning&viewStateShareKey=giwt-train")
+        "?workflowType=machine_learning&viewStateShareKey=giwt-train"
+    )
     assert set(lines) == set(cfg.logger.experiments.values())
     cmd = server_command(cfg)
     assert cmd[cmd.index("--host") + 1] == "127.0.0.1"

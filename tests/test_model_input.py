@@ -31,17 +31,34 @@ def _graph(cfg, rel: np.ndarray, frame: float):
     scene = Scene(size=(10.0, 10.0), obstacles=[wall], robots=robots)
     poses = np.column_stack([pos, np.full(len(pos), frame)])
     scans = lidar_from_cfg(scene, cfg, backend="fast").scan_many(poses)
-    adj = comm_neighbours(pos, scene.geometry(wall_thickness=float(cfg.world.wall_thickness)), float(cfg.comm.r_com))
+    adj = comm_neighbours(
+        pos, scene.geometry(wall_thickness=float(cfg.world.wall_thickness)), float(cfg.comm.r_com)
+    )
     return build_graph(0, pos, goal, scans, poses[:, 2], adj, cfg)
 
 
 def _store(cfg, graphs) -> GraphStore:
     s = cfg.sensor
-    store = GraphStore(attrs={"r_fov": float(s.r_fov), "map_size": int(s.map_size),
-                              "resolution": float(s.map_resolution), "beams": int(s.beams)})
+    store = GraphStore(
+        attrs={
+            "r_fov": float(s.r_fov),
+            "map_size": int(s.map_size),
+            "resolution": float(s.map_resolution),
+            "beams": int(s.beams),
+        }
+    )
     for k, d in enumerate(graphs):
-        store.append(d, y=k % 2, path_length=1.0, scene_seed=k, scene_index=k, snapshot=0,
-                     robot=0, pos=np.zeros(2), goal=np.ones(2))
+        store.append(
+            d,
+            y=k % 2,
+            path_length=1.0,
+            scene_seed=k,
+            scene_index=k,
+            snapshot=0,
+            robot=0,
+            pos=np.zeros(2),
+            goal=np.ones(2),
+        )
     return store.finalize()
 
 

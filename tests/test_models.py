@@ -38,7 +38,8 @@ SMALL = {"map_size": 21, "encoder_channels": [4, 8, 8], "feature_dim": 32}
 @pytest.fixture(autouse=True, scope="module")
 def one_thread():
     """One intra-op thread: on a shared 2-core CPU, OpenMP threads on these small tensors
-    contend with other processes and run many times slower."""
+    contend with other processes and run many times slower.
+    """
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     yield
@@ -59,7 +60,8 @@ def toy_batch(seed: int = 0, sizes=(1, 4, 5, 6)) -> Batch:
 
 def disc_share_outside(r: float, radius: float, n: int = 1500) -> float:
     """Share of disc j (centre (r, 0)) outside disc i (centre 0), both of ``radius``, by
-    counting the points of an n x n grid over j's bounding square."""
+    counting the points of an n x n grid over j's bounding square.
+    """
     u = (np.arange(n) + 0.5) / n * 2 * radius - radius
     px, py = np.meshgrid(u + r, u)
     in_j = (px - r) ** 2 + py**2 <= radius**2
@@ -69,14 +71,20 @@ def disc_share_outside(r: float, radius: float, n: int = 1500) -> float:
 
 def permute_neighbours(data: Data, perm: list[int], edge_perm: list[int]) -> Data:
     """The same graph with neighbour nodes relabelled by ``perm`` (node 0 stays node 0)
-    and the edge list reordered by ``edge_perm``."""
+    and the edge list reordered by ``edge_perm``.
+    """
     order = torch.tensor([0] + [p + 1 for p in perm])  # new node k = old node order[k]
     new_of_old = torch.empty_like(order)
     new_of_old[order] = torch.arange(len(order))
     ep = torch.tensor(edge_perm, dtype=torch.long)
-    return Data(x=data.x[order], cell=data.cell[order], y=data.y,
-                edge_index=new_of_old[data.edge_index[:, ep]],
-                dist=data.dist[ep], bearing=data.bearing[ep])
+    return Data(
+        x=data.x[order],
+        cell=data.cell[order],
+        y=data.y,
+        edge_index=new_of_old[data.edge_index[:, ep]],
+        dist=data.dist[ep],
+        bearing=data.bearing[ep],
+    )
 
 
 class TestInfoGainWeight:
@@ -86,12 +94,12 @@ class TestInfoGainWeight:
     """
 
     def test_paper_end_points(self):
-        """q = 0 gives 0 and q = 1 gives 1 for the paper's variant."""
+        """Q = 0 gives 0 and q = 1 gives 1 for the paper's variant."""
         assert info_gain_weight(0.0, R_FOV) == pytest.approx(0.0, abs=1e-12)
         assert info_gain_weight(R_FOV, R_FOV) == pytest.approx(1.0, abs=1e-12)
 
     def test_paper_half_radius_by_hand(self):
-        """q = 1/2: 1 - 2 (pi/3)/pi + 2 (1/2)(sqrt(3)/2)/pi = 1/3 + sqrt(3)/(2 pi)."""
+        """Q = 1/2: 1 - 2 (pi/3)/pi + 2 (1/2)(sqrt(3)/2)/pi = 1/3 + sqrt(3)/(2 pi)."""
         by_hand = 1 / 3 + math.sqrt(3) / (2 * math.pi)
         formula = 1 - 2 * math.acos(0.5) / math.pi + 2 * 0.5 * math.sqrt(0.75) / math.pi
         assert by_hand == pytest.approx(formula, abs=1e-15)
@@ -100,24 +108,27 @@ class TestInfoGainWeight:
     def test_taylor_by_hand(self):
         """4 q / pi - 2 q^3 / (3 pi) at q = 1/2 and q = 1."""
         assert info_gain_weight(R_FOV / 2, R_FOV, "taylor") == pytest.approx(
-            2 / math.pi - 1 / (12 * math.pi), abs=1e-12)
+            2 / math.pi - 1 / (12 * math.pi), abs=1e-12
+        )
         assert info_gain_weight(R_FOV, R_FOV, "taylor") == pytest.approx(
-            10 / (3 * math.pi), abs=1e-12)
+            10 / (3 * math.pi), abs=1e-12
+        )
 
     @pytest.mark.parametrize("r", [0.3, 1.0, 1.25, 2.0, 2.5])
     def test_geometric_is_the_disc_share_outside(self, r):
-        """geometric = share of j's sensing disc that i's disc does not cover."""
+        """Geometric = share of j's sensing disc that i's disc does not cover."""
         assert info_gain_weight(r, R_FOV, "geometric") == pytest.approx(
-            disc_share_outside(r, R_FOV), abs=2e-3)
+            disc_share_outside(r, R_FOV), abs=2e-3
+        )
 
     def test_geometric_half_radius_by_formula(self):
-        """geometric at r = R/2 is the formula with q = 1/4."""
+        """Geometric at r = R/2 is the formula with q = 1/4."""
         q = 0.25
         want = 1 - 2 * math.acos(q) / math.pi + 2 * q * math.sqrt(1 - q * q) / math.pi
         assert info_gain_weight(R_FOV / 2, R_FOV, "geometric") == pytest.approx(want, abs=1e-12)
 
     def test_none_is_zero_and_clipping(self):
-        """none gives 0; q is clipped to [0, 1] beyond R_FOV."""
+        """None gives 0; q is clipped to [0, 1] beyond R_FOV."""
         r = np.array([0.0, 1.0, 2.5, 7.0])
         assert np.array_equal(info_gain_weight(r, R_FOV, "none"), np.zeros(4))
         assert info_gain_weight(7.0, R_FOV) == pytest.approx(1.0)
@@ -175,8 +186,9 @@ class TestEncoder:
 class TestBuildModel:
     """build_model composes conf/model/<name>.yaml and instantiates its _target_."""
 
-    @pytest.mark.parametrize("name, cls", [("cnn", CNNNet), ("sage", SAGENet),
-                                           ("gat", GATNet), ("giwt", GIWTNet)])
+    @pytest.mark.parametrize(
+        "name, cls", [("cnn", CNNNet), ("sage", SAGENet), ("gat", GATNet), ("giwt", GIWTNet)]
+    )
     def test_classes_from_target(self, name, cls):
         """Each name builds its class with the paper's sizes (101 maps, F = 128, 16)."""
         model = build_model(name)
@@ -186,11 +198,11 @@ class TestBuildModel:
 
     def test_overrides_replace_keys(self):
         """Overrides reach the layers (widths, beta, pos_embedding, heads)."""
-        model = build_model("giwt", encoder_channels=[4, 8, 16], beta="none",
-                            pos_embedding=False)
+        model = build_model("giwt", encoder_channels=[4, 8, 16], beta="none", pos_embedding=False)
         assert model.encoder.channels == [4, 8, 16]
-        assert str(model.conv) == ("GIWTConv(128, 128, beta='none', pos_embedding=False, "
-                                   "self_term='paper')")
+        assert str(model.conv) == (
+            "GIWTConv(128, 128, beta='none', pos_embedding=False, self_term='paper')"
+        )
         assert build_model("gat", heads=2).conv.heads == 2
 
     def test_unknown_name(self):
@@ -213,7 +225,7 @@ class TestBuildModel:
         torch.manual_seed(0)
         b = build_model_from_cfg(OmegaConf.create(cfg))
         assert type(a) is SAGENet
-        for (ka, va), (kb, vb) in zip(a.state_dict().items(), b.state_dict().items()):
+        for (ka, va), (kb, vb) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
             assert ka == kb and torch.equal(va, vb)
 
     def test_from_cfg_needs_target(self):
@@ -250,16 +262,18 @@ class TestForward:
         model = small_model(name)
         batch = toy_batch()
         for g in range(batch.num_graphs):
-            torch.testing.assert_close(model(batch.get_example(g)), model(batch)[g:g + 1],
-                                       rtol=1e-5, atol=1e-5)
+            torch.testing.assert_close(
+                model(batch.get_example(g)), model(batch)[g : g + 1], rtol=1e-5, atol=1e-5
+            )
 
     @pytest.mark.parametrize("name", MODELS)
     def test_forward_encoded_matches_forward(self, name):
         """Logits from shared (pre-encoded) features equal the end-to-end logits."""
         model = small_model(name)
         batch = toy_batch()
-        torch.testing.assert_close(model.forward_encoded(model.encode(batch), batch),
-                                   model(batch), rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(
+            model.forward_encoded(model.encode(batch), batch), model(batch), rtol=1e-5, atol=1e-5
+        )
 
     @pytest.mark.parametrize("name", MODELS)
     def test_train_step_updates_weights(self, name):
@@ -271,7 +285,6 @@ class TestForward:
         torch.nn.functional.cross_entropy(model(batch), batch.y).backward()
         opt.step()
         assert not torch.equal(before, model.encoder.fc.weight)
-
 
     @pytest.mark.parametrize("name", MODELS)
     def test_training_repeats_with_the_seed(self, name):
@@ -302,11 +315,19 @@ class TestNeighbours:
         for g in graphs:
             n_nb = g.num_nodes - 1
             g.dist = g.dist * 0 + torch.linspace(0.3, 2.4, n_nb)  # distinct distances [m]
-        shuffled = [permute_neighbours(g, list(rng.permutation(g.num_nodes - 1)),
-                                       list(rng.permutation(g.num_edges))) for g in graphs]
+        shuffled = [
+            permute_neighbours(
+                g, list(rng.permutation(g.num_nodes - 1)), list(rng.permutation(g.num_edges))
+            )
+            for g in graphs
+        ]
         assert not torch.equal(Batch.from_data_list(shuffled).x, Batch.from_data_list(graphs).x)
-        torch.testing.assert_close(model(Batch.from_data_list(shuffled)),
-                                   model(Batch.from_data_list(graphs)), rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(
+            model(Batch.from_data_list(shuffled)),
+            model(Batch.from_data_list(graphs)),
+            rtol=1e-5,
+            atol=1e-5,
+        )
 
     @pytest.mark.parametrize("train", [False, True])
     def test_cnn_ignores_neighbours(self, train):
@@ -315,10 +336,14 @@ class TestNeighbours:
         rng = np.random.default_rng(5)
         graphs = [random_graph(rng, 4, 21, R_FOV) for _ in range(3)]
         alone = [star_graph(g.x[:1], [], R_FOV, int(g.y)) for g in graphs]
-        altered = [star_graph(torch.cat([g.x[:1], 1 - g.x[1:]]), [[0.5, 0.5]] * 3, R_FOV,
-                              int(g.y)) for g in graphs]
-        more = [star_graph(torch.cat([g.x, g.x[1:]]), [[1.0, -1.0]] * 6, R_FOV, int(g.y))
-                for g in graphs]
+        altered = [
+            star_graph(torch.cat([g.x[:1], 1 - g.x[1:]]), [[0.5, 0.5]] * 3, R_FOV, int(g.y))
+            for g in graphs
+        ]
+        more = [
+            star_graph(torch.cat([g.x, g.x[1:]]), [[1.0, -1.0]] * 6, R_FOV, int(g.y))
+            for g in graphs
+        ]
         want = model(Batch.from_data_list(graphs))
         for variant in (alone, altered, more):
             assert torch.equal(model(Batch.from_data_list(variant)), want)
@@ -355,7 +380,8 @@ LEARN = {"map_size": 16, "encoder_channels": [4, 4, 8], "feature_dim": 32}
 
 def rule_dataset(n: int, seed: int) -> list[Data]:
     """The label is visible only through the neighbours: every neighbour's occupied channel
-    has its left half (label 0) or right half (label 1) filled; node 0 is pure noise."""
+    has its left half (label 0) or right half (label 1) filled; node 0 is pure noise.
+    """
     rng = np.random.default_rng(seed)
     size, half = LEARN["map_size"], LEARN["map_size"] // 2
     graphs = []
@@ -381,7 +407,7 @@ def fit_and_score(name: str, train: list[Data], test: list[Data], epochs: int = 
     for _ in range(epochs):
         order = torch.randperm(len(train), generator=gen).tolist()
         for k in range(0, len(order), 32):
-            batch = Batch.from_data_list([train[i] for i in order[k:k + 32]])
+            batch = Batch.from_data_list([train[i] for i in order[k : k + 32]])
             opt.zero_grad()
             torch.nn.functional.cross_entropy(model(batch), batch.y).backward()
             opt.step()
@@ -414,11 +440,18 @@ class TestBenchmark:
 
     def test_report_fields(self):
         """Positive throughput and the settings it ran with."""
-        out = benchmark_throughput("giwt", n_graphs=8, batch_size=4, nodes_per_graph=2,
-                                   map_size=21, encoder_channels=[4, 8, 8])
+        out = benchmark_throughput(
+            "giwt",
+            n_graphs=8,
+            batch_size=4,
+            nodes_per_graph=2,
+            map_size=21,
+            encoder_channels=[4, 8, 8],
+        )
         assert out["graphs"] == 8 and out["batch_size"] == 4 and out["nodes_per_graph"] == 2
         assert out["graphs_per_s"] > 0 and out["nodes_per_s"] == pytest.approx(
-            2 * out["graphs_per_s"])
+            2 * out["graphs_per_s"]
+        )
         assert out["threads"] == torch.get_num_threads()
         assert out["encoder_channels"] == [4, 8, 8]
 

@@ -18,8 +18,9 @@ from giwt.expert import shortest_path, shortest_path_reference
 #: the benchmark directory: $GIWT_MOVINGAI_DIR or ../shared/benchmarks/movingai next to
 #: the repository
 ROOT = Path(__file__).resolve().parents[1]
-DATA_DIR = Path(os.environ.get("GIWT_MOVINGAI_DIR",
-                               ROOT / ".." / "shared" / "benchmarks" / "movingai"))
+DATA_DIR = Path(
+    os.environ.get("GIWT_MOVINGAI_DIR", ROOT / ".." / "shared" / "benchmarks" / "movingai")
+)
 FREE_CHARS = ".GS"  # MovingAI: passable terrain; everything else is blocked
 
 IMPLEMENTATIONS = {"numba": shortest_path, "reference": shortest_path_reference}
@@ -34,7 +35,7 @@ def read_map(path: Path) -> np.ndarray:
         key, value = lines[k].split()
         header[key] = value
         k += 1
-    rows = lines[k + 1:k + 1 + int(header["height"])]
+    rows = lines[k + 1 : k + 1 + int(header["height"])]
     assert all(len(r) == int(header["width"]) for r in rows)
     return np.array([[c in FREE_CHARS for c in r] for r in rows], dtype=bool)
 
@@ -60,7 +61,7 @@ def assert_valid_path(free: np.ndarray, path: np.ndarray, start, goal, length: f
     steps = np.diff(path, axis=0)
     assert (np.abs(steps).max(axis=1) == 1).all(), "a step is not to one of the 8 neighbours"
     total = 0.0
-    for (i, j), (di, dj) in zip(path[:-1], steps):
+    for (i, j), (di, dj) in zip(path[:-1], steps, strict=True):
         if di and dj:
             assert free[i + di, j] and free[i, j + dj], f"corner cut at {(i, j)}"
             total += math.sqrt(2.0)
@@ -74,8 +75,10 @@ def arena():
     """The arena map and its 130 problems, or a skip when the benchmark is absent."""
     map_path, scen_path = DATA_DIR / "arena.map", DATA_DIR / "arena.map.scen"
     if not (map_path.exists() and scen_path.exists()):
-        pytest.skip(f"MovingAI benchmark not found in {DATA_DIR.resolve()} "
-                    "(set GIWT_MOVINGAI_DIR to the folder holding arena.map and arena.map.scen)")
+        pytest.skip(
+            f"MovingAI benchmark not found in {DATA_DIR.resolve()} "
+            "(set GIWT_MOVINGAI_DIR to the folder holding arena.map and arena.map.scen)"
+        )
     return read_map(map_path), read_scen(scen_path)
 
 

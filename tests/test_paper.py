@@ -21,7 +21,8 @@ from giwt.report.tables import table1, write_table
 
 needs_latexmk = pytest.mark.skipif(
     not latexmk_available(),
-    reason="latexmk is not installed (apt-get install latexmk texlive-latex-recommended)")
+    reason="latexmk is not installed (apt-get install latexmk texlive-latex-recommended)",
+)
 
 SIZES = {"eval maps per task": 3, "data.scenes": 10}
 
@@ -29,10 +30,17 @@ SIZES = {"eval maps per task": 3, "data.scenes": 10}
 @pytest.fixture
 def inputs(tmp_path, fake_training_run):
     """Table I from fake training runs, a multicolumn table with intervals, one figure."""
-    files = [fake_training_run(model, ds, seed, (np.arange(50) < round(50 * acc)))
-             for model, ds, seed, acc in (("cnn", "ds1", 0, 0.7), ("giwt", "ds1", 0, 0.8),
-                                          ("cnn", "ds1", 1, 0.72), ("giwt", "ds1", 1, 0.84),
-                                          ("giwt", "ds4", 0, 0.9), ("cnn", "ds4", 0, 0.85))]
+    files = [
+        fake_training_run(model, ds, seed, (np.arange(50) < round(50 * acc)))
+        for model, ds, seed, acc in (
+            ("cnn", "ds1", 0, 0.7),
+            ("giwt", "ds1", 0, 0.8),
+            ("cnn", "ds1", 1, 0.72),
+            ("giwt", "ds1", 1, 0.84),
+            ("giwt", "ds4", 0, 0.9),
+            ("cnn", "ds4", 0, 0.85),
+        )
+    ]
     frame, tex = table1(files, profile="tiny", n_boot=100)
     t1 = tmp_path / "results" / "tables" / "table1.tex"
     write_table(t1, frame, tex)
@@ -43,7 +51,8 @@ def inputs(tmp_path, fake_training_run):
         " & \\multicolumn{2}{c}{Task I} & \\multicolumn{2}{c}{Task II} \\\\\n"
         " & Acc & APL [m] & Acc & APL [m] \\\\\n\\midrule\n"
         "GIWT & \\textbf{0.810 {\\scriptsize [0.700, 0.900]}} & 15.2 $\\pm$ 0.1 & 0.8 & 20.1 \\\\\n"
-        "\\bottomrule\n\\end{tabular}\n\\end{table}\n")
+        "\\bottomrule\n\\end{tabular}\n\\end{table}\n"
+    )
     fig, ax = plt.subplots(figsize=(3, 2))
     ax.plot([1, 2, 3], [0.7, 0.8, 0.85])
     pdf, _ = save_figure(fig, tmp_path / "results" / "figures" / "fov_sweep", ("pdf", "png"))
@@ -54,8 +63,14 @@ class TestWritePaper:
     """main.tex: relative inputs, captions with profile and sizes, escaped text."""
 
     def test_contents(self, tmp_path, inputs):
-        out = write_paper(tmp_path / "results" / "paper" / "main.tex", inputs["tables"],
-                          inputs["figures"], "GIWT reproduction_1", "tiny", SIZES)
+        out = write_paper(
+            tmp_path / "results" / "paper" / "main.tex",
+            inputs["tables"],
+            inputs["figures"],
+            "GIWT reproduction_1",
+            "tiny",
+            SIZES,
+        )
         tex = out.read_text()
         assert tex.startswith("\\documentclass")
         for pkg in ("booktabs", "graphicx"):
@@ -63,8 +78,10 @@ class TestWritePaper:
         assert "\\input{../tables/table1.tex}" in tex and "\\input{../tables/table2.tex}" in tex
         assert tex.index("table1.tex") < tex.index("table2.tex")
         assert "{../figures/fov_sweep.pdf}" in tex
-        assert ("\\caption{Accuracy against perception radius (profile tiny; eval maps per "
-                "task 3, data.scenes 10).}") in tex
+        assert (
+            "\\caption{Accuracy against perception radius (profile tiny; eval maps per "
+            "task 3, data.scenes 10).}"
+        ) in tex
         assert "\\title{GIWT reproduction\\_1}" in tex
         assert tex.count("\\begin{figure}") == 1 and "\\end{document}" in tex
 
@@ -87,9 +104,16 @@ class TestCompile:
     @needs_latexmk
     def test_compiles_to_pdf(self, tmp_path, inputs):
         """Two tables (booktabs, multicolumn, bold, intervals) and one figure compile, and a
-        rebuild gives the same bytes."""
-        tex = write_paper(tmp_path / "results" / "paper" / "main.tex", inputs["tables"],
-                          inputs["figures"], "GIWT reproduction", "tiny", SIZES)
+        rebuild gives the same bytes.
+        """
+        tex = write_paper(
+            tmp_path / "results" / "paper" / "main.tex",
+            inputs["tables"],
+            inputs["figures"],
+            "GIWT reproduction",
+            "tiny",
+            SIZES,
+        )
         pdf = compile_paper(tex, require=True)
         assert pdf == tex.with_suffix(".pdf") and pdf.read_bytes().startswith(b"%PDF")
         log = (tex.parent / "main.log").read_text(errors="replace")
@@ -117,8 +141,11 @@ class TestCompile:
         tex = tmp_path / "main.tex"
         tex.write_text("\\documentclass{article}\\begin{document}x\\end{document}\n")
         assert not latexmk_available()
-        with pytest.raises(RuntimeError, match=r"latexmk is not installed: .*apt-get install "
-                                               r"latexmk texlive-latex-recommended"):
+        with pytest.raises(
+            RuntimeError,
+            match=r"latexmk is not installed: .*apt-get install "
+            r"latexmk texlive-latex-recommended",
+        ):
             compile_paper(tex, require=True)
         with caplog.at_level(logging.WARNING, logger="giwt.report.paper"):
             assert compile_paper(tex, require=False) is None

@@ -1,5 +1,6 @@
 """The whole paper from one command: the tiny DAG end to end, killed midway and
-resumed, then every output and every stage's MLflow runs checked. Plus scale-out configs."""
+resumed, then every output and every stage's MLflow runs checked. Plus scale-out configs.
+"""
 
 from __future__ import annotations
 
@@ -19,18 +20,31 @@ from giwt.utils import default_sigint
 ROOT = Path(__file__).resolve().parents[1]
 
 FINAL = [
-    "results/tables/table1_accuracy.tex", "results/tables/table1_accuracy.csv",
-    "results/tables/table2_rollouts.tex", "results/tables/table2_rollouts.csv",
-    "results/tables/table3_maps.tex", "results/tables/table3_maps.csv",
-    "results/figures/fov_sweep.pdf", "results/figures/fov_sweep.png",
-    "results/figures/fov_sweep.csv", "results/figures/tsne.pdf", "results/figures/tsne.png",
-    "results/figures/ft_hist.pdf", "results/figures/ft_hist.png",
-    "results/figures/trajectories.pdf", "results/figures/trajectories.png",
-    "results/figures/mode_trace.pdf", "results/figures/scene_gallery.pdf",
-    "results/tables/table1_paired.tex", "results/tables/table1_paired.csv",
-    "results/tables/table4_arena.tex", "results/tables/table4_arena.csv",
-    "results/figures/model_input.pdf", "results/figures/model_input.png",
-    "results/tables/giwt_ablation.tex", "results/tables/giwt_ablation.csv",
+    "results/tables/table1_accuracy.tex",
+    "results/tables/table1_accuracy.csv",
+    "results/tables/table2_rollouts.tex",
+    "results/tables/table2_rollouts.csv",
+    "results/tables/table3_maps.tex",
+    "results/tables/table3_maps.csv",
+    "results/figures/fov_sweep.pdf",
+    "results/figures/fov_sweep.png",
+    "results/figures/fov_sweep.csv",
+    "results/figures/tsne.pdf",
+    "results/figures/tsne.png",
+    "results/figures/ft_hist.pdf",
+    "results/figures/ft_hist.png",
+    "results/figures/trajectories.pdf",
+    "results/figures/trajectories.png",
+    "results/figures/mode_trace.pdf",
+    "results/figures/scene_gallery.pdf",
+    "results/tables/table1_paired.tex",
+    "results/tables/table1_paired.csv",
+    "results/tables/table4_arena.tex",
+    "results/tables/table4_arena.csv",
+    "results/figures/model_input.pdf",
+    "results/figures/model_input.png",
+    "results/tables/giwt_ablation.tex",
+    "results/tables/giwt_ablation.csv",
     "results/tables/giwt_best.json",
     "results/paper/main.tex",
 ]
@@ -46,7 +60,8 @@ def tiny_models(stage: str) -> set[str]:
 
 def tiny_table1_runs() -> int:
     """Training runs of Table I in the tiny profile (datasets x models x seeds): the least
-    the MLflow train experiment of a tiny run must hold."""
+    the MLflow train experiment of a tiny run must hold.
+    """
     from giwt.config import compose_cfg
 
     cfg = compose_cfg(["profile=tiny"])
@@ -54,20 +69,33 @@ def tiny_table1_runs() -> int:
 
 
 def _cmd(tmp_path, *args):
-    """snakemake on the repository with tmp_path as working directory, profile tiny."""
-    return [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(tmp_path),
-            "-j2", *args, "--config", "profile=tiny"]
+    """Snakemake on the repository with tmp_path as working directory, profile tiny."""
+    return [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "-s",
+        str(ROOT / "Snakefile"),
+        "-d",
+        str(tmp_path),
+        "-j2",
+        *args,
+        "--config",
+        "profile=tiny",
+    ]
 
 
 def test_child_gets_ctrl_c_back_where_it_was_ignored():
     """A run started from a background shell job inherits SIGINT ignored; the children the
-    kill-and-resume test (and giwt.ros.launch) start get the default Ctrl-C back."""
+    kill-and-resume test (and giwt.ros.launch) start get the default Ctrl-C back.
+    """
     probe = [sys.executable, "-c", "import signal; print(signal.getsignal(signal.SIGINT))"]
     old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         ignored = subprocess.run(probe, capture_output=True, text=True).stdout.strip()
-        restored = subprocess.run(probe, capture_output=True, text=True,
-                                  preexec_fn=default_sigint).stdout.strip()
+        restored = subprocess.run(
+            probe, capture_output=True, text=True, preexec_fn=default_sigint
+        ).stdout.strip()
     finally:
         signal.signal(signal.SIGINT, old)
     assert ignored == str(int(signal.SIG_IGN))
@@ -80,10 +108,17 @@ class TestTinyPipeline:
 
     def test_kill_resume_and_outputs(self, tmp_path, repo_env):
         """Killed midway, the rerun resumes and finishes; no output is corrupted; every
-        table, figure, the paper and every stage's MLflow runs are there."""
-        first = subprocess.Popen(_cmd(tmp_path, "all"), cwd=tmp_path, env=repo_env,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                 start_new_session=True, preexec_fn=default_sigint)
+        table, figure, the paper and every stage's MLflow runs are there.
+        """
+        first = subprocess.Popen(
+            _cmd(tmp_path, "all"),
+            cwd=tmp_path,
+            env=repo_env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+            preexec_fn=default_sigint,
+        )
         expert = tmp_path / "data" / "expert"
         deadline = time.time() + 300
         while time.time() < deadline and not list(expert.rglob("shard*.npz")):
@@ -103,16 +138,31 @@ class TestTinyPipeline:
             with np.load(f) as z:
                 assert "maps" in z.files, f
         # the rerun: same command, no cleanup by hand
-        out = subprocess.run(_cmd(tmp_path, "all"), cwd=tmp_path, env=repo_env,
-                             capture_output=True, text=True, timeout=3000)
+        out = subprocess.run(
+            _cmd(tmp_path, "all"),
+            cwd=tmp_path,
+            env=repo_env,
+            capture_output=True,
+            text=True,
+            timeout=3000,
+        )
         assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-4000:]
         for rel in FINAL:
             assert (tmp_path / rel).stat().st_size > 0, rel
         if shutil.which("latexmk"):
             assert (tmp_path / "results" / "paper" / "main.pdf").stat().st_size > 0
         tex = (tmp_path / "results" / "paper" / "main.tex").read_text()
-        for name in ("table1_accuracy", "table2_rollouts", "table3_maps", "fov_sweep", "tsne",
-                     "ft_hist", "trajectories", "giwt_ablation", "section*{Verdicts}"):
+        for name in (
+            "table1_accuracy",
+            "table2_rollouts",
+            "table3_maps",
+            "fov_sweep",
+            "tsne",
+            "ft_hist",
+            "trajectories",
+            "giwt_ablation",
+            "section*{Verdicts}",
+        ):
             assert name in tex, name
         table1 = (tmp_path / "results" / "tables" / "table1_accuracy.tex").read_text()
         from giwt.registry import policy
@@ -134,8 +184,14 @@ class TestTinyPipeline:
         assert len(runs) >= tiny_table1_runs()
 
         # nothing left to do: the DAG is complete and consistent
-        dry = subprocess.run(_cmd(tmp_path, "all", "-n"), cwd=tmp_path, env=repo_env,
-                             capture_output=True, text=True, timeout=300)
+        dry = subprocess.run(
+            _cmd(tmp_path, "all", "-n"),
+            cwd=tmp_path,
+            env=repo_env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert "Nothing to be done" in dry.stdout + dry.stderr
 
 
@@ -143,26 +199,56 @@ class TestScaleOut:
     """The SLURM workflow profile and the Hydra submitit launcher resolve."""
 
     def test_slurm_profile_dry_run(self, tmp_path, repo_env):
-        cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d",
-               str(tmp_path), "--workflow-profile", str(ROOT / "profiles" / "slurm"), "-n",
-               "--config", "profile=paper"]
-        out = subprocess.run(cmd, cwd=tmp_path, env=repo_env, capture_output=True, text=True,
-                             timeout=300)
+        cmd = [
+            sys.executable,
+            "-m",
+            "snakemake",
+            "-s",
+            str(ROOT / "Snakefile"),
+            "-d",
+            str(tmp_path),
+            "--workflow-profile",
+            str(ROOT / "profiles" / "slurm"),
+            "-n",
+            "--config",
+            "profile=paper",
+        ]
+        out = subprocess.run(
+            cmd, cwd=tmp_path, env=repo_env, capture_output=True, text=True, timeout=300
+        )
         assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
         assert "train" in out.stdout
 
     def test_submitit_launcher_config(self, tmp_path, repo_env):
-        cmd = [sys.executable, "-m", "giwt.train", "hydra/launcher=slurm", "--cfg", "hydra",
-               "-p", "hydra.launcher"]
-        out = subprocess.run(cmd, cwd=tmp_path, env=repo_env, capture_output=True, text=True,
-                             timeout=120)
+        cmd = [
+            sys.executable,
+            "-m",
+            "giwt.train",
+            "hydra/launcher=slurm",
+            "--cfg",
+            "hydra",
+            "-p",
+            "hydra.launcher",
+        ]
+        out = subprocess.run(
+            cmd, cwd=tmp_path, env=repo_env, capture_output=True, text=True, timeout=120
+        )
         assert out.returncode == 0, out.stderr[-3000:]
         assert "submitit" in out.stdout and "gpus_per_node: 1" in out.stdout
 
     def test_local_parallel_launcher_config(self, tmp_path, repo_env):
-        cmd = [sys.executable, "-m", "giwt.train", "hydra/launcher=local_parallel", "--cfg",
-               "hydra", "-p", "hydra.launcher"]
-        out = subprocess.run(cmd, cwd=tmp_path, env=repo_env, capture_output=True, text=True,
-                             timeout=120)
+        cmd = [
+            sys.executable,
+            "-m",
+            "giwt.train",
+            "hydra/launcher=local_parallel",
+            "--cfg",
+            "hydra",
+            "-p",
+            "hydra.launcher",
+        ]
+        out = subprocess.run(
+            cmd, cwd=tmp_path, env=repo_env, capture_output=True, text=True, timeout=120
+        )
         assert out.returncode == 0, out.stderr[-3000:]
         assert "joblib" in out.stdout.lower() and "n_jobs: 2" in out.stdout

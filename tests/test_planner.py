@@ -72,7 +72,7 @@ class TestSafeZone:
     """Eqs. 1-2 against values worked out by hand (d = 0.05, r_safe = 0.3, a_max = 0.5)."""
 
     def test_constants(self, zone):
-        """d = v_max dt, r_safe = r_protect + d, theta_sec = 2 atan(r_protect / d)."""
+        """D = v_max dt, r_safe = r_protect + d, theta_sec = 2 atan(r_protect / d)."""
         assert zone.d == pytest.approx(0.05)
         assert zone.r_safe == pytest.approx(0.30)
         assert zone.theta_sec == pytest.approx(2 * math.atan(5.0))
@@ -80,28 +80,32 @@ class TestSafeZone:
         assert zone.reach == pytest.approx(0.30 + 0.25)
 
     def test_length(self, zone):
-        """l = r_safe inside the sector, r_safe sin(theta_sec/2) / sin|theta| outside."""
+        """L = r_safe inside the sector, r_safe sin(theta_sec/2) / sin|theta| outside."""
         half = 0.5 * zone.theta_sec
         assert zone.length(0.0) == pytest.approx(0.3)
         assert zone.length(half - 1e-6) == pytest.approx(0.3)
         assert zone.length(-(half - 1e-6)) == pytest.approx(0.3)
         assert zone.length(math.pi / 2) == pytest.approx(0.3 * 5 / math.sqrt(26))
         assert zone.length(math.radians(85)) == pytest.approx(
-            0.3 * 5 / math.sqrt(26) / math.sin(math.radians(85)))
+            0.3 * 5 / math.sqrt(26) / math.sin(math.radians(85))
+        )
         assert zone.length(half) == pytest.approx(0.3)  # continuous at the sector's edge
 
-    @pytest.mark.parametrize("deg, d, want", [
-        (0, 0.40, math.sqrt(2 * 0.5 * 0.10)),          # head-on: sqrt(2 a (d - l))
-        (0, 0.55, 0.5),                                 # exactly v_max
-        (0, 1.00, 0.5),                                 # capped at v_max
-        (0, 0.30, 0.0),                                 # d = l
-        (0, 0.20, 0.0),                                 # d < l: inside the safe zone
-        (60, 0.35, math.sqrt(2 * 0.5 * 0.05) / 0.5),    # / cos(theta)
-        (-60, 0.32, math.sqrt(2 * 0.5 * 0.02) / 0.5),
-        (85, 0.2950, 0.0),                              # side strip: l = 0.29530
-        (120, 0.05, 0.5),                               # behind: outside the half-plane
-        (90, 0.10, 0.5),                                # |theta| < pi/2 strictly
-    ])
+    @pytest.mark.parametrize(
+        "deg, d, want",
+        [
+            (0, 0.40, math.sqrt(2 * 0.5 * 0.10)),  # head-on: sqrt(2 a (d - l))
+            (0, 0.55, 0.5),  # exactly v_max
+            (0, 1.00, 0.5),  # capped at v_max
+            (0, 0.30, 0.0),  # d = l
+            (0, 0.20, 0.0),  # d < l: inside the safe zone
+            (60, 0.35, math.sqrt(2 * 0.5 * 0.05) / 0.5),  # / cos(theta)
+            (-60, 0.32, math.sqrt(2 * 0.5 * 0.02) / 0.5),
+            (85, 0.2950, 0.0),  # side strip: l = 0.29530
+            (120, 0.05, 0.5),  # behind: outside the half-plane
+            (90, 0.10, 0.5),  # |theta| < pi/2 strictly
+        ],
+    )
     def test_speed_one_return(self, zone, deg, d, want):
         """One return at ``deg`` degrees and range ``d``: the hand-computed speed."""
         assert zone.speed(scan_with({beam(deg): d}), ANGLES, 0.0) == pytest.approx(want, abs=1e-12)
@@ -113,15 +117,18 @@ class TestSafeZone:
         assert want == pytest.approx(0.7868, abs=1e-4)
         assert zone.speed(scan_with({beam(85): 0.30}), ANGLES, 0.0) == pytest.approx(0.5)
         assert zone.speed(scan_with({beam(85): 0.297}), ANGLES, 0.0) == pytest.approx(
-            math.sqrt(2 * 0.5 * (0.297 - l85)) / math.cos(math.radians(85)))
+            math.sqrt(2 * 0.5 * (0.297 - l85)) / math.cos(math.radians(85))
+        )
 
     def test_min_over_beams_and_direction(self, zone):
         """The minimum over the half-plane of the candidate direction, not of the heading."""
         r = scan_with({beam(0): 0.40, beam(30): 0.35})
         assert zone.speed(r, ANGLES, 0.0) == pytest.approx(
-            min(math.sqrt(0.10), math.sqrt(0.05) / math.cos(math.radians(30))))
+            min(math.sqrt(0.10), math.sqrt(0.05) / math.cos(math.radians(30)))
+        )
         assert zone.speed(r, ANGLES, math.radians(30)) == pytest.approx(
-            min(math.sqrt(0.05), math.sqrt(0.10) / math.cos(math.radians(30))))
+            min(math.sqrt(0.05), math.sqrt(0.10) / math.cos(math.radians(30)))
+        )
         assert zone.speed(r, ANGLES, math.radians(180)) == pytest.approx(0.5)
         assert zone.speed(np.full(BEAMS, np.inf), ANGLES, 0.3) == pytest.approx(0.5)
 
@@ -134,16 +141,33 @@ class TestSafeZone:
             phi = rng.uniform(-math.pi, math.pi)
             rel = (ANGLES - phi + math.pi) % (2 * math.pi) - math.pi
             half = np.abs(rel) < math.pi / 2 - 1e-9
-            ell = np.where(np.abs(rel) < zone.theta_sec / 2, zone.r_safe,
-                           zone.oa / np.maximum(np.abs(np.sin(rel)), 1e-300))
+            ell = np.where(
+                np.abs(rel) < zone.theta_sec / 2,
+                zone.r_safe,
+                zone.oa / np.maximum(np.abs(np.sin(rel)), 1e-300),
+            )
             with np.errstate(invalid="ignore"):
-                v = np.where(r[half] <= ell[half], 0.0,
-                             np.sqrt(2 * zone.a_max * np.maximum(r[half] - ell[half], 0))
-                             / np.cos(rel[half]))
+                v = np.where(
+                    r[half] <= ell[half],
+                    0.0,
+                    np.sqrt(2 * zone.a_max * np.maximum(r[half] - ell[half], 0))
+                    / np.cos(rel[half]),
+                )
             want = min(v.min(initial=np.inf), zone.v_max)
             n = close_points(r, np.cos(ANGLES), np.sin(ANGLES), zone.reach, pc, ps, pd)
-            got = speed_toward(math.cos(phi), math.sin(phi), pc, ps, pd, n, zone.r_safe,
-                               math.cos(zone.theta_sec / 2), zone.oa, zone.a_max, zone.v_max)
+            got = speed_toward(
+                math.cos(phi),
+                math.sin(phi),
+                pc,
+                ps,
+                pd,
+                n,
+                zone.r_safe,
+                math.cos(zone.theta_sec / 2),
+                zone.oa,
+                zone.a_max,
+                zone.v_max,
+            )
             assert got == pytest.approx(want, abs=1e-9)
             assert zone.speed(r, ANGLES, phi) == pytest.approx(want, abs=1e-9)
 
@@ -224,7 +248,8 @@ class TestModes:
 
     def test_node_waits_for_higher_priority(self, cfg):
         """A higher-priority teammate approaching within the safety distance: wait (v = w = 0);
-        once it is beyond the safety distance: go on."""
+        once it is beyond the safety distance: go on.
+        """
         node = DHBugNode(3, cfg)
         scan = LaserScan.from_ranges(np.full(360, np.inf), 2.5)
         goal, odom = GoalObservation(0.0), Odometry(0.0, 0.0, 0.0, 0.3)
@@ -240,8 +265,9 @@ class TestModes:
         calls = []
         node = DHBugNode(0, cfg, turn_policy=lambda ctx: calls.append(ctx) or 1)
         scan = LaserScan.from_ranges(np.full(360, np.inf), 2.5)
-        tw = node.step(scan, GoalObservation(0.0), Odometry(),
-                       [TeammateMessage(5, 0.45, 0.0, state="waiting")])
+        tw = node.step(
+            scan, GoalObservation(0.0), Odometry(), [TeammateMessage(5, 0.45, 0.0, state="waiting")]
+        )
         assert node.mode == "C" and tw.v == 0.0 and tw.w > 0
         assert len(calls) == 1 and calls[0].neighbours == (5,)
 
@@ -269,8 +295,16 @@ class TestModes:
         pl = DHBugPlanner(1, cfg)
         r = scan_with({beam(0): 0.25})[None, :]
         with pytest.raises(ValueError, match="expected one of"):
-            pl.step(r, -math.pi, 2 * math.pi / BEAMS, np.zeros(1), np.full(1, np.nan),
-                    np.zeros((1, 3)), np.zeros(1), decide=lambda idx: [0])
+            pl.step(
+                r,
+                -math.pi,
+                2 * math.pi / BEAMS,
+                np.zeros(1),
+                np.full(1, np.nan),
+                np.zeros((1, 3)),
+                np.zeros(1),
+                decide=lambda idx: [0],
+            )
 
 
 class TestBroadcastStates:
@@ -295,8 +329,11 @@ class TestBroadcastStates:
 class TestArrival:
     """Hand-built hard scenes: every reachable goal is reached; a sealed one is reported."""
 
-    U_TRAP = [Box((10.0, 10.0), (0.3, 4.0)), Box((8.5, 11.85), (3.0, 0.3)),
-              Box((8.5, 8.15), (3.0, 0.3))]
+    U_TRAP = [
+        Box((10.0, 10.0), (0.3, 4.0)),
+        Box((8.5, 11.85), (3.0, 0.3)),
+        Box((8.5, 8.15), (3.0, 0.3)),
+    ]
 
     @pytest.mark.parametrize("policy", ["left", "right"])
     def test_u_trap(self, cfg, policy):
@@ -315,8 +352,10 @@ class TestArrival:
     def test_narrow_gap(self, cfg):
         """A wall across the whole map with one 0.8 m gap off the straight line."""
         gap = (13.6, 14.4)
-        obstacles = [Box((10.0, gap[0] / 2), (0.3, gap[0])),
-                     Box((10.0, (20 + gap[1]) / 2), (0.3, 20 - gap[1]))]
+        obstacles = [
+            Box((10.0, gap[0] / 2), (0.3, gap[0])),
+            Box((10.0, (20 + gap[1]) / 2), (0.3, 20 - gap[1])),
+        ]
         scene = wall_scene((6.0, 10.0), (14.0, 10.0), obstacles=obstacles)
         res = run_episode(scene, "left", max_time=120.0, cfg=cfg)
         r = res.robots[0]
@@ -334,8 +373,10 @@ class TestArrival:
 
     def test_sealed_goal_unreachable(self, cfg):
         """A goal inside a closed ring: reported unreachable after one lap, well before 300 s."""
-        ring = [Cylinder((10 + 2 * math.cos(a), 10 + 2 * math.sin(a)), 0.25)
-                for a in np.linspace(0, 2 * math.pi, 36, endpoint=False)]
+        ring = [
+            Cylinder((10 + 2 * math.cos(a), 10 + 2 * math.sin(a)), 0.25)
+            for a in np.linspace(0, 2 * math.pi, 36, endpoint=False)
+        ]
         scene = wall_scene((4.0, 10.0), (10.0, 10.0), obstacles=ring)
         for policy in ("left", "right"):
             r = run_episode(scene, policy, cfg=cfg).robots[0]
@@ -353,8 +394,10 @@ class TestPolicies:
         """On a long wall the expert picks the short side: never longer than both fixed turns."""
         obstacles = self.LONG if not flip else [Box((10.0, 12.0), (0.3, 14.0))]
         scene = wall_scene((6.0, 10.0), (14.0, 10.0), obstacles=obstacles)
-        length = {p: run_episode(scene, p, max_time=150.0, cfg=cfg).robots[0].path_length
-                  for p in ("left", "right", "astar")}
+        length = {
+            p: run_episode(scene, p, max_time=150.0, cfg=cfg).robots[0].path_length
+            for p in ("left", "right", "astar")
+        }
         assert length["astar"] <= max(length["left"], length["right"]) + 1e-9
         assert length["astar"] == pytest.approx(min(length["left"], length["right"]))
 
@@ -396,8 +439,11 @@ def checkpoints(tmp_path_factory):
     out = {}
     for name in ("giwt", "cnn"):
         path = tmp_path_factory.mktemp("ckpt") / f"{name}.pt"
-        save_checkpoint(path, build_model(name, encoder_channels=[4, 8, 8]),
-                        model_cfg(name, encoder_channels=[4, 8, 8]))
+        save_checkpoint(
+            path,
+            build_model(name, encoder_channels=[4, 8, 8]),
+            model_cfg(name, encoder_channels=[4, 8, 8]),
+        )
         out[name] = path
     return out
 
@@ -414,7 +460,8 @@ class TestModelPolicy:
     @pytest.mark.parametrize("threads", [1, 2])
     def test_runs_on_trainer_threads(self, cfg, checkpoints, threads):
         """On the CPU the policy's model runs on trainer.threads torch threads, as in
-        training: more only spin against the other job of a parallel rollout."""
+        training: more only spin against the other job of a parallel rollout.
+        """
         import torch
 
         before = torch.get_num_threads()
@@ -444,21 +491,38 @@ class TestModelPolicy:
         adj = comm_neighbours(poses[:, :2], geometry, cfg.comm.r_com)
         goals = np.array([r.goal for r in scene.robots])
         world = WorldSnapshot(poses[:, :2], poses[:, 2], scans, adj, goals)
-        ctxs = [DecisionContext(i, 0.0, poses[i], scans[i], 0.0, None,
-                                tuple(np.flatnonzero(adj[i])), goals[i], world)
-                for i in range(6)]
+        ctxs = [
+            DecisionContext(
+                i,
+                0.0,
+                poses[i],
+                scans[i],
+                0.0,
+                None,
+                tuple(np.flatnonzero(adj[i])),
+                goals[i],
+                world,
+            )
+            for i in range(6)
+        ]
         many = pol.decide_many(ctxs)
         assert many.tolist() == [pol(c) for c in ctxs]
         with torch.no_grad():
-            logits = pol.model(Batch.from_data_list(
-                [build_graph(i, poses[:, :2], goals[i], scans, poses[:, 2], adj, cfg)
-                 for i in range(6)]))
+            logits = pol.model(
+                Batch.from_data_list(
+                    [
+                        build_graph(i, poses[:, :2], goals[i], scans, poses[:, 2], adj, cfg)
+                        for i in range(6)
+                    ]
+                )
+            )
         assert many.tolist() == np.where(logits.argmax(1).numpy() == 0, 1, -1).tolist()
 
     def test_episode_with_model(self, cfg, checkpoints):
         """A model policy runs a whole episode; its decisions carry the expert label."""
         scene = wall_scene((6.0, 10.0), (14.0, 10.0), obstacles=TestPolicies.LONG)
-        r = run_episode(scene, "giwt", checkpoint=checkpoints["giwt"], max_time=150.0,
-                        cfg=cfg).robots[0]
+        r = run_episode(
+            scene, "giwt", checkpoint=checkpoints["giwt"], max_time=150.0, cfg=cfg
+        ).robots[0]
         assert r.reached and r.decisions
         assert all(d["choice"] in (1, -1) and d["expert"] == 1 for d in r.decisions)

@@ -15,16 +15,16 @@ from giwt.config import ConfigError, compose_cfg
 from giwt.data.generate import generate_scenes, split_of_scenes
 from giwt.data.graph import build_graph
 from giwt.data.store import GraphStore
-from giwt.planner.policies import DecisionContext, ExpertOracle, WorldSnapshot
-from giwt.planner.recording import ExpertMixTurn, LabelCache, RecordingTurn
-from giwt.sensing import comm_neighbours, lidar_from_cfg
-from giwt.sim.dagger import DaggerError, dagger_round
-from giwt.sim.planner_data import (
+from giwt.imitation.dagger import DaggerError, dagger_round
+from giwt.imitation.planner_data import (
     EXPLORE_TAG,
     generate_planner_shard,
     merge_planner_shards,
     record_map,
 )
+from giwt.imitation.recording import ExpertMixTurn, LabelCache, RecordingTurn
+from giwt.planner.policies import DecisionContext, ExpertOracle, WorldSnapshot
+from giwt.sensing import comm_neighbours, lidar_from_cfg
 from giwt.world import Box, Robot, Scene, generate_scene
 
 
@@ -50,7 +50,12 @@ def state_at(result, scene, tick, cfg):
         scans = lidar.scan_many(poses)
     finally:
         lidar.close()
-    adj = comm_neighbours(poses[:, :2], scene.geometry(wall_thickness=float(cfg.world.wall_thickness)), cfg.comm.r_com, cfg.comm.require_los)
+    adj = comm_neighbours(
+        poses[:, :2],
+        scene.geometry(wall_thickness=float(cfg.world.wall_thickness)),
+        cfg.comm.r_com,
+        cfg.comm.require_los,
+    )
     return poses, scans, adj
 
 
@@ -81,8 +86,13 @@ class TestRecording:
                 assert np.array_equal(getattr(r.graph, key).numpy(), getattr(want, key).numpy())
         # teammates were moving: some graphs show a neighbour somewhere else than at its start
         starts = np.array([rb.start for rb in scene.robots])
-        moved = [np.linalg.norm(ep.result.robots[j].trajectory[int(round(r.time / tick_dt)), :2]
-                                - starts[j]) for r in recs for j in r.graph.robot_ids[1:].tolist()]
+        moved = [
+            np.linalg.norm(
+                ep.result.robots[j].trajectory[int(round(r.time / tick_dt)), :2] - starts[j]
+            )
+            for r in recs
+            for j in r.graph.robot_ids[1:].tolist()
+        ]
         assert moved and max(moved) > 0.5
 
     def test_labels_are_the_expert_at_the_pose(self, task2_episode):
@@ -97,9 +107,11 @@ class TestRecording:
         for r in ep.recorder.records:
             assert r.label == fresh.label(r.pose[:2], r.goal) != 0
             assert r.path_length == pytest.approx(
-                expert_label(scene, r.pose[:2], r.goal, cfg=cfg).length_m)
-        episode = [(rb.index, d) for rb in ep.result.robots for d in rb.decisions
-                   if d["expert"] != 0]
+                expert_label(scene, r.pose[:2], r.goal, cfg=cfg).length_m
+            )
+        episode = [
+            (rb.index, d) for rb in ep.result.robots for d in rb.decisions if d["expert"] != 0
+        ]
         by_robot = sorted(episode, key=lambda t: (t[1]["time"], t[0]))
         recs = sorted(ep.recorder.records, key=lambda r: (round(r.time, 6), r.robot))
         assert len(recs) == len(by_robot)
@@ -140,14 +152,23 @@ class TestRecording:
         """A key point whose goal is walled in is counted but gets no sample."""
         cfg = cfg_global
         box = Box((15.0, 10.0), (3.0, 3.0))
-        scene = Scene(obstacles=[box], robots=[Robot(np.array([5.0, 10.0]), 0.0,
-                                                     np.array([15.0, 10.0]))])
+        scene = Scene(
+            obstacles=[box], robots=[Robot(np.array([5.0, 10.0]), 0.0, np.array([15.0, 10.0]))]
+        )
         oracle = LabelCache(scene, cfg)
         pos = np.array([[5.0, 10.0]])
         scans = lidar_from_cfg(scene, cfg, backend="fast").scan_many(np.array([[5.0, 10.0, 0.0]]))
         world = WorldSnapshot(pos, np.zeros(1), scans, np.zeros((1, 1), bool), pos + [10, 0])
-        ctx = DecisionContext(0, 0.0, np.array([5.0, 10.0, 0.0]), scans[0], 0.0, None,
-                              goal_xy=np.array([15.0, 10.0]), world=world)
+        ctx = DecisionContext(
+            0,
+            0.0,
+            np.array([5.0, 10.0, 0.0]),
+            scans[0],
+            0.0,
+            None,
+            goal_xy=np.array([15.0, 10.0]),
+            world=world,
+        )
         rec = RecordingTurn(ExpertMixTurn(oracle, 1.0, 0), oracle, cfg)
         assert rec.decide_many([ctx]).shape == (1,)
         assert rec.records == [] and rec.decisions == {0: 1}
@@ -165,9 +186,15 @@ class TestRecording:
 def planner_ds(cfg_global, tmp_path_factory):
     """A 5-map Task I planner dataset in two shards (short episodes), built once."""
     root = tmp_path_factory.mktemp("planner")
-    cfg = with_values(cfg_global, data__keypoints="planner", data__scenes=5, data__shards=2,
-                      data__planner_episodes__I=3, sim__max_time=60.0,
-                      paths__data_dir=str(root / "data"))
+    cfg = with_values(
+        cfg_global,
+        data__keypoints="planner",
+        data__scenes=5,
+        data__shards=2,
+        data__planner_episodes__I=3,
+        sim__max_time=60.0,
+        paths__data_dir=str(root / "data"),
+    )
     scenes = root / "data" / "scenes" / "ds1"
     generate_scenes(cfg, "ds1", scenes)
     shards = [root / "data" / "planner_shards" / f"shard{k}.npz" for k in range(2)]
@@ -198,8 +225,11 @@ class TestShards:
             maps = set(store.meta["scene_index"].tolist())
             assert all(assign[m] == split for m in maps)
             seen[split] = maps
-        assert not (seen["train"] & seen["test"] or seen["train"] & seen["val"]
-                    or seen["test"] & seen["val"])
+        assert not (
+            seen["train"] & seen["test"]
+            or seen["train"] & seen["val"]
+            or seen["test"] & seen["val"]
+        )
         assert sum(manifest["counts"][s]["graphs"] for s in seen) > 0
 
     def test_manifest(self, planner_ds):
@@ -231,8 +261,9 @@ class TestShards:
         """A planner shard asked with data.keypoints=snapshot is refused."""
         cfg, scenes, _, _, _ = planner_ds
         with pytest.raises(ValueError, match="data.keypoints"):
-            generate_planner_shard(with_values(cfg, data__keypoints="snapshot"), "ds1", 0,
-                                   scenes, tmp_path / "x.npz")
+            generate_planner_shard(
+                with_values(cfg, data__keypoints="snapshot"), "ds1", 0, scenes, tmp_path / "x.npz"
+            )
 
 
 # --------------------------------------------------------------------------- DAgger
@@ -246,8 +277,11 @@ def cnn_checkpoint(tmp_path_factory):
 
     torch.manual_seed(0)
     path = tmp_path_factory.mktemp("ckpt") / "cnn.pt"
-    save_checkpoint(path, build_model("cnn", encoder_channels=[4, 8, 8]),
-                    model_cfg("cnn", encoder_channels=[4, 8, 8]))
+    save_checkpoint(
+        path,
+        build_model("cnn", encoder_channels=[4, 8, 8]),
+        model_cfg("cnn", encoder_channels=[4, 8, 8]),
+    )
     return path
 
 
@@ -259,16 +293,18 @@ class TestDagger:
         cfg, scenes, _, base, manifest = planner_ds
         cfg = with_values(cfg, data__dagger_rounds=2)
         out = tmp_path / "round1"
-        summary = dagger_round(cfg, "ds1", 1, "cnn", cnn_checkpoint, {"ds1": scenes},
-                               base.parents[1], out)
+        summary = dagger_round(
+            cfg, "ds1", 1, "cnn", cnn_checkpoint, {"ds1": scenes}, base.parents[1], out
+        )
         d = out / "ds1" / "r2.5"
         prev = GraphStore.load(base / "train.npz")
         train = GraphStore.load(d / "train.npz")
         new = summary["total"]["labelled"]
         assert new > 0 and len(train) == len(prev) + new
-        train_maps = set(np.flatnonzero(split_of_scenes(5, cfg.data.splits,
-                                                        manifest["split_seed"]) == "train"))
-        assert set(train.meta["scene_index"][len(prev):].tolist()) <= train_maps
+        train_maps = set(
+            np.flatnonzero(split_of_scenes(5, cfg.data.splits, manifest["split_seed"]) == "train")
+        )
+        assert set(train.meta["scene_index"][len(prev) :].tolist()) <= train_maps
         for split in ("test", "val"):
             assert (d / f"{split}.npz").read_bytes() == (base / f"{split}.npz").read_bytes()
         m = json.loads((d / "manifest.json").read_text())
@@ -285,28 +321,55 @@ class TestDagger:
         cfg, scenes, _, base, _ = planner_ds
         rounds = int(cfg.data.dagger_rounds)
         with pytest.raises(DaggerError, match=f"data.dagger_rounds={rounds}"):
-            dagger_round(cfg, "ds1", rounds + 1, "cnn", cnn_checkpoint, {"ds1": scenes},
-                         base.parents[1], tmp_path / "r")
+            dagger_round(
+                cfg,
+                "ds1",
+                rounds + 1,
+                "cnn",
+                cnn_checkpoint,
+                {"ds1": scenes},
+                base.parents[1],
+                tmp_path / "r",
+            )
         with pytest.raises(DaggerError, match="DAgger round 0: must be in"):
-            dagger_round(cfg, "ds1", 0, "cnn", cnn_checkpoint, {"ds1": scenes},
-                         base.parents[1], tmp_path / "r")
+            dagger_round(
+                cfg,
+                "ds1",
+                0,
+                "cnn",
+                cnn_checkpoint,
+                {"ds1": scenes},
+                base.parents[1],
+                tmp_path / "r",
+            )
 
     def test_no_key_point(self, cfg_global, cnn_checkpoint, tmp_path):
         """Open maps give no key point: the round stops naming the round and the model."""
-        cfg = with_values(cfg_global, data__keypoints="planner", data__scenes=5, data__shards=1,
-                          data__planner_episodes__I=1, data__dagger_rounds=1,
-                          sim__max_time=30.0)
+        cfg = with_values(
+            cfg_global,
+            data__keypoints="planner",
+            data__scenes=5,
+            data__shards=1,
+            data__planner_episodes__I=1,
+            data__dagger_rounds=1,
+            sim__max_time=30.0,
+        )
         scenes = tmp_path / "scenes"
         for k in range(5):
-            Scene(seed=k, robots=[Robot(np.array([2.0, 4.0 + 3 * j]), 0.0,
-                                        np.array([12.0, 4.0 + 3 * j])) for j in range(3)]
-                  ).save(scenes / f"scene_{k:05d}.json")
+            Scene(
+                seed=k,
+                robots=[
+                    Robot(np.array([2.0, 4.0 + 3 * j]), 0.0, np.array([12.0, 4.0 + 3 * j]))
+                    for j in range(3)
+                ],
+            ).save(scenes / f"scene_{k:05d}.json")
         generate_planner_shard(cfg, "ds1", 0, scenes, tmp_path / "shard0.npz")
         base = tmp_path / "base"
         merge_planner_shards(cfg, "ds1", [tmp_path / "shard0.npz"], base / "ds1" / "r2.5")
         with pytest.raises(DaggerError, match=r"DAgger round 1: the cnn policy .* no key point"):
-            dagger_round(cfg, "ds1", 1, "cnn", cnn_checkpoint, {"ds1": scenes}, base,
-                         tmp_path / "round1")
+            dagger_round(
+                cfg, "ds1", 1, "cnn", cnn_checkpoint, {"ds1": scenes}, base, tmp_path / "round1"
+            )
         assert not (tmp_path / "round1").exists()
 
 
@@ -314,13 +377,16 @@ class TestDagger:
 class TestConfig:
     """Bad planner/DAgger values are refused at config time, naming the field."""
 
-    @pytest.mark.parametrize("overrides, field", [
-        (["data.dagger_rounds=-1"], "data.dagger_rounds"),
-        (["data.keypoints=rollout"], "data.keypoints"),
-        (["data.keypoints=planner", "data.expert_mix=1.5"], "data.expert_mix"),
-        (["data.keypoints=planner", "data.expert_mix=-0.1"], "data.expert_mix"),
-        (["data.planner_episodes.I=0"], "data.planner_episodes.I"),
-    ])
+    @pytest.mark.parametrize(
+        "overrides, field",
+        [
+            (["data.dagger_rounds=-1"], "data.dagger_rounds"),
+            (["data.keypoints=rollout"], "data.keypoints"),
+            (["data.keypoints=planner", "data.expert_mix=1.5"], "data.expert_mix"),
+            (["data.keypoints=planner", "data.expert_mix=-0.1"], "data.expert_mix"),
+            (["data.planner_episodes.I=0"], "data.planner_episodes.I"),
+        ],
+    )
     def test_refused(self, overrides, field):
         """compose_cfg refuses the value with a ConfigError naming the field."""
         with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
@@ -328,8 +394,9 @@ class TestConfig:
 
     def test_accepted(self):
         """Valid values compose; the mix is not checked when the data are snapshots."""
-        cfg = compose_cfg(["profile=tiny", "data.keypoints=planner", "data.expert_mix=1",
-                           "data.dagger_rounds=2"])
+        cfg = compose_cfg(
+            ["profile=tiny", "data.keypoints=planner", "data.expert_mix=1", "data.dagger_rounds=2"]
+        )
         assert cfg.data.keypoints == "planner" and cfg.data.dagger_rounds == 2
         assert compose_cfg(["profile=tiny", "data.expert_mix=7"]).data.expert_mix == 7  # unused
 
@@ -342,22 +409,37 @@ class TestChain:
         """Each step consumes the previous one's output; the round is one MLflow run."""
         from mlflow import MlflowClient
 
-        from giwt.sim.dagger import dagger_round_tracked
+        from giwt.imitation.dagger import dagger_round_tracked
         from giwt.train.loop import train
 
         cfg, scenes, _, base, manifest = planner_ds
         assert all(manifest["counts"][s]["graphs"] > 0 for s in ("train", "test", "val"))
         uri = f"sqlite:///{tmp_path}/mlflow.db"
-        cfg = with_values(cfg, data__dagger_rounds=1, trainer__max_epochs=1,
-                          logger__enabled=True, logger__tracking_uri=uri, paths__mlflow_uri=uri)
+        cfg = with_values(
+            cfg,
+            data__dagger_rounds=1,
+            trainer__max_epochs=1,
+            logger__enabled=True,
+            logger__tracking_uri=uri,
+            paths__mlflow_uri=uri,
+        )
         with open_dict(cfg):
-            cfg.model = compose_cfg(["profile=tiny", "model=cnn",
-                                     "model.encoder_channels=[4,8,8]"]).model
+            cfg.model = compose_cfg(
+                ["profile=tiny", "model=cnn", "model.encoder_channels=[4,8,8]"]
+            ).model
         off = with_values(cfg, logger__enabled=False)
         train(off, tmp_path / "r0")
         out = tmp_path / "round1"
-        summary = dagger_round_tracked(cfg, "ds1", 1, "cnn", tmp_path / "r0" / "checkpoint.pt",
-                                       {"ds1": scenes}, base.parents[1], out)
+        summary = dagger_round_tracked(
+            cfg,
+            "ds1",
+            1,
+            "cnn",
+            tmp_path / "r0" / "checkpoint.pt",
+            {"ds1": scenes},
+            base.parents[1],
+            out,
+        )
         metrics, _ = train(with_values(off, data__dagger_dir=str(out)), tmp_path / "r1")
         assert (tmp_path / "r1" / "checkpoint.pt").exists() and 0 <= metrics["test_acc"] <= 1
         client = MlflowClient(uri)

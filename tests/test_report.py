@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from giwt.report.split_stats import SPLIT_COLUMNS
 from giwt.report.tables import (
     best_mask,
     format_mean_std,
@@ -20,20 +21,33 @@ from giwt.sim.evaluate import add_flowtime, eval_map_type, eval_scene_seed, poli
 
 
 def _episode(policy, scene, reached, length, decisions=(), task="I"):
-    return {"task": task, "policy": policy, "scene": scene, "map_type": "A", "seed": scene,
-            "observed": 0, "reached": reached, "unreachable": False, "path_length": length,
-            "time": length * 2, "collisions": 0, "sim_time": 10.0,
-            "decisions": [{"choice": c, "expert": e} for c, e in decisions],
-            "moving_reached": [reached, True], "moving_lengths": [length, 10.0]}
+    return {
+        "task": task,
+        "policy": policy,
+        "scene": scene,
+        "map_type": "A",
+        "seed": scene,
+        "observed": 0,
+        "reached": reached,
+        "unreachable": False,
+        "path_length": length,
+        "time": length * 2,
+        "collisions": 0,
+        "sim_time": 10.0,
+        "decisions": [{"choice": c, "expert": e} for c, e in decisions],
+        "moving_reached": [reached, True],
+        "moving_lengths": [length, 10.0],
+    }
 
 
 class TestTable1:
     """Table I: mean over seeds with a seed x graph bootstrap interval, the best bolded;
-    the paired table gives each model minus CNN on the same seeds and graphs."""
+    the paired table gives each model minus CNN on the same seeds and graphs.
+    """
 
     @staticmethod
     def outcomes(acc: float, n: int = 200) -> np.ndarray:
-        """n test graphs of which round(acc n) are right, spread over the split."""
+        """N test graphs of which round(acc n) are right, spread over the split."""
         k = int(round(acc * n))
         out = np.zeros(n, dtype=np.uint8)
         out[np.linspace(0, n - 1, k).round().astype(int)] = 1
@@ -41,10 +55,17 @@ class TestTable1:
 
     @pytest.fixture
     def files(self, fake_training_run):
-        values = {("cnn", "ds1"): [0.70, 0.72], ("giwt", "ds1"): [0.80, 0.84],
-                  ("cnn", "ds4"): [0.90, 0.90], ("giwt", "ds4"): [0.85, 0.87]}
-        return [fake_training_run(model, ds, seed, self.outcomes(acc))
-                for (model, ds), accs in values.items() for seed, acc in enumerate(accs)]
+        values = {
+            ("cnn", "ds1"): [0.70, 0.72],
+            ("giwt", "ds1"): [0.80, 0.84],
+            ("cnn", "ds4"): [0.90, 0.90],
+            ("giwt", "ds4"): [0.85, 0.87],
+        }
+        return [
+            fake_training_run(model, ds, seed, self.outcomes(acc))
+            for (model, ds), accs in values.items()
+            for seed, acc in enumerate(accs)
+        ]
 
     def test_values_and_bold(self, files):
         frame, tex = table1(files, profile="tiny", n_boot=500, seed=0)
@@ -80,6 +101,40 @@ class TestTable1:
         with pytest.raises(FileNotFoundError, match="test_predictions.npz"):
             table1([f])
 
+    @staticmethod
+    def manifest(tmp_path, dataset: str, graphs: int, mean_nodes: float, left: float) -> str:
+        """A dataset manifest with the test split's counts (what the dataset rule writes)."""
+        test = {"graphs": graphs, "mean_nodes": mean_nodes, "left_share": left}
+        path = tmp_path / dataset / "manifest.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"dataset": dataset, "counts": {"test": test}}))
+        return str(path)
+
+    def test_test_split_columns_from_the_manifests(self, files, tmp_path):
+        """The manifests add the mean nodes per test graph and the test left share, after
+        the existing columns, and two unbolded rows of the LaTeX table.
+        """
+        plain, plain_tex = table1(files, n_boot=100)
+        manifests = [
+            self.manifest(tmp_path, "ds1", 200, 1.25, 0.5),
+            self.manifest(tmp_path, "ds4", 200, 3.5, 0.42),
+        ]
+        frame, tex = table1(files, n_boot=100, manifests=manifests)
+        old = ["model", "dataset", "seeds", "test_graphs", "test_acc_mean", "test_acc_std"]
+        old += ["ci_lo", "ci_hi", "half_width"]
+        assert list(frame.columns) == list(plain.columns) == [*old, *SPLIT_COLUMNS]
+        assert list(SPLIT_COLUMNS) == ["test_mean_nodes", "test_left_share"]
+        assert plain.test_mean_nodes.isna().all() and "nodes / graph" not in plain_tex
+        ds4 = frame[frame.dataset == "ds4"]
+        assert (ds4.test_mean_nodes == 3.5).all() and (ds4.test_left_share == 0.42).all()
+        assert "nodes / graph & 1.25 & 3.50" in tex and "left share & 0.500 & 0.420" in tex
+        assert "\\textbf{3.50}" not in tex
+
+    def test_manifest_of_another_build_is_named(self, files, tmp_path):
+        manifests = [self.manifest(tmp_path, "ds1", 150, 1.0, 0.5)]
+        with pytest.raises(ValueError, match="ds1/manifest.json: .* 150 graphs"):
+            table1(files, n_boot=10, manifests=manifests)
+
     def test_format(self):
         assert format_mean_std([0.5]) == "0.500"
         assert format_mean_std([]) == "--"
@@ -101,17 +156,19 @@ class TestRolloutMetrics:
 
     @pytest.fixture
     def episodes(self):
-        return pd.DataFrame([
-            _episode("left", 0, True, 12.0, [(1, 1), (1, -1)]),
-            _episode("right", 0, True, 10.0, [(-1, -1)]),
-            _episode("left", 1, False, 30.0, [(1, 1)]),
-            _episode("right", 1, True, 20.0, [(-1, 1)]),
-        ])
+        return pd.DataFrame(
+            [
+                _episode("left", 0, True, 12.0, [(1, 1), (1, -1)]),
+                _episode("right", 0, True, 10.0, [(-1, -1)]),
+                _episode("left", 1, False, 30.0, [(1, 1)]),
+                _episode("right", 1, True, 20.0, [(-1, 1)]),
+            ]
+        )
 
     def test_flowtime(self, episodes):
         """FT uses the shortest successful path of any policy on the same episode."""
         df = add_flowtime(episodes)
-        ft = dict(zip(zip(df.policy, df.scene), df.ft))
+        ft = dict(zip(zip(df.policy, df.scene, strict=True), df.ft, strict=True))
         assert ft[("left", 0)] == pytest.approx(0.2) and ft[("right", 0)] == 0.0
         assert np.isnan(ft[("left", 1)]) and ft[("right", 1)] == 0.0
         assert df.solved_by_all.tolist() == [True, True, False, False]
@@ -173,9 +230,20 @@ def test_fov_sweep_frame(tmp_path):
     files = []
     for r, acc in ((2.5, 0.8), (1.0, 0.7)):
         f = tmp_path / f"m{r}.json"
-        f.write_text(json.dumps({"r_fov": r, "model": "giwt", "dataset": "ds4", "seed": 0,
-                                 "test_acc": acc, "val_acc": acc, "train_graphs": 5,
-                                 "test_graphs": 2}))
+        f.write_text(
+            json.dumps(
+                {
+                    "r_fov": r,
+                    "model": "giwt",
+                    "dataset": "ds4",
+                    "seed": 0,
+                    "test_acc": acc,
+                    "val_acc": acc,
+                    "train_graphs": 5,
+                    "test_graphs": 2,
+                }
+            )
+        )
         files.append(f)
     frame = fov_sweep_frame(files)
     assert frame.r_fov.tolist() == [1.0, 2.5] and frame.test_acc.tolist() == [0.7, 0.8]

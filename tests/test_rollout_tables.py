@@ -27,18 +27,31 @@ ASTAR = {0: [8.0, 13.0], 1: [29.0, 30.0, 41.0], 2: [11.5]}
 def _episode(task, policy, scene, lengths, reached=None, decisions=((1, 1),)):
     """One episode row as :func:`giwt.sim.evaluate.read_episodes` gives it."""
     reached = [True] * len(lengths) if reached is None else list(reached)
-    return {"task": task, "policy": policy, "scene": scene, "map_type": "A", "seed": scene,
-            "observed": 0, "reached": reached[0], "unreachable": False,
-            "path_length": lengths[0], "time": 1.0, "collisions": 0, "sim_time": 1.0,
-            "decisions": [{"choice": c, "expert": e} for c, e in decisions],
-            "moving_reached": reached, "moving_lengths": list(lengths)}
+    return {
+        "task": task,
+        "policy": policy,
+        "scene": scene,
+        "map_type": "A",
+        "seed": scene,
+        "observed": 0,
+        "reached": reached[0],
+        "unreachable": False,
+        "path_length": lengths[0],
+        "time": 1.0,
+        "collisions": 0,
+        "sim_time": 1.0,
+        "decisions": [{"choice": c, "expert": e} for c, e in decisions],
+        "moving_reached": reached,
+        "moving_lengths": list(lengths),
+    }
 
 
 def _policy(task, policy, lengths_by_scene, failed=()):
     """Episodes of one policy; ``failed`` holds (scene, robot) pairs that did not arrive."""
-    return [_episode(task, policy, s, lengths,
-                     [(s, k) not in failed for k in range(len(lengths))])
-            for s, lengths in lengths_by_scene.items()]
+    return [
+        _episode(task, policy, s, lengths, [(s, k) not in failed for k in range(len(lengths))])
+        for s, lengths in lengths_by_scene.items()
+    ]
 
 
 def _scaled(by_scene, factor):
@@ -52,8 +65,12 @@ def _halfway(a, b):
 @pytest.fixture
 def episodes():
     """Task II: left, CNN 10 % shorter, GraphSAGE halfway to A*, A*; scenes shuffled."""
-    rows = (_policy("II", "cnn", _scaled(LEFT, 0.9)) + _policy("II", "left", LEFT)
-            + _policy("II", "sage", _halfway(LEFT, ASTAR)) + _policy("II", "astar", ASTAR))
+    rows = (
+        _policy("II", "cnn", _scaled(LEFT, 0.9))
+        + _policy("II", "left", LEFT)
+        + _policy("II", "sage", _halfway(LEFT, ASTAR))
+        + _policy("II", "astar", ASTAR)
+    )
     return pd.DataFrame(rows).sample(frac=1.0, random_state=0).reset_index(drop=True)
 
 
@@ -93,15 +110,17 @@ class TestPairedApl:
         """
         df = pd.DataFrame(
             _policy("II", "left", {**LEFT, 1: [30.0, 400.0, 50.0]}, failed={(1, 1)})
-            + _policy("II", "cnn", {**_scaled(LEFT, 0.9), 1: [27.0, 3.0, 45.0]}))
+            + _policy("II", "cnn", {**_scaled(LEFT, 0.9), 1: [27.0, 3.0, 45.0]})
+        )
         r = _row(paired_apl_metrics(df, n_boot=100, seed=0), "cnn")
         assert r.apl_red == pytest.approx(0.1) and r.paired_robots == 5
         assert np.isnan(r.gap_closed)  # no A* in this task
 
     def test_no_gap_to_close(self, episodes):
         """A* no shorter than turn-left (as on tiny maps): gap closed is undefined, NaN."""
-        df = pd.concat([episodes[episodes.policy != "astar"],
-                        pd.DataFrame(_policy("II", "astar", LEFT))])
+        df = pd.concat(
+            [episodes[episodes.policy != "astar"], pd.DataFrame(_policy("II", "astar", LEFT))]
+        )
         m = paired_apl_metrics(df, n_boot=50, seed=0)
         assert m.gap_closed.isna().all() and _row(m, "astar").apl_red == pytest.approx(0.0)
 
@@ -110,22 +129,32 @@ class TestPairedApl:
         task1 = pd.DataFrame(_policy("I", "cnn", LEFT) + _policy("I", "astar", ASTAR))
         df = pd.concat([episodes[episodes.policy != "astar"], task1])
         m = paired_apl_metrics(df, n_boot=50, seed=0)
-        stats = ["apl_red", "apl_red_lo", "apl_red_hi", "gap_closed", "gap_closed_lo",
-                 "gap_closed_hi"]
+        stats = [
+            "apl_red",
+            "apl_red_lo",
+            "apl_red_hi",
+            "gap_closed",
+            "gap_closed_lo",
+            "gap_closed_hi",
+        ]
         assert m[m.task == "I"][stats].isna().all().all()
         assert set(m[m.task == "I"].policy) == {"cnn", "astar"}
         assert m[m.task == "II"].gap_closed.isna().all()
         assert _row(m, "cnn").apl_red == pytest.approx(0.1)
 
-    @pytest.mark.parametrize("change, what", [
-        ({2: None}, r"scenes \[2\] are not shared"),
-        ({0: [9.0, 18.0, 5.0]}, "a scene is repeated or has a different number of robots"),
-    ])
+    @pytest.mark.parametrize(
+        "change, what",
+        [
+            ({2: None}, r"scenes \[2\] are not shared"),
+            ({0: [9.0, 18.0, 5.0]}, "a scene is repeated or has a different number of robots"),
+        ],
+    )
     def test_unpaired_maps_refused(self, episodes, change, what):
         """Other maps (or robots on a map) than turn-left's: an error naming task, policy."""
         cnn = {s: v for s, v in {**_scaled(LEFT, 0.9), **change}.items() if v is not None}
-        df = pd.concat([episodes[episodes.policy != "cnn"],
-                        pd.DataFrame(_policy("II", "cnn", cnn))])
+        df = pd.concat(
+            [episodes[episodes.policy != "cnn"], pd.DataFrame(_policy("II", "cnn", cnn))]
+        )
         with pytest.raises(ValueError, match=f"task II, policy cnn: {what}"):
             paired_apl_metrics(df, n_boot=10, seed=0)
 
@@ -154,11 +183,14 @@ class TestOwnView:
 
         Not with the snapshot one; a DAgger GIWT without a DAgger CNN gets NaN.
         """
-        planner = pd.DataFrame(_policy("II", "cnn_planner", _scaled(LEFT, 0.8))
-                               + _policy("II", "giwt_planner", _scaled(LEFT, 0.72))
-                               + _policy("II", "giwt_dagger", _scaled(LEFT, 0.7)))
-        m = paired_apl_metrics(pd.concat([episodes, planner], ignore_index=True), n_boot=100,
-                               seed=0)
+        planner = pd.DataFrame(
+            _policy("II", "cnn_planner", _scaled(LEFT, 0.8))
+            + _policy("II", "giwt_planner", _scaled(LEFT, 0.72))
+            + _policy("II", "giwt_dagger", _scaled(LEFT, 0.7))
+        )
+        m = paired_apl_metrics(
+            pd.concat([episodes, planner], ignore_index=True), n_boot=100, seed=0
+        )
         r = _row(m, "giwt_planner")
         assert r.own_view == "cnn_planner" and r.apl_red_vs_own == pytest.approx(0.1)
         assert (r.apl_red_vs_own_lo, r.apl_red_vs_own_hi) == (pytest.approx(0.1),) * 2
@@ -167,8 +199,12 @@ class TestOwnView:
 
     def test_unpaired_with_cnn_refused(self, episodes):
         """Without turn-left, other maps than the CNN's are still refused, naming both."""
-        df = pd.concat([episodes[~episodes.policy.isin(["left", "sage"])],
-                        pd.DataFrame(_policy("II", "sage", {**LEFT, 5: [1.0]}))])
+        df = pd.concat(
+            [
+                episodes[~episodes.policy.isin(["left", "sage"])],
+                pd.DataFrame(_policy("II", "sage", {**LEFT, 5: [1.0]})),
+            ]
+        )
         with pytest.raises(ValueError, match=r"policy sage: scenes \[5\] are not shared with cnn"):
             paired_apl_metrics(df, n_boot=10, seed=0)
 
@@ -178,9 +214,14 @@ class TestPolicyIntervals:
 
     def test_row_does_not_depend_on_other_rows(self, episodes):
         """A task's rows are the same after a larger task and with its policies reordered
-        (FT still compares the policies of the same map, so they all stay in)."""
-        bigger = pd.DataFrame([_episode("I", "left", s, [10.0 + s], decisions=((1, s % 2 * 2 - 1),))
-                               for s in range(40)])
+        (FT still compares the policies of the same map, so they all stay in).
+        """
+        bigger = pd.DataFrame(
+            [
+                _episode("I", "left", s, [10.0 + s], decisions=((1, s % 2 * 2 - 1),))
+                for s in range(40)
+            ]
+        )
         later = episodes.sort_values("policy", ascending=False)
         full = policy_metrics(pd.concat([bigger, later], ignore_index=True), n_boot=200)
         alone = policy_metrics(episodes, n_boot=200)
@@ -190,7 +231,8 @@ class TestPolicyIntervals:
 
     def test_same_maps_same_draws(self, episodes):
         """Policies on the same maps resample the same maps, whatever the rows' order:
-        two policies with equal episodes get equal intervals."""
+        two policies with equal episodes get equal intervals.
+        """
         twin = episodes[episodes.policy == "cnn"].assign(policy="cnn_twin")
         both = pd.concat([episodes, twin.sample(frac=1.0, random_state=1)], ignore_index=True)
         m = policy_metrics(both, n_boot=200).set_index("policy")
@@ -204,9 +246,17 @@ class TestPolicyIntervals:
         The reference draws episodes (in scene order) from the row's generator, one
         draw at a time, and takes percentiles.
         """
-        rows = [_episode("I", "cnn", s, [10.0 + s % 7], reached=[s % 5 != 0],
-                         decisions=[(1, 1)] * (s % 3) + [(-1, 1), (1, 0)])
-                for s in range(30)]
+        rows = [
+            _episode(
+                "I",
+                "cnn",
+                s,
+                [10.0 + s % 7],
+                reached=[s % 5 != 0],
+                decisions=[(1, 1)] * (s % 3) + [(-1, 1), (1, 0)],
+            )
+            for s in range(30)
+        ]
         df = pd.DataFrame(rows).sample(frac=1.0, random_state=2)
         got = policy_metrics(df, n_boot=150, seed=3).iloc[0]
         ep = df.sort_values("scene").reset_index(drop=True)
@@ -214,8 +264,9 @@ class TestPolicyIntervals:
         draws = {"acc": [], "apl": [], "sr": []}
         for _ in range(150):
             g = ep.iloc[rng.integers(0, len(ep), len(ep))]
-            scored = [d["choice"] == d["expert"] for ds in g.decisions for d in ds
-                      if d["expert"] != 0]
+            scored = [
+                d["choice"] == d["expert"] for ds in g.decisions for d in ds if d["expert"] != 0
+            ]
             draws["acc"].append(np.mean(scored))
             draws["apl"].append(g[g.reached].path_length.mean())
             draws["sr"].append(g.reached.mean())
@@ -224,8 +275,7 @@ class TestPolicyIntervals:
             assert (got[f"{key}_lo"], got[f"{key}_hi"]) == (pytest.approx(lo), pytest.approx(hi))
         assert got.acc_lo < got.acc < got.acc_hi and got.sr_lo < got.sr < got.sr_hi
         # the point values are the metrics on the episodes as observed
-        scored = [d["choice"] == d["expert"] for ds in ep.decisions for d in ds
-                  if d["expert"] != 0]
+        scored = [d["choice"] == d["expert"] for ds in ep.decisions for d in ds if d["expert"] != 0]
         assert got.acc == pytest.approx(np.mean(scored))
         assert got.apl == pytest.approx(ep[ep.reached].path_length.mean())
         assert got.sr == pytest.approx(ep.reached.mean())
@@ -242,14 +292,23 @@ def written(tmp_path, episodes):
         f.parent.mkdir(exist_ok=True)
         f.write_text("".join(json.dumps(e) + "\n" for e in g.to_dict("records")))
         files.append(f)
-    cfg = OmegaConf.create({"report": {"bootstrap": 100, "table3_maps": 2,
-                                       "table3_policies": ["left", "cnn"]},
-                            "seed": 0, "profile": "tiny"})
-    out = SimpleNamespace(**{k: tmp_path / "tables" / f"{k}.out" for k in (
-        "table2", "table2_csv", "table3", "table3_csv", "episodes")})
+    cfg = OmegaConf.create(
+        {
+            "report": {"bootstrap": 100, "table3_maps": 2, "table3_policies": ["left", "cnn"]},
+            "seed": 0,
+            "profile": "tiny",
+        }
+    )
+    out = SimpleNamespace(
+        **{
+            k: tmp_path / "tables" / f"{k}.out"
+            for k in ("table2", "table2_csv", "table3", "table3_csv", "episodes")
+        }
+    )
 
     def write(offline):
         return write_rollout_tables(cfg, files, out, offline)["metrics"], out
+
     return SimpleNamespace(write=write, episodes=both)
 
 
@@ -267,21 +326,37 @@ class TestOfflineAccuracy:
 
         Rules and the oracle get NaN; the CSV keeps every policy_metrics column first.
         """
-        offline = {(t, p): _metrics_json(tmp_path / t / p / "metrics.json", p,
-                                         test_acc=acc)
-                   for t in ("I", "II") for p, acc in (("cnn", 0.812), ("sage", 0.7))}
+        offline = {
+            (t, p): _metrics_json(tmp_path / t / p / "metrics.json", p, test_acc=acc)
+            for t in ("I", "II")
+            for p, acc in (("cnn", 0.812), ("sage", 0.7))
+        }
         metrics, out = written.write(offline)
         assert _row(metrics, "cnn", "I").offline_acc == pytest.approx(0.812)
         assert _row(metrics, "sage", "II").offline_acc == pytest.approx(0.7)
         assert metrics[metrics.policy.isin(["left", "astar"])].offline_acc.isna().all()
         header = out.table2_csv.read_text().splitlines()[0].split(",")
         old = list(policy_metrics(written.episodes, n_boot=1).columns)
-        assert header[:len(old)] == old
-        assert {"offline_acc", "paired_robots", "apl_red", "apl_red_lo", "apl_red_hi",
-                "gap_closed", "gap_closed_lo", "gap_closed_hi"} <= set(header)
+        assert header[: len(old)] == old
+        assert {
+            "offline_acc",
+            "paired_robots",
+            "apl_red",
+            "apl_red_lo",
+            "apl_red_hi",
+            "gap_closed",
+            "gap_closed_lo",
+            "gap_closed_hi",
+        } <= set(header)
         tex = out.table2.read_text()
-        for head in ("& Acc &", "& offline Acc &", "& APL [m] &", "& APL red. [\\%] &",
-                     "& gap closed &", "& SR"):
+        for head in (
+            "& Acc &",
+            "& offline Acc &",
+            "& APL [m] &",
+            "& APL red. [\\%] &",
+            "& gap closed &",
+            "& SR",
+        ):
             assert head in tex
         assert "\\textbf{0.812}" in tex and "& 0.700 &" in tex  # offline: the highest bold
         # APL red. in percent: CNN's 10 % is bold, A*'s 18.2 % is not ranked
@@ -316,8 +391,9 @@ class TestOfflineAccuracy:
         from giwt.report.rollouts import offline_accuracy
 
         path = _metrics_json(tmp_path / "p" / "metrics.json", "giwt_best", test_acc=0.75)
-        frame = offline_accuracy({("I", "giwt_best_planner"): path,
-                                  ("II", "giwt_best_dagger"): path})
+        frame = offline_accuracy(
+            {("I", "giwt_best_planner"): path, ("II", "giwt_best_dagger"): path}
+        )
         assert list(frame.offline_acc) == [0.75, 0.75]
         with pytest.raises(ValueError, match="given for policy 'cnn_planner' \\(model 'cnn'\\)"):
             offline_accuracy({("I", "cnn_planner"): path})
@@ -325,7 +401,9 @@ class TestOfflineAccuracy:
     def test_offline_inputs(self):
         """The workflow's ``task:policy`` keys become the (task, policy) mapping."""
         assert offline_inputs(["I:cnn", "II:giwt"], ["a.json", "b.json"]) == {
-            ("I", "cnn"): "a.json", ("II", "giwt"): "b.json"}
+            ("I", "cnn"): "a.json",
+            ("II", "giwt"): "b.json",
+        }
         with pytest.raises(ValueError, match="one 'task:policy' key per path"):
             offline_inputs(["I:cnn"], ["a.json", "b.json"])
 
@@ -333,11 +411,11 @@ class TestOfflineAccuracy:
 @pytest.mark.skipif(not latexmk_available(), reason="latexmk is not installed")
 def test_table2_compiles(tmp_path, written):
     """The wide Table II compiles in the results paper (scaled to the line width)."""
-    offline = {("II", "cnn"): _metrics_json(tmp_path / "m" / "metrics.json", "cnn",
-                                            test_acc=0.8)}
+    offline = {("II", "cnn"): _metrics_json(tmp_path / "m" / "metrics.json", "cnn", test_acc=0.8)}
     _, out = written.write(offline)
     table = out.table2.with_suffix(".tex")
     table.write_text(out.table2.read_text())
-    pdf = compile_paper(write_paper(tmp_path / "paper" / "main.tex", [table], [], "t",
-                                    "tiny", {}), require=True)
+    pdf = compile_paper(
+        write_paper(tmp_path / "paper" / "main.tex", [table], [], "t", "tiny", {}), require=True
+    )
     assert pdf.read_bytes().startswith(b"%PDF")

@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import skip_or_fail
 
 from giwt.config import compose_cfg
 from giwt.planner import PolicyError
 from giwt.ros import TeamState, pack_team, ros_available, unpack_team
-from conftest import skip_or_fail
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.ros
@@ -35,8 +35,10 @@ pytestmark = pytest.mark.ros
 def need_ros():
     """Skip where ROS 1 is absent; fail instead under GIWT_REQUIRE_ROS=1 (CI)."""
     if not ros_available():
-        reason = ("ROS 1 not importable or roscore not on PATH (apt-get install ros-core "
-                  "python3-rospy ...; python -m giwt.ros setup)")
+        reason = (
+            "ROS 1 not importable or roscore not on PATH (apt-get install ros-core "
+            "python3-rospy ...; python -m giwt.ros setup)"
+        )
         skip_or_fail(reason, "GIWT_REQUIRE_ROS")
 
 
@@ -177,18 +179,24 @@ class TestFaults:
 def test_bare_venv_imports_rospy_after_setup(tmp_path):
     """A newcomer's ``python -m venv`` (no pip, no system site packages) imports rospy and the
     message packages once the setup script has written its .pth, and nothing else of Debian's
-    (its numpy) becomes visible."""
+    (its numpy) becomes visible.
+    """
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
     python = venv / "bin" / "python"
-    setup = subprocess.run([str(python), str(ROOT / "src/giwt/ros/env.py")],
-                           capture_output=True, text=True, timeout=120)
+    setup = subprocess.run(
+        [str(python), str(ROOT / "src/giwt/ros/env.py")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert setup.returncode == 0, setup.stderr
-    probe = ("import importlib.util, rospy, sensor_msgs.msg, geometry_msgs.msg, nav_msgs.msg, "
-             "std_msgs.msg; print(rospy.__file__); "
-             "print(importlib.util.find_spec('numpy') is None)")
-    out = subprocess.run([str(python), "-c", probe], capture_output=True, text=True,
-                         timeout=120)
+    probe = (
+        "import importlib.util, rospy, sensor_msgs.msg, geometry_msgs.msg, nav_msgs.msg, "
+        "std_msgs.msg; print(rospy.__file__); "
+        "print(importlib.util.find_spec('numpy') is None)"
+    )
+    out = subprocess.run([str(python), "-c", probe], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     where, no_numpy = out.stdout.split()
     assert str(venv) in where and no_numpy == "True", out.stdout
@@ -199,8 +207,9 @@ def test_ros_params_become_overrides():
     from giwt.config import ConfigError
     from giwt.ros.params import to_overrides
 
-    ov = to_overrides({"planner": {"r_goal": 0.4}, "ros": {"team_topic": "/t2"},
-                       "comm": {"require_los": False}})
+    ov = to_overrides(
+        {"planner": {"r_goal": 0.4}, "ros": {"team_topic": "/t2"}, "comm": {"require_los": False}}
+    )
     assert ov == ["comm.require_los=false", "planner.r_goal=0.4", 'ros.team_topic="/t2"']
     c = compose_cfg(ov)
     assert (c.planner.r_goal, c.ros.team_topic, c.comm.require_los) == (0.4, "/t2", False)
@@ -217,17 +226,26 @@ def tiny_checkpoint(path, overrides=()):
     from giwt.models import build_model_from_cfg
     from giwt.train import save_checkpoint
 
-    mc = OmegaConf.to_container(compose_cfg(["model=cnn", "model.encoder_channels=[4,4,8]",
-                                             "model.feature_dim=16", *overrides]).model,
-                                resolve=True)
+    mc = OmegaConf.to_container(
+        compose_cfg(
+            ["model=cnn", "model.encoder_channels=[4,4,8]", "model.feature_dim=16", *overrides]
+        ).model,
+        resolve=True,
+    )
     torch.manual_seed(0)
     save_checkpoint(path, build_model_from_cfg(mc), mc, {"note": "random weights"})
     return path
 
 
 def run_cli(*args, env=None, timeout=120):
-    return subprocess.run([sys.executable, "-m", "giwt.ros", *args], capture_output=True,
-                          text=True, timeout=timeout, env=env or child_env({}), cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, "-m", "giwt.ros", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env or child_env({}),
+        cwd=ROOT,
+    )
 
 
 def child_env(extra):
@@ -307,11 +325,15 @@ def scene3():
     """Three robots round a wall and a pillar on an 8 m map (hand-built)."""
     from giwt.world import Box, Cylinder, Robot, Scene
 
-    return Scene(size=(8.0, 8.0), obstacles=[Box((4.0, 4.0), (0.4, 3.0), 0.0),
-                                             Cylinder((4.0, 6.4), 0.35)],
-                 robots=[Robot(np.array([1.0, 4.0]), 0.0, np.array([7.0, 4.2])),
-                         Robot(np.array([1.0, 1.5]), 0.0, np.array([7.0, 2.0])),
-                         Robot(np.array([7.0, 6.2]), math.pi, np.array([1.0, 6.5]))])
+    return Scene(
+        size=(8.0, 8.0),
+        obstacles=[Box((4.0, 4.0), (0.4, 3.0), 0.0), Cylinder((4.0, 6.4), 0.35)],
+        robots=[
+            Robot(np.array([1.0, 4.0]), 0.0, np.array([7.0, 4.2])),
+            Robot(np.array([1.0, 1.5]), 0.0, np.array([7.0, 2.0])),
+            Robot(np.array([7.0, 6.2]), math.pi, np.array([1.0, 6.5])),
+        ],
+    )
 
 
 def echo_rows(path):
@@ -332,14 +354,40 @@ class TestLive:
 
         scene = scene3()
         scene.save(tmp_path / "scene.json")
-        ref = run_episode(scene, "left", moving="all", max_time=120.0,
-                          cfg=compose_cfg(["sim.expert_labels=false"]))
+        ref = run_episode(
+            scene,
+            "left",
+            moving="all",
+            max_time=120.0,
+            cfg=compose_cfg(["sim.expert_labels=false"]),
+        )
         assert ref.collisions == 0 and all(r.reached for r in ref.robots)
-        nodes = [ros_world.giwt(f"node{i}", "planner", "--ns", f"robot{i}", "--policy", "left",
-                                "--lockstep", "--team-size", "3", "--record",
-                                str(tmp_path / f"node{i}.json")) for i in range(3)]
-        sim = ros_world.giwt("sim", "sim", "--scene", str(tmp_path / "scene.json"),
-                             "--max-time", "120", "--record", str(tmp_path / "sim.json"))
+        nodes = [
+            ros_world.giwt(
+                f"node{i}",
+                "planner",
+                "--ns",
+                f"robot{i}",
+                "--policy",
+                "left",
+                "--lockstep",
+                "--team-size",
+                "3",
+                "--record",
+                str(tmp_path / f"node{i}.json"),
+            )
+            for i in range(3)
+        ]
+        sim = ros_world.giwt(
+            "sim",
+            "sim",
+            "--scene",
+            str(tmp_path / "scene.json"),
+            "--max-time",
+            "120",
+            "--record",
+            str(tmp_path / "sim.json"),
+        )
         assert sim.wait(timeout=600) == 0, ros_world.log("sim")
         for i, p in enumerate(nodes):
             assert ros_world.interrupt(p) == 0, ros_world.log(f"node{i}")
@@ -368,14 +416,24 @@ class TestLive:
         """
         from giwt.world import Box, Robot, Scene
 
-        Scene(size=(6.0, 6.0), obstacles=[Box((4.0, 3.0), (0.3, 1.0), 0.0)],
-              robots=[Robot(np.array([1.0, 3.0]), 0.0, np.array([5.0, 3.0]))]).save(
-            tmp_path / "scene.json")
+        Scene(
+            size=(6.0, 6.0),
+            obstacles=[Box((4.0, 3.0), (0.3, 1.0), 0.0)],
+            robots=[Robot(np.array([1.0, 3.0]), 0.0, np.array([5.0, 3.0]))],
+        ).save(tmp_path / "scene.json")
         script = tmp_path / "late_team.py"
         script.write_text(LATE_TEAM_NODE)
         node = ros_world.start("late", [sys.executable, str(script)])
-        sim = ros_world.giwt("sim", "sim", "--scene", str(tmp_path / "scene.json"),
-                             "--max-time", "5", "--record", str(tmp_path / "sim.json"))
+        sim = ros_world.giwt(
+            "sim",
+            "sim",
+            "--scene",
+            str(tmp_path / "scene.json"),
+            "--max-time",
+            "5",
+            "--record",
+            str(tmp_path / "sim.json"),
+        )
         assert sim.wait(timeout=300) == 0, ros_world.log("sim") + ros_world.log("late")
         ros_world.interrupt(node)
         rec = json.loads((tmp_path / "sim.json").read_text())
@@ -397,33 +455,56 @@ class TestLive:
         from giwt.world import Box, Robot, Scene
 
         cfg = compose_cfg([])
-        scene = Scene(size=(8.0, 8.0), obstacles=[Box((4.0, 4.0), (0.4, 3.0), 0.0)],
-                      robots=[Robot(np.array([1.0, 4.0]), 0.0, np.array([7.0, 4.2]))])
+        scene = Scene(
+            size=(8.0, 8.0),
+            obstacles=[Box((4.0, 4.0), (0.4, 3.0), 0.0)],
+            robots=[Robot(np.array([1.0, 4.0]), 0.0, np.array([7.0, 4.2]))],
+        )
         scene.save(tmp_path / "scene.json")
         ckpt = tiny_checkpoint(tmp_path / "cnn.pt")
-        node = ros_world.giwt("node0", "planner", "--ns", "robot0", "--checkpoint", str(ckpt),
-                              "--lockstep", "--record", str(tmp_path / "node0.json"))
+        node = ros_world.giwt(
+            "node0",
+            "planner",
+            "--ns",
+            "robot0",
+            "--checkpoint",
+            str(ckpt),
+            "--lockstep",
+            "--record",
+            str(tmp_path / "node0.json"),
+        )
         team = ros_world.start("team", ["rostopic", "echo", "-p", "/team"])
         cmd = ros_world.start("cmd", ["rostopic", "echo", "-p", "/robot0/cmd_vel"])
         t0 = time.monotonic()
         while True:  # both echoes subscribed before the run starts
             _, subs, _ = ros_world.master.getSystemState()
             subs = dict(subs)
-            if (any("rostopic" in n for n in subs.get("/team", []))
-                    and any("rostopic" in n for n in subs.get("/robot0/cmd_vel", []))):
+            if any("rostopic" in n for n in subs.get("/team", [])) and any(
+                "rostopic" in n for n in subs.get("/robot0/cmd_vel", [])
+            ):
                 break
             assert time.monotonic() - t0 < 60
             time.sleep(0.2)
-        sim = ros_world.giwt("sim", "sim", "--scene", str(tmp_path / "scene.json"),
-                             "--max-time", "8", "--record", str(tmp_path / "sim.json"))
+        sim = ros_world.giwt(
+            "sim",
+            "sim",
+            "--scene",
+            str(tmp_path / "scene.json"),
+            "--max-time",
+            "8",
+            "--record",
+            str(tmp_path / "sim.json"),
+        )
         assert sim.wait(timeout=600) == 0, ros_world.log("sim")  # the time limit: exit 0
         time.sleep(1.0)
         assert ros_world.interrupt(node) == 0, ros_world.log("node0")
         time.sleep(1.0)
         ros_world.interrupt(team), ros_world.interrupt(cmd)
         assert "shutting down (published a zero Twist)" in ros_world.log("node0")
-        twists = [(float(r["field.linear.x"]), float(r["field.angular.z"]))
-                  for r in echo_rows(tmp_path / "cmd.log")]
+        twists = [
+            (float(r["field.linear.x"]), float(r["field.angular.z"]))
+            for r in echo_rows(tmp_path / "cmd.log")
+        ]
         assert twists[-1] == (0.0, 0.0) and any(v > 0 for v, _ in twists[-3:-1])
         rows = echo_rows(tmp_path / "team.log")
         assert len(rows) >= 70
@@ -434,8 +515,15 @@ class TestLive:
             s = unpack_team(data)
             assert s.feature is not None and s.feature.shape == (16,)
             ranges = lidar.scan(s.x, s.y, s.yaw).astype(np.float32).astype(np.float64)
-            g = build_graph(0, np.array([[s.x, s.y]]), scene.robots[0].goal, ranges[None],
-                            np.array([s.yaw]), np.zeros((1, 1), bool), cfg)
+            g = build_graph(
+                0,
+                np.array([[s.x, s.y]]),
+                scene.robots[0].goal,
+                ranges[None],
+                np.array([s.yaw]),
+                np.zeros((1, 1), bool),
+                cfg,
+            )
             with torch.no_grad():
                 want = model.encode(g)[0].numpy()
             assert np.allclose(s.feature, want, atol=1e-5)
@@ -451,13 +539,16 @@ class TestLive:
         ckpt = tiny_checkpoint(tmp_path / "r2.pt", ["sensor.r_fov=2.0"])
         p = ros_world.giwt("node0", "planner", "--ns", "robot0", "--checkpoint", str(ckpt))
         good = tiny_checkpoint(tmp_path / "r25.pt")
-        q = ros_world.giwt("node1", "planner", "--ns", "robot1", "--checkpoint", str(good),
-                           "_sensor/r_fov:=2.0")
+        q = ros_world.giwt(
+            "node1", "planner", "--ns", "robot1", "--checkpoint", str(good), "_sensor/r_fov:=2.0"
+        )
         assert p.wait(timeout=120) == 2 and q.wait(timeout=120) == 2
         # r_fov sets the map size (2.0 m: 81 cells, 2.5 m: 101), which the check names
         assert "trained with map_size=81 but the lidar has sensor.map_size=101" in ros_world.log(
-            "node0")
+            "node0"
+        )
         assert "trained with map_size=101 but the lidar has sensor.map_size=81" in ros_world.log(
-            "node1")
+            "node1"
+        )
         _, subs, _ = ros_world.master.getSystemState()
         assert not any("giwt_planner" in n for _, names in subs for n in names)

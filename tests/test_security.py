@@ -33,8 +33,15 @@ class TestCheckpoint:
     def test_malicious_meta_is_refused_and_never_runs(self, tmp_path):
         """A checkpoint whose meta holds a __reduce__ object: CheckpointError, no marker."""
         marker, path = tmp_path / "ran.txt", tmp_path / "evil.pt"
-        torch.save({"format": "giwt-checkpoint/1", "model_cfg": {"name": "cnn"},
-                    "state_dict": {}, "meta": {"note": Payload(marker)}}, path)
+        torch.save(
+            {
+                "format": "giwt-checkpoint/1",
+                "model_cfg": {"name": "cnn"},
+                "state_dict": {},
+                "meta": {"note": Payload(marker)},
+            },
+            path,
+        )
         with pytest.raises(CheckpointError, match="evil.pt") as err:
             load_checkpoint(path)
         assert "refused" in str(err.value)
@@ -51,8 +58,9 @@ class TestCheckpoint:
         torch.manual_seed(0)
         model = build_model_from_cfg(cfg)
         path = tmp_path / "ok.pt"
-        save_checkpoint(path, model, cfg, {"test_acc": np.float64(0.75), "seed": np.int64(3),
-                                           "sizes": (1, 2)})
+        save_checkpoint(
+            path, model, cfg, {"test_acc": np.float64(0.75), "seed": np.int64(3), "sizes": (1, 2)}
+        )
         loaded, have = load_checkpoint(path, expected_model="cnn")
         assert have == cfg
         raw = torch.load(path, weights_only=True)
@@ -66,8 +74,9 @@ class TestCheckpoint:
 
         cfg = tiny_model_cfg()
         with pytest.raises(CheckpointError, match="Payload"):
-            save_checkpoint(tmp_path / "x.pt", build_model_from_cfg(cfg), cfg,
-                            {"bad": Payload(tmp_path / "m")})
+            save_checkpoint(
+                tmp_path / "x.pt", build_model_from_cfg(cfg), cfg, {"bad": Payload(tmp_path / "m")}
+            )
         assert not (tmp_path / "x.pt").exists()
 
 
@@ -75,8 +84,9 @@ class TestStoreAndScene:
     def test_object_array_store_is_refused(self, tmp_path):
         """An .npz holding a pickled object array is refused, the object never built."""
         marker, path = tmp_path / "ran.txt", tmp_path / "evil.npz"
-        arrays = {k: np.zeros(1) for k in ("maps", "cell", "robot_ids", "dist", "bearing",
-                                            "node_ptr")}
+        arrays = {
+            k: np.zeros(1) for k in ("maps", "cell", "robot_ids", "dist", "bearing", "node_ptr")
+        }
         arrays["attr_x"] = np.array([Payload(marker)], dtype=object)
         np.savez(path, **arrays)
         with pytest.raises(ValueError, match="evil.npz.*refused"):

@@ -62,7 +62,8 @@ def expected_axis_box(a: np.ndarray) -> np.ndarray:
 
 def expected_diamond(a: np.ndarray) -> np.ndarray:
     """Unit square at (12, 10) rotated 45 deg: faces x -+ y = const through the vertex
-    (12 - 1/sqrt2, 10); the top and bottom vertices are seen at +-atan2(1/sqrt2, 2)."""
+    (12 - 1/sqrt2, 10); the top and bottom vertices are seen at +-atan2(1/sqrt2, 2).
+    """
     h = 1 / math.sqrt(2)
     c0 = 2 - h  # (x - 10) -+ (y - 10) on the near faces
     edge = math.atan2(h, 2.0)
@@ -106,8 +107,9 @@ class TestExactCasts:
     def test_shape_ranges(self, backend, shape, yaw):
         """Every beam of a scan matches the analytic range, +inf where it misses."""
         obstacle, expected = SHAPES[shape]
-        with make_lidar(Scene(obstacles=[obstacle]), backend, 360, 2.5, 0.2,
-                        wall_thickness=WALLS) as lidar:
+        with make_lidar(
+            Scene(obstacles=[obstacle]), backend, 360, 2.5, 0.2, wall_thickness=WALLS
+        ) as lidar:
             got = lidar.scan(*ROBOT, yaw)
         want = expected(world_angles(yaw, 360))
         assert np.isfinite(want).sum() > 10 and np.isinf(want).sum() > 200
@@ -131,8 +133,9 @@ class TestExactCasts:
 
     def test_cast_rays(self):
         """cast_rays: per-ray origins and angles, optional maximum range."""
-        geometry = Scene(obstacles=[SHAPES["circle"][0]]).geometry(walls=False,
-                                                                   wall_thickness=WALLS)
+        geometry = Scene(obstacles=[SHAPES["circle"][0]]).geometry(
+            walls=False, wall_thickness=WALLS
+        )
         a = np.linspace(-0.3, 0.3, 61)
         got = cast_rays(geometry, np.tile(ROBOT, (61, 1)), a)
         close_match(got, expected_circle(a), 1e-12)
@@ -165,8 +168,9 @@ class TestBeamConvention:
         yaw, beams, d, r = 0.7, 360, 1.5, 0.005
         a = yaw - math.pi + 2 * math.pi * k / beams
         disc = Cylinder((ROBOT[0] + d * math.cos(a), ROBOT[1] + d * math.sin(a)), r)
-        with make_lidar(Scene(obstacles=[disc]), backend, beams, 2.5, 0.2,
-                        wall_thickness=WALLS) as lidar:
+        with make_lidar(
+            Scene(obstacles=[disc]), backend, beams, 2.5, 0.2, wall_thickness=WALLS
+        ) as lidar:
             ranges = lidar.scan(*ROBOT, yaw)
         assert np.flatnonzero(np.isfinite(ranges)).tolist() == [k]
         assert ranges[k] == pytest.approx(d - r, abs=TOL_CIRCLE[backend])
@@ -197,7 +201,7 @@ class TestBatching:
         poses = random_free_poses(scene, 5, 1, 0.2)
         with make_lidar(scene, backend, 64, 2.5, 0.2, wall_thickness=WALLS) as lidar:
             many = lidar.scan_many(poses)
-            for pose, row in zip(poses, many):
+            for pose, row in zip(poses, many, strict=True):
                 np.testing.assert_array_equal(lidar.scan(*pose), row)
 
     def test_extra_circles(self, backend):
@@ -239,8 +243,10 @@ class TestBackendsAgree:
         """Random free poses on generated scenes of each map type."""
         scene = generate_scene(map_type, "I", 11, default_cfg())
         poses = random_free_poses(scene, 60, 2, 0.2)
-        with make_lidar(scene, "fast", 360, 2.5, 0.2, wall_thickness=WALLS) as f, \
-                make_lidar(scene, "pybullet", 360, 2.5, 0.2, wall_thickness=WALLS) as b:
+        with (
+            make_lidar(scene, "fast", 360, 2.5, 0.2, wall_thickness=WALLS) as f,
+            make_lidar(scene, "pybullet", 360, 2.5, 0.2, wall_thickness=WALLS) as b,
+        ):
             rf, rb = f.scan_many(poses), b.scan_many(poses)
         both_inf = np.isinf(rf) & np.isinf(rb)
         both_hit = np.isfinite(rf) & np.isfinite(rb)
@@ -253,19 +259,27 @@ class TestBackendsAgree:
 class TestFactory:
     """make_lidar validates its arguments and pybullet clients are independent."""
 
-    @pytest.mark.parametrize("kwargs, field", [
-        ({"backend": "gazebo"}, "backend='gazebo'"),
-        ({"beams": 4}, "beams=4"),
-        ({"r_fov": 0.0}, "r_fov=0.0"),
-        ({"r_fov": -1.0}, "r_fov=-1.0"),
-        ({"height": 1.5}, "height=1.5"),
-        ({"wall_thickness": 0.0}, "wall_thickness=0.0"),
-        ({"wall_thickness": None}, "needs wall_thickness"),
-    ])
+    @pytest.mark.parametrize(
+        "kwargs, field",
+        [
+            ({"backend": "gazebo"}, "backend='gazebo'"),
+            ({"beams": 4}, "beams=4"),
+            ({"r_fov": 0.0}, "r_fov=0.0"),
+            ({"r_fov": -1.0}, "r_fov=-1.0"),
+            ({"height": 1.5}, "height=1.5"),
+            ({"wall_thickness": 0.0}, "wall_thickness=0.0"),
+            ({"wall_thickness": None}, "needs wall_thickness"),
+        ],
+    )
     def test_bad_arguments(self, kwargs, field):
         """Bad values raise ValueError naming the field and value."""
-        good = {"backend": "fast", "beams": 360, "r_fov": 2.5, "height": 0.2,
-                "wall_thickness": WALLS}
+        good = {
+            "backend": "fast",
+            "beams": 360,
+            "r_fov": 2.5,
+            "height": 0.2,
+            "wall_thickness": WALLS,
+        }
         with pytest.raises(ValueError, match=field):
             make_lidar(Scene(), **{**good, **kwargs})
 
@@ -273,7 +287,11 @@ class TestFactory:
         """lidar_from_cfg builds the conf/sensor lidar; backend= picks another registered one."""
         with lidar_from_cfg(Scene(), cfg) as lidar:
             assert (lidar.backend, lidar.beams, lidar.r_fov, lidar.height) == (
-                cfg.sensor.backend, cfg.sensor.beams, cfg.sensor.r_fov, cfg.sensor.height)
+                cfg.sensor.backend,
+                cfg.sensor.beams,
+                cfg.sensor.r_fov,
+                cfg.sensor.height,
+            )
         with lidar_from_cfg(Scene(), cfg, backend="pybullet") as lidar:
             assert type(lidar) is BACKENDS["pybullet"] and lidar.beams == cfg.sensor.beams
 
@@ -286,26 +304,37 @@ class TestFactory:
         cfg.world.wall_thickness = t
         with lidar_from_cfg(Scene(), cfg, backend=backend) as lidar:
             assert lidar.scan(-1.0, 10.0, 0.0)[lidar.beams // 2] == pytest.approx(
-                1.0 - t, abs=TOL[backend])
+                1.0 - t, abs=TOL[backend]
+            )
 
     def test_tuple_takes_no_thickness(self):
         """A geometry tuple has its walls built: a wall_thickness beside it is refused."""
         geometry = Scene().geometry(wall_thickness=WALLS)
         with pytest.raises(ValueError, match="wall_thickness=0.5"):
             make_lidar(geometry, "fast", 360, 2.5, 0.2, wall_thickness=0.5)
-        with make_lidar(geometry, "fast", 360, 2.5, 0.2) as a, \
-                make_lidar(Scene(), "fast", 360, 2.5, 0.2, wall_thickness=WALLS) as b:
+        with (
+            make_lidar(geometry, "fast", 360, 2.5, 0.2) as a,
+            make_lidar(Scene(), "fast", 360, 2.5, 0.2, wall_thickness=WALLS) as b,
+        ):
             np.testing.assert_array_equal(a.scan(-1.0, 10.0, 0.0), b.scan(-1.0, 10.0, 0.0))
 
     def test_registry_names_the_backends(self):
         """Every registered class reports its own registry name."""
         assert {name: cls.backend for name, cls in BACKENDS.items()} == {
-            "fast": "fast", "pybullet": "pybullet"}
+            "fast": "fast",
+            "pybullet": "pybullet",
+        }
 
     def test_two_clients_and_close(self):
         """Two pybullet lidars keep their own scenes; close() and GC disconnect them."""
-        a = make_lidar(Scene(obstacles=[SHAPES["axis_box"][0]]), "pybullet", 360, 2.5, 0.2,
-                       wall_thickness=WALLS)
+        a = make_lidar(
+            Scene(obstacles=[SHAPES["axis_box"][0]]),
+            "pybullet",
+            360,
+            2.5,
+            0.2,
+            wall_thickness=WALLS,
+        )
         b = make_lidar(Scene(), "pybullet", 360, 2.5, 0.2, wall_thickness=WALLS)
         assert a.client != b.client
         assert a.scan(*ROBOT, 0.0)[180] == pytest.approx(1.5, abs=1e-6)
@@ -323,20 +352,23 @@ class TestFactory:
 class TestLineOfSight:
     """Segments blocked or not by obstacles and walls."""
 
-    GEOMETRY = Scene(obstacles=[Box((10.0, 10.0), (1.0, 1.0), 0.0),
-                                Cylinder((14.0, 10.0), 0.5)]).geometry(
-                                    wall_thickness=WALLS)
+    GEOMETRY = Scene(
+        obstacles=[Box((10.0, 10.0), (1.0, 1.0), 0.0), Cylinder((14.0, 10.0), 0.5)]
+    ).geometry(wall_thickness=WALLS)
 
-    @pytest.mark.parametrize("p_, q, visible", [
-        ((8.0, 10.0), (12.0, 10.0), False),  # through the box
-        ((8.0, 10.6), (12.0, 10.6), True),  # 0.1 m above its top face
-        ((8.0, 10.4), (12.0, 10.4), False),
-        ((12.0, 10.0), (16.0, 10.0), False),  # through the cylinder
-        ((12.0, 10.6), (16.0, 10.6), True),
-        ((8.0, 10.0), (9.4, 10.0), True),  # stops short of the box
-        ((10.0, 10.0), (8.0, 10.0), False),  # starts inside the box
-        ((5.0, 5.0), (5.0, 25.0), False),  # leaves the map through a wall
-    ])
+    @pytest.mark.parametrize(
+        "p_, q, visible",
+        [
+            ((8.0, 10.0), (12.0, 10.0), False),  # through the box
+            ((8.0, 10.6), (12.0, 10.6), True),  # 0.1 m above its top face
+            ((8.0, 10.4), (12.0, 10.4), False),
+            ((12.0, 10.0), (16.0, 10.0), False),  # through the cylinder
+            ((12.0, 10.6), (16.0, 10.6), True),
+            ((8.0, 10.0), (9.4, 10.0), True),  # stops short of the box
+            ((10.0, 10.0), (8.0, 10.0), False),  # starts inside the box
+            ((5.0, 5.0), (5.0, 25.0), False),  # leaves the map through a wall
+        ],
+    )
     def test_segments(self, p_, q, visible):
         """Known segments, in both directions."""
         assert line_of_sight(self.GEOMETRY, p_, q) is visible
@@ -381,7 +413,7 @@ class TestCommNeighbours:
             d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
             assert (adj == adj.T).all() and not adj.diagonal().any()
             assert (d[adj] < r_com).all()
-            for i, j in zip(*np.nonzero(adj)):
+            for i, j in zip(*np.nonzero(adj), strict=True):
                 assert line_of_sight(geometry, pos[i], pos[j])
             loose = comm_neighbours(pos, geometry, r_com, require_los=False)
             np.testing.assert_array_equal(loose, (d < r_com) & ~np.eye(len(pos), dtype=bool))
@@ -389,7 +421,8 @@ class TestCommNeighbours:
     @pytest.mark.parametrize("seed", [1, 2])
     def test_is_distance_and_los_matrix(self, seed):
         """The compiled graph equals its definition, r_ij < r_com and los_matrix within
-        r_com, on random points (some inside obstacles), for a plain and a static geometry."""
+        r_com, on random points (some inside obstacles), for a plain and a static geometry.
+        """
         scene = generate_scene("B", "II", seed, default_cfg())
         geometry = scene.geometry(wall_thickness=WALLS)
         rng = np.random.default_rng(seed)
@@ -401,7 +434,8 @@ class TestCommNeighbours:
             for geo in (geometry, StaticGeometry(*geometry)):
                 np.testing.assert_array_equal(comm_neighbours(pos, geo, r_com), want)
                 np.testing.assert_array_equal(
-                    comm_neighbours(pos, geo, r_com, require_los=False), (d < r_com) & off)
+                    comm_neighbours(pos, geo, r_com, require_los=False), (d < r_com) & off
+                )
 
 
 class TestStaticGeometry:
@@ -421,10 +455,12 @@ class TestStaticGeometry:
         rng = np.random.default_rng(0)
         origins = rng.uniform(1.0, 19.0, size=(200, 2))
         angles = rng.uniform(-math.pi, math.pi, size=200)
-        np.testing.assert_array_equal(cast_rays(static, origins, angles, 2.5),
-                                      cast_rays(plain, origins, angles, 2.5))
-        np.testing.assert_array_equal(los_matrix(static, origins[:30]),
-                                      los_matrix(plain, origins[:30]))
+        np.testing.assert_array_equal(
+            cast_rays(static, origins, angles, 2.5), cast_rays(plain, origins, angles, 2.5)
+        )
+        np.testing.assert_array_equal(
+            los_matrix(static, origins[:30]), los_matrix(plain, origins[:30])
+        )
 
 
 class TestGoalObservation:
@@ -476,6 +512,9 @@ class TestDemo:
         """Shapes, one neighbour in sight and one behind the box."""
         out = main(show=False)
         assert out["ranges"].shape == (360,) and out["local_map"].shape == (2, 101, 101)
-        assert out["neighbours"].tolist() == [[False, True, False], [True, False, False],
-                                              [False, False, False]]
+        assert out["neighbours"].tolist() == [
+            [False, True, False],
+            [True, False, False],
+            [False, False, False],
+        ]
         assert out["goal"][1] is None

@@ -34,9 +34,8 @@ class TestKinematics:
     """Unicycle limits and exact arc integration."""
 
     def test_limits(self, cfg):
-        """v in [0, v_max], |dv| <= a_max dt, |w| <= w_max."""
-        sim = MultiRobotSim(open_scene(robot((5, 5), (9, 5)), robot((5, 8), (9, 8))),
-                            cfg)
+        """V in [0, v_max], |dv| <= a_max dt, |w| <= w_max."""
+        sim = MultiRobotSim(open_scene(robot((5, 5), (9, 5)), robot((5, 8), (9, 8))), cfg)
         v, w = sim.apply_limits(np.array([5.0, -1.0]), np.array([3.0, -3.0]))
         np.testing.assert_allclose(v, [0.05, 0.0])  # 0.5 m/s^2 x 0.1 s from rest
         np.testing.assert_allclose(w, [1.0, -1.0])
@@ -46,9 +45,9 @@ class TestKinematics:
 
     def test_limits_are_np_clip(self, cfg):
         """The compiled limits give what the ``np.clip`` chain gives, at ties, zeros and
-        NaN too."""
-        sim = MultiRobotSim(open_scene(*(robot((2 + k, 5), (2 + k, 9)) for k in range(8))),
-                            cfg)
+        NaN too.
+        """
+        sim = MultiRobotSim(open_scene(*(robot((2 + k, 5), (2 + k, 9)) for k in range(8))), cfg)
         dv = sim.a_max * sim.dt
         sim.speeds = np.array([0.0, 0.0, 0.5, 0.5, 0.2, 0.3, 0.1, 0.4])
         v_cmd = np.array([-0.0, 0.0, 0.5 - dv, np.nan, 0.25, -3.0, 0.1 + dv, 9.0])
@@ -64,7 +63,8 @@ class TestKinematics:
 
     def test_step_is_limits_then_arcs(self, cfg):
         """One step: the limited commands, the exact arcs over dt and the odometer, bit for
-        bit as the separate steps give them; new speed arrays each step."""
+        bit as the separate steps give them; new speed arrays each step.
+        """
         sim = MultiRobotSim(open_scene(robot((5, 5), (9, 5)), robot((5, 8), (9, 9))), cfg)
         sim.speeds = np.array([0.3, 0.45])
         held = sim.speeds
@@ -80,7 +80,8 @@ class TestKinematics:
 
     def test_exact_arcs(self):
         """A quarter turn at v = 0.5, w = 1 ends on the circle of radius 0.5; a full
-        turn comes back to the start; w = 0 is a straight line."""
+        turn comes back to the start; w = 0 is a straight line.
+        """
         poses = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 2.0, math.pi / 2]])
         steps = 157
         dt = math.pi / 2 / steps  # [s]
@@ -88,8 +89,7 @@ class TestKinematics:
             integrate_unicycle(poses, np.array([0.5, 0.5, 0.5]), np.array([1.0, -1.0, 0.0]), dt)
         np.testing.assert_allclose(poses[0], [0.5, 0.5, math.pi / 2], atol=1e-9)
         np.testing.assert_allclose(poses[1], [0.5, -0.5, -math.pi / 2], atol=1e-9)
-        np.testing.assert_allclose(poses[2], [1.0, 2.0 + 0.5 * math.pi / 2, math.pi / 2],
-                                   atol=1e-9)
+        np.testing.assert_allclose(poses[2], [1.0, 2.0 + 0.5 * math.pi / 2, math.pi / 2], atol=1e-9)
         for _ in range(3 * steps):
             integrate_unicycle(poses[:1], np.array([0.5]), np.array([1.0]), dt)
         np.testing.assert_allclose(poses[0, :2], [0.0, 0.0], atol=1e-9)
@@ -145,15 +145,17 @@ class TestEpisode:
 
     def test_result_structure(self, cfg):
         """Per-robot traces of equal length, JSON-safe dict, decisions with the expert label."""
-        scene = open_scene(robot((6.0, 10.0), (14.0, 10.0)),
-                           obstacles=[Box((10.0, 8.0), (0.3, 14.0))])
+        scene = open_scene(
+            robot((6.0, 10.0), (14.0, 10.0)), obstacles=[Box((10.0, 8.0), (0.3, 14.0))]
+        )
         res = run_episode(scene, "left", max_time=100.0, cfg=cfg)
         r = res.robots[0]
         assert r.reached and r.trajectory.shape == (len(r.modes), 3)
         assert r.trajectory[0] == pytest.approx([6.0, 10.0, 0.0])
         assert res.sim_time == pytest.approx(r.time, abs=0.11)
         assert r.path_length == pytest.approx(
-            np.hypot(*np.diff(r.trajectory[:, :2], axis=0).T).sum(), rel=1e-3)
+            np.hypot(*np.diff(r.trajectory[:, :2], axis=0).T).sum(), rel=1e-3
+        )
         d = json.loads(json.dumps(res.to_dict()))
         assert d["robots"][0]["decisions"][0].keys() >= {"time", "pose", "choice", "expert"}
         assert d["robots"][0]["modes"] == r.modes
@@ -179,8 +181,9 @@ class TestEpisode:
 
     def test_pybullet_backend(self, cfg):
         """sensor.backend=pybullet runs the same episode to the goal."""
-        scene = open_scene(robot((6.0, 10.0), (14.0, 10.0)),
-                           obstacles=[Box((10.0, 10.0), (0.3, 4.0))])
+        scene = open_scene(
+            robot((6.0, 10.0), (14.0, 10.0)), obstacles=[Box((10.0, 10.0), (0.3, 4.0))]
+        )
         fast = run_episode(scene, "left", max_time=60.0, cfg=cfg)
         cfg.sensor.backend = "pybullet"
         res = run_episode(scene, "left", max_time=60.0, cfg=cfg)
@@ -213,28 +216,39 @@ class TestCollisionAvoidance:
 
     def test_crossing(self, cfg):
         """Four robots crossing at the centre: no collision, all arrive."""
-        scene = open_scene(robot((4.0, 10.0), (16.0, 10.0)), robot((10.0, 4.0), (10.0, 16.0)),
-                           robot((16.0, 10.2), (4.0, 10.2)), robot((10.2, 16.0), (10.2, 4.0)))
+        scene = open_scene(
+            robot((4.0, 10.0), (16.0, 10.0)),
+            robot((10.0, 4.0), (10.0, 16.0)),
+            robot((16.0, 10.2), (4.0, 10.2)),
+            robot((10.2, 16.0), (10.2, 4.0)),
+        )
         res = run_episode(scene, "right", moving="all", max_time=150.0, cfg=cfg)
         assert res.collisions == 0 and all(r.reached for r in res.robots)
 
     @pytest.mark.parametrize("seed", [0, 1])
     def test_random_task2_fast(self, cfg, seed):
         """A minute of two random Task II maps: no overlap, no obstacle contact."""
-        res = run_episode(generate_scene("ABC"[seed], "II", 500 + seed, cfg), "left", moving="all",
-                          max_time=60.0, cfg=cfg)
+        res = run_episode(
+            generate_scene("ABC"[seed], "II", 500 + seed, cfg),
+            "left",
+            moving="all",
+            max_time=60.0,
+            cfg=cfg,
+        )
         assert res.collisions == 0, res.collision_events
 
     @pytest.mark.slow
     def test_random_task2_full(self, cfg):
         """24 whole Task II episodes on random maps A/B/C with right, left and random turns:
         no collision in any; at least 95 % of the robots arrive (a fixed turn policy may
-        time out on a long detour)."""
+        time out on a long detour).
+        """
         reached = total = 0
         for seed in range(24):
             scene = generate_scene("ABC"[seed % 3], "II", 600 + seed, cfg)
-            res = run_episode(scene, ("right", "left", "random")[seed % 3], moving="all",
-                              seed=seed, cfg=cfg)
+            res = run_episode(
+                scene, ("right", "left", "random")[seed % 3], moving="all", seed=seed, cfg=cfg
+            )
             assert res.collisions == 0, (seed, res.collision_events)
             reached += sum(r.reached for r in res.robots)
             total += len(res.robots)
@@ -272,8 +286,9 @@ class TestBadInput:
 
     def test_unreachable_goal_is_a_result(self, cfg):
         """A goal inside an obstacle: the episode ends with unreachable, no exception."""
-        scene = open_scene(robot((5.0, 10.0), (10.0, 10.0)),
-                           obstacles=[Box((10.0, 10.0), (2.0, 2.0))])
+        scene = open_scene(
+            robot((5.0, 10.0), (10.0, 10.0)), obstacles=[Box((10.0, 10.0), (2.0, 2.0))]
+        )
         r = run_episode(scene, "left", max_time=120.0, cfg=cfg).robots[0]
         assert r.unreachable and not r.reached
 
@@ -283,11 +298,20 @@ class TestCli:
 
     def test_prints_json(self, tmp_path, capsys):
         path = tmp_path / "scene.json"
-        open_scene(robot((6.0, 10.0), (14.0, 10.0)),
-                   obstacles=[Box((10.0, 10.0), (0.3, 4.0))]).save(path)
+        open_scene(
+            robot((6.0, 10.0), (14.0, 10.0)), obstacles=[Box((10.0, 10.0), (0.3, 4.0))]
+        ).save(path)
         out = tmp_path / "res.json"
-        cli.main([f"scene={path}", "policy=left", "max_time=60", "traces=false", f"out={out}",
-                  "planner.k=1.0"])
+        cli.main(
+            [
+                f"scene={path}",
+                "policy=left",
+                "max_time=60",
+                "traces=false",
+                f"out={out}",
+                "planner.k=1.0",
+            ]
+        )
         printed = json.loads(capsys.readouterr().out)
         assert printed["robots"][0]["reached"] and "trajectory" not in printed["robots"][0]
         assert json.loads(out.read_text()) == printed
@@ -299,4 +323,3 @@ class TestCli:
             cli.parse_args([f"scene={tmp_path}/s.json", "polcy=left"])
         with pytest.raises(ValueError, match="not key=value"):
             cli.parse_args(["scene"])
-

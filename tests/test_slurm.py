@@ -7,7 +7,8 @@ runs end to end once, locally, in tests/test_pipeline.py; here each SLURM job co
 submission and a second Snakemake in the job step, so a few jobs show the same behaviour.
 
 Skipped, with the reason, only when the SLURM binaries are absent; GIWT_REQUIRE_SLURM=1 (set by
-.ci/run) turns that skip into a failure."""
+.ci/run) turns that skip into a failure.
+"""
 
 from __future__ import annotations
 
@@ -29,8 +30,18 @@ CLUSTER_SH = ROOT / "workflow" / "slurm" / "cluster.sh"
 PROFILE = ROOT / "profiles" / "slurm"
 ACCOUNT = os.environ.get("GIWT_SLURM_ACCOUNT", "giwt")  # cluster.sh's defaults
 PARTITION = os.environ.get("GIWT_SLURM_PARTITION", "debug")
-BINARIES = ("sbatch", "sacct", "sinfo", "scontrol", "sacctmgr", "slurmctld", "slurmd",
-            "slurmdbd", "munged", "mariadbd")
+BINARIES = (
+    "sbatch",
+    "sacct",
+    "sinfo",
+    "scontrol",
+    "sacctmgr",
+    "slurmctld",
+    "slurmd",
+    "slurmdbd",
+    "munged",
+    "mariadbd",
+)
 # a CPU-only run of the tiny profile: drop the profile's per-rule sizes (GPU, 8 CPUs, 16 GB)
 CPU_ONLY = ["--set-resources", "train:gpu=0", "fov_train:gpu=0"]
 # poll sacct every 2 s at first on this one-node cluster (the plugin's default is 40 s)
@@ -45,11 +56,14 @@ def _which(name):
 
 def require_slurm():
     """Skip, naming what is missing, when SLURM is not installed; fail under
-    GIWT_REQUIRE_SLURM=1 (CI)."""
+    GIWT_REQUIRE_SLURM=1 (CI).
+    """
     missing = [b for b in BINARIES if not _which(b)]
     if missing:
-        reason = (f"SLURM not installed (missing {', '.join(missing)}): apt-get install "
-                  "slurm-wlm slurmdbd munge mariadb-server")
+        reason = (
+            f"SLURM not installed (missing {', '.join(missing)}): apt-get install "
+            "slurm-wlm slurmdbd munge mariadb-server"
+        )
         skip_or_fail(reason, "GIWT_REQUIRE_SLURM")
 
 
@@ -69,18 +83,36 @@ def cluster():
 
 def slurm_env(root, **extra):
     """Environment of a SLURM run of the repository against ``root``."""
-    env = dict(os.environ, GIWT_ROOT=str(root), MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR="false",
-               GIWT_SLURM_ACCOUNT=ACCOUNT, GIWT_SLURM_PARTITION=PARTITION)
+    env = dict(
+        os.environ,
+        GIWT_ROOT=str(root),
+        MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR="false",
+        GIWT_SLURM_ACCOUNT=ACCOUNT,
+        GIWT_SLURM_PARTITION=PARTITION,
+    )
     env.update(extra)
     return env
 
 
 def snakemake_slurm(root, *args, env=None, timeout=3600):
     """``snakemake --workflow-profile profiles/slurm`` on ``root``, profile tiny."""
-    cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(root),
-           "--workflow-profile", str(PROFILE), *args, "--config", "profile=tiny"]
-    return subprocess.run(cmd, cwd=root, env=env or slurm_env(root), capture_output=True,
-                          text=True, timeout=timeout)
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "-s",
+        str(ROOT / "Snakefile"),
+        "-d",
+        str(root),
+        "--workflow-profile",
+        str(PROFILE),
+        *args,
+        "--config",
+        "profile=tiny",
+    ]
+    return subprocess.run(
+        cmd, cwd=root, env=env or slurm_env(root), capture_output=True, text=True, timeout=timeout
+    )
 
 
 def job_stats(text):
@@ -91,10 +123,15 @@ def job_stats(text):
 
 def sacct_jobs(workdir, since):
     """The SLURM jobs (allocations, not steps) run from ``workdir`` since ``since``: one dict
-    of sacct fields each, with the rule the plugin wrote into the comment."""
+    of sacct fields each, with the rule the plugin wrote into the comment.
+    """
     fields = "JobID,State,Comment,WorkDir,ReqTRES,AllocTRES,Timelimit,Submit,Start,End"
-    out = subprocess.run(["sacct", "-n", "-P", "-X", "-S", since, "-o", fields],
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        ["sacct", "-n", "-P", "-X", "-S", since, "-o", fields],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     jobs = []
     for line in out.splitlines():
         job = dict(zip(fields.split(","), line.split("|"), strict=True))
@@ -111,7 +148,8 @@ ACTIVE_STATES = {"PENDING", "CONFIGURING", "RUNNING", "COMPLETING", "SUSPENDED",
 
 def settled_jobs(workdir, since, timeout=180.0):
     """``sacct_jobs`` once none of them is still pending, running or completing: submitit hands
-    back a result as soon as the job has written it, a moment before SLURM ends the job."""
+    back a result as soon as the job has written it, a moment before SLURM ends the job.
+    """
     deadline = time.monotonic() + timeout
     while True:
         jobs = sacct_jobs(workdir, since)
@@ -128,7 +166,8 @@ def tres(text):
 
 def check_mlflow(root, models):
     """The sub-DAG's stages are in MLflow: data runs, and training runs of exactly ``models``
-    with their test accuracy; no run of any experiment failed."""
+    with their test accuracy; no run of any experiment failed.
+    """
     from mlflow import MlflowClient
 
     client = MlflowClient(f"sqlite:///{root}/results/mlflow/mlflow.db")
@@ -159,14 +198,21 @@ def time_limit(minutes):
 def train_resources():
     """What the profile's `train` entry asks, capped to the one node (CPUs, half its memory);
     the GPU as the profile asks when the node advertises a GPU gres, none otherwise
-    (GIWT_SLURM_GPUS=0)."""
+    (GIWT_SLURM_GPUS=0).
+    """
     train = yaml.safe_load((PROFILE / "config.yaml").read_text())["set-resources"]["train"]
-    cpus, mem, gres = subprocess.run(["sinfo", "-h", "-N", "-p", PARTITION, "-o", "%c %m %G"],
-                                     capture_output=True, text=True, check=True).stdout.split()[:3]
-    return {"cpus_per_task": min(train["cpus_per_task"], int(cpus)),
-            "mem_mb": min(train["mem_mb"], int(mem) // 2),
-            "gpu": train["gpu"] if "gpu" in gres else 0,
-            "runtime": train["runtime"]}
+    cpus, mem, gres = subprocess.run(
+        ["sinfo", "-h", "-N", "-p", PARTITION, "-o", "%c %m %G"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()[:3]
+    return {
+        "cpus_per_task": min(train["cpus_per_task"], int(cpus)),
+        "mem_mb": min(train["mem_mb"], int(mem) // 2),
+        "gpu": train["gpu"] if "gpu" in gres else 0,
+        "runtime": train["runtime"],
+    }
 
 
 def sub_dag():
@@ -174,7 +220,8 @@ def sub_dag():
     the data stage of the dataset whose GIWT checkpoint feeds the t-SNE figure (report
     tsne_checkpoint_data), a CNN and that GIWT trained on it, and the report chain that reads
     the GIWT checkpoint (tsne_features, then the tsne figure). File targets only, so the test
-    does not depend on how many training jobs the `train` rule makes per seed."""
+    does not depend on how many training jobs the `train` rule makes per seed.
+    """
     from giwt.config import compose_cfg, fov_tag
 
     cfg = compose_cfg(["profile=tiny"])
@@ -182,27 +229,46 @@ def sub_dag():
     fov = fov_tag(cfg.sensor.r_fov)
     run = {m: f"results/runs/train/{data}/{m}/seed{seed}" for m in ("cnn", "giwt")}
     splits = [f"data/datasets/{data}/{fov}/{split}.npz" for split in ("train", "test", "val")]
-    targets = [*splits, f"{run['cnn']}/metrics.json", f"{run['giwt']}/metrics.json",
-               "results/figures/tsne.pdf", "results/figures/tsne.png"]
-    return {"targets": targets,
-            "outputs": [*targets, f"{run['giwt']}/checkpoint.pt",
-                        "results/figures/tsne_features.npz"],
-            "models": set(run), "cnn_metrics": f"{run['cnn']}/metrics.json",
-            "tsne_checkpoint": f"{run['giwt']}/checkpoint.pt",
-            "rules": {"mlflow_init", "scenes", "expert_shard", "dataset", "train",
-                      "tsne_features", "figure"}}
+    targets = [
+        *splits,
+        f"{run['cnn']}/metrics.json",
+        f"{run['giwt']}/metrics.json",
+        "results/figures/tsne.pdf",
+        "results/figures/tsne.png",
+    ]
+    return {
+        "targets": targets,
+        "outputs": [*targets, f"{run['giwt']}/checkpoint.pt", "results/figures/tsne_features.npz"],
+        "models": set(run),
+        "cnn_metrics": f"{run['cnn']}/metrics.json",
+        "tsne_checkpoint": f"{run['giwt']}/checkpoint.pt",
+        "rules": {
+            "mlflow_init",
+            "scenes",
+            "expert_shard",
+            "dataset",
+            "train",
+            "tsne_features",
+            "figure",
+        },
+    }
 
 
 @pytest.fixture(scope="module")
 def tiny_run(cluster, tmp_path_factory):
     """The sub-DAG of the tiny profile run once on the cluster, the training jobs with the
-    profile's GPU request: its directory, output, arguments and sacct jobs."""
+    profile's GPU request: its directory, output, arguments and sacct jobs.
+    """
     root = tmp_path_factory.mktemp("slurm_tiny")
     dag, train = sub_dag(), train_resources()
     # a command-line --set-resources replaces the profile's per-rule block: every other rule
     # gets the default resources
-    args = [*dag["targets"], *FAST_POLL, "--set-resources",
-            *[f"train:{k}={v}" for k, v in train.items()]]
+    args = [
+        *dag["targets"],
+        *FAST_POLL,
+        "--set-resources",
+        *[f"train:{k}={v}" for k, v in train.items()],
+    ]
     since = time.strftime("%Y-%m-%dT%H:%M:%S")
     t0 = time.time()
     out = snakemake_slurm(root, *args)
@@ -211,18 +277,27 @@ def tiny_run(cluster, tmp_path_factory):
     (root / "snakemake_slurm.txt").write_text(text)  # kept for the record (wall time below)
     assert out.returncode == 0, text[-5000:]
     (root / "wall_s.txt").write_text(f"{wall:.1f}\n")
-    return {"root": root, "text": text, "since": since, "jobs": sacct_jobs(root, since),
-            "args": args, "dag": dag, "train": train}
+    return {
+        "root": root,
+        "text": text,
+        "since": since,
+        "jobs": sacct_jobs(root, since),
+        "args": args,
+        "dag": dag,
+        "train": train,
+    }
 
 
 @pytest.mark.slow
 class TestPipelineOnSlurm:
     """`snakemake --workflow-profile profiles/slurm <sub-DAG targets> --config profile=tiny` on
-    the cluster."""
+    the cluster.
+    """
 
     def test_outputs_and_mlflow(self, tiny_run):
         """Every target and intermediate output of the sub-DAG is there, and MLflow has the
-        data and training runs and no failed one."""
+        data and training runs and no failed one.
+        """
         root, dag = tiny_run["root"], tiny_run["dag"]
         for rel in dag["outputs"]:
             assert (root / rel).stat().st_size > 0, rel
@@ -233,7 +308,8 @@ class TestPipelineOnSlurm:
     def test_every_job_completed_in_sacct(self, tiny_run):
         """Each rule's jobs ran on SLURM, as many as Snakemake planned, all COMPLETED; training
         jobs with the CPUs, memory, GPU and time limit asked for `train`, every other job
-        with the profile's default resources and no GPU."""
+        with the profile's default resources and no GPU.
+        """
         planned = job_stats(tiny_run["text"])
         assert set(planned) == tiny_run["dag"]["rules"], planned
         jobs = tiny_run["jobs"]
@@ -241,8 +317,9 @@ class TestPipelineOnSlurm:
         for job in jobs:
             ran[job["rule"]] = ran.get(job["rule"], 0) + 1
         assert ran == planned
-        assert all(j["State"] == "COMPLETED" for j in jobs), \
-            [(j["JobID"], j["rule"], j["State"]) for j in jobs if j["State"] != "COMPLETED"]
+        assert all(j["State"] == "COMPLETED" for j in jobs), [
+            (j["JobID"], j["rule"], j["State"]) for j in jobs if j["State"] != "COMPLETED"
+        ]
         default, train = profile_defaults(), tiny_run["train"]
         for job in jobs:
             want = train if job["rule"] == "train" else {**default, "gpu": 0}
@@ -255,7 +332,8 @@ class TestPipelineOnSlurm:
     def test_gpu_request_reaches_slurm(self, tiny_run):
         """The training jobs asked SLURM for the GPU the profile sets (sacct shows gres/gpu
         requested and allocated); the cluster's GPU is a placeholder, so they trained on the
-        CPU. Only CPUs and memory are capped to the node."""
+        CPU. Only CPUs and memory are capped to the node.
+        """
         profile = yaml.safe_load((PROFILE / "config.yaml").read_text())
         assert profile["set-resources"]["train"]["gpu"] >= 1
         train = tiny_run["train"]
@@ -273,7 +351,8 @@ class TestPipelineOnSlurm:
     def test_failure_is_reported_and_resume_redoes_only_the_rest(self, tiny_run):
         """A job made to fail on purpose (its input corrupted): Snakemake names the rule, its
         log and the SLURM job id, the independent job of that run still finishes (-k), and the
-        rerun after the fix runs only the failed job and what depends on it."""
+        rerun after the fix runs only the failed job and what depends on it.
+        """
         root, dag, args = tiny_run["root"], tiny_run["dag"], tiny_run["args"]
         victim = root / dag["tsne_checkpoint"]
         good = victim.read_bytes()
@@ -283,15 +362,24 @@ class TestPipelineOnSlurm:
         since = time.strftime("%Y-%m-%dT%H:%M:%S")
         # one job at a time, the failing chain first: the CNN's training is submitted after
         # the failure, which only -k does (without it Snakemake submits nothing more)
-        out = snakemake_slurm(root, "--prioritize", "results/figures/tsne.pdf", "--jobs", "1",
-                              "-k", "--retries", "0", *args)
+        out = snakemake_slurm(
+            root,
+            "--prioritize",
+            "results/figures/tsne.pdf",
+            "--jobs",
+            "1",
+            "-k",
+            "--retries",
+            "0",
+            *args,
+        )
         text = out.stdout + out.stderr
         assert out.returncode != 0, text[-3000:]
         assert set(job_stats(text)) == {"train", "tsne_features", "figure"}, text[-3000:]
         jobs = sacct_jobs(root, since)
         [failed] = [j for j in jobs if j["State"] != "COMPLETED"]
         assert failed["rule"] == "tsne_features" and failed["State"] == "FAILED", failed
-        error = text[text.index("Error in rule tsne_features"):]
+        error = text[text.index("Error in rule tsne_features") :]
         assert f"SLURM-job '{failed['JobID']}' failed" in error, error[:2000]
         assert "logs/report/tsne_features.log" in error, error[:2000]
         assert f"slurm_logs/rule_tsne_features/{failed['JobID']}.log" in error, error[:2000]
@@ -321,15 +409,28 @@ class TestPipelineOnSlurm:
 def test_hydra_multirun_through_submitit(tiny_run):
     """`python -m giwt.train -m hydra/launcher=slurm model=cnn,giwt data=ds1 profile=tiny` on
     the cluster (sized to the node): both runs finish as SLURM jobs, their metrics files
-    exist, and both are in MLflow with the sweep's group tag."""
+    exist, and both are in MLflow with the sweep's group tag.
+    """
     root = tiny_run["root"]
     since = time.strftime("%Y-%m-%dT%H:%M:%S")
-    cmd = [sys.executable, "-m", "giwt.train", "-m", "hydra/launcher=slurm", "model=cnn,giwt",
-           "data=ds1", "profile=tiny", f"hydra.launcher.partition={PARTITION}",
-           "hydra.launcher.cpus_per_task=1", "hydra.launcher.mem_gb=4",
-           "hydra.launcher.gpus_per_node=0", f"hydra.launcher.account={ACCOUNT}"]
-    out = subprocess.run(cmd, cwd=root, env=slurm_env(root), capture_output=True, text=True,
-                         timeout=1800)
+    cmd = [
+        sys.executable,
+        "-m",
+        "giwt.train",
+        "-m",
+        "hydra/launcher=slurm",
+        "model=cnn,giwt",
+        "data=ds1",
+        "profile=tiny",
+        f"hydra.launcher.partition={PARTITION}",
+        "hydra.launcher.cpus_per_task=1",
+        "hydra.launcher.mem_gb=4",
+        "hydra.launcher.gpus_per_node=0",
+        f"hydra.launcher.account={ACCOUNT}",
+    ]
+    out = subprocess.run(
+        cmd, cwd=root, env=slurm_env(root), capture_output=True, text=True, timeout=1800
+    )
     assert out.returncode == 0, (out.stdout + out.stderr)[-4000:]
     sweep = root / "results" / "runs" / "multirun"
     for model in ("cnn", "giwt"):
@@ -349,8 +450,9 @@ def test_hydra_multirun_through_submitit(tiny_run):
 class TestBadInput:
     """Refused with a clear message before any job is submitted."""
 
-    @pytest.mark.parametrize("var,field", [("GIWT_SLURM_ACCOUNT", "account"),
-                                           ("GIWT_SLURM_PARTITION", "partition")])
+    @pytest.mark.parametrize(
+        "var,field", [("GIWT_SLURM_ACCOUNT", "account"), ("GIWT_SLURM_PARTITION", "partition")]
+    )
     @pytest.mark.slow  # needs the live cluster (CI runs it; the developer loop does not)
     def test_missing_account_or_partition(self, cluster, tmp_path, var, field):
         """No account (or partition) variable: the message names it; nothing submitted."""
@@ -365,24 +467,39 @@ class TestBadInput:
         assert not (tmp_path / "results").exists()
 
     @pytest.mark.slow  # needs the live cluster (CI runs it; the developer loop does not)
-    @pytest.mark.parametrize("var,value,words", [
-        ("GIWT_SLURM_ACCOUNT", "nosuchaccount", "slurm_account='nosuchaccount' is not an account"),
-        ("GIWT_SLURM_PARTITION", "nosuchpart", "slurm_partition='nosuchpart' is not a partition")])
+    @pytest.mark.parametrize(
+        "var,value,words",
+        [
+            (
+                "GIWT_SLURM_ACCOUNT",
+                "nosuchaccount",
+                "slurm_account='nosuchaccount' is not an account",
+            ),
+            (
+                "GIWT_SLURM_PARTITION",
+                "nosuchpart",
+                "slurm_partition='nosuchpart' is not a partition",
+            ),
+        ],
+    )
     def test_unknown_account_or_partition(self, cluster, tmp_path, var, value, words):
         """An account (or partition) the cluster does not know: named, nothing submitted."""
         since = time.strftime("%Y-%m-%dT%H:%M:%S")
-        out = snakemake_slurm(tmp_path, "all", *CPU_ONLY, env=slurm_env(tmp_path, **{var: value}),
-                              timeout=600)
+        out = snakemake_slurm(
+            tmp_path, "all", *CPU_ONLY, env=slurm_env(tmp_path, **{var: value}), timeout=600
+        )
         text = out.stdout + out.stderr
         assert out.returncode != 0 and words in text, text[-3000:]
         assert not sacct_jobs(tmp_path, since)
 
     @pytest.mark.slow  # needs the live cluster (CI runs it; the developer loop does not)
-    @pytest.mark.parametrize("key,daemon", [("SlurmctldPort", "slurmctld"),
-                                            ("AccountingStoragePort", "slurmdbd")])
+    @pytest.mark.parametrize(
+        "key,daemon", [("SlurmctldPort", "slurmctld"), ("AccountingStoragePort", "slurmdbd")]
+    )
     def test_cluster_not_running(self, cluster, tmp_path, key, daemon):
         """A cluster whose controller (or accounting daemon) does not answer: the clients are
-        pointed at a port where nothing listens; the message names the daemon."""
+        pointed at a port where nothing listens; the message names the daemon.
+        """
         conf = Path("/etc/slurm/slurm.conf").read_text()
         conf = re.sub(rf"^{key}=\d+", f"{key}=6897", conf, flags=re.M)
         (tmp_path / "slurm.conf").write_text(conf)
@@ -395,28 +512,50 @@ class TestBadInput:
 
     def test_plugin_not_installed(self, tmp_path):  # needs no cluster
         """profiles/slurm with the executor plugin hidden from Snakemake's plugin discovery:
-        Snakemake refuses the `slurm` executor before parsing the workflow."""
-        code = ("import pkgutil, sys\n"
-                "orig = pkgutil.iter_modules\n"
-                "pkgutil.iter_modules = lambda *a, **k: (m for m in orig(*a, **k) if not "
-                "m.name.startswith('snakemake_executor_plugin_slurm'))\n"
-                "from snakemake.cli import main\n"
-                "sys.argv = ['snakemake'] + sys.argv[1:]\n"
-                "main()\n")
-        cmd = [sys.executable, "-c", code, "-s", str(ROOT / "Snakefile"), "-d", str(tmp_path),
-               "--workflow-profile", str(PROFILE), "all", "--config", "profile=tiny"]
-        out = subprocess.run(cmd, cwd=tmp_path, env=slurm_env(tmp_path), capture_output=True,
-                             text=True, timeout=300)
+        Snakemake refuses the `slurm` executor before parsing the workflow.
+        """
+        code = (
+            "import pkgutil, sys\n"
+            "orig = pkgutil.iter_modules\n"
+            "pkgutil.iter_modules = lambda *a, **k: (m for m in orig(*a, **k) if not "
+            "m.name.startswith('snakemake_executor_plugin_slurm'))\n"
+            "from snakemake.cli import main\n"
+            "sys.argv = ['snakemake'] + sys.argv[1:]\n"
+            "main()\n"
+        )
+        cmd = [
+            sys.executable,
+            "-c",
+            code,
+            "-s",
+            str(ROOT / "Snakefile"),
+            "-d",
+            str(tmp_path),
+            "--workflow-profile",
+            str(PROFILE),
+            "all",
+            "--config",
+            "profile=tiny",
+        ]
+        out = subprocess.run(
+            cmd, cwd=tmp_path, env=slurm_env(tmp_path), capture_output=True, text=True, timeout=300
+        )
         assert out.returncode != 0
         assert "invalid choice: 'slurm'" in out.stderr, out.stderr[-2000:]
         assert not (tmp_path / "results").exists() and not (tmp_path / "data").exists()
 
     def test_status_names_stopped_daemons(self, tmp_path):
         """`cluster.sh status` on a cluster directory nothing runs from: every daemon is
-        reported not running and the status fails."""
+        reported not running and the status fails.
+        """
         require_slurm()
-        out = subprocess.run([str(CLUSTER_SH), "status"], capture_output=True, text=True,
-                             env=dict(os.environ, GIWT_SLURM_DIR=str(tmp_path)), timeout=120)
+        out = subprocess.run(
+            [str(CLUSTER_SH), "status"],
+            capture_output=True,
+            text=True,
+            env=dict(os.environ, GIWT_SLURM_DIR=str(tmp_path)),
+            timeout=120,
+        )
         assert out.returncode == 3
         for daemon in ("mariadbd", "slurmdbd", "slurmctld", "slurmd"):
             assert f"{daemon}: not running" in out.stdout, out.stdout
@@ -424,9 +563,15 @@ class TestBadInput:
     @pytest.mark.slow  # needs the live cluster (CI runs it; the developer loop does not)
     def test_up_refuses_a_foreign_config(self, cluster, tmp_path):
         """A second `cluster.sh up` from another directory finds /etc/slurm holding links it
-        did not make: it refuses, starting nothing, and the running cluster still answers."""
-        out = subprocess.run([str(CLUSTER_SH), "up"], capture_output=True, text=True,
-                             env=dict(os.environ, GIWT_SLURM_DIR=str(tmp_path)), timeout=120)
+        did not make: it refuses, starting nothing, and the running cluster still answers.
+        """
+        out = subprocess.run(
+            [str(CLUSTER_SH), "up"],
+            capture_output=True,
+            text=True,
+            env=dict(os.environ, GIWT_SLURM_DIR=str(tmp_path)),
+            timeout=120,
+        )
         assert out.returncode != 0 and "is not cluster.sh's link" in out.stderr, out.stderr
         assert not list((tmp_path / "run").glob("*.pid"))
         assert subprocess.run(["scontrol", "ping"], capture_output=True, text=True).returncode == 0

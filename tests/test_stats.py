@@ -1,13 +1,14 @@
-"""Tests of the bootstrap intervals (giwt.report.stats) and of the per-graph test
+"""Tests of the bootstrap intervals (giwt.stats) and of the per-graph test
 predictions they read (giwt.train.predictions): exact cases, coverage on synthetic data
-with a known truth, pairing, and the 1/sqrt(n) law."""
+with a known truth, pairing, and the 1/sqrt(n) law.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from giwt.report.stats import (
+from giwt.stats import (
     accuracy_interval,
     apl_reduction_interval,
     correct_matrix,
@@ -21,8 +22,9 @@ from giwt.train.predictions import FIELDS, read_predictions, write_predictions
 Z95 = 1.959964  # two-sided 95 % normal quantile
 
 
-def synthetic_experiment(rng: np.random.Generator, seeds: int, graphs: int, p: float,
-                         k: float = 2.0, delta: float = 0.03) -> np.ndarray:
+def synthetic_experiment(
+    rng: np.random.Generator, seeds: int, graphs: int, p: float, k: float = 2.0, delta: float = 0.03
+) -> np.ndarray:
     """0/1 correctness of ``seeds`` runs on one test split of ``graphs`` graphs.
 
     As on a real split, graph difficulty is shared by every seed: p_g = delta + (1 - 2
@@ -46,7 +48,8 @@ class TestAccuracyInterval:
     def test_seed_resampling_has_the_exact_distribution(self):
         """Rows constant at 0.7, 0.8, 0.9 (graphs identical): a draw is the mean of three
         seeds drawn with replacement, so it is 0.7 with probability 1/27 and 0.8 with
-        probability 7/27; the interval is [0.7, 0.9]."""
+        probability 7/27; the interval is [0.7, 0.9].
+        """
         values = np.repeat([[0.7], [0.8], [0.9]], 20, axis=1)
         draws = crossed_bootstrap_means(values, n_boot=27_000, seed=1)
         assert abs(np.mean(np.isclose(draws, 0.7)) - 1 / 27) < 0.005
@@ -57,7 +60,8 @@ class TestAccuracyInterval:
     def test_graphs_are_resampled_once_for_all_seeds(self):
         """Seeds that agree on every graph (one shared split) carry no more information
         than one seed: the half-width stays that of one seed, 1.96 sqrt(p(1-p)/G), and
-        does not shrink by sqrt(S) as it would with per-seed graph draws."""
+        does not shrink by sqrt(S) as it would with per-seed graph draws.
+        """
         rng = np.random.default_rng(2)
         row = (rng.random(400) < 0.7).astype(float)
         one = accuracy_interval(row[None], n_boot=4000, seed=3)
@@ -69,7 +73,8 @@ class TestAccuracyInterval:
 
     def test_coverage_on_synthetic_experiments(self):
         """Over 200 simulated experiments (3 seeds, 300 test graphs, p = 0.8), the 95 %
-        interval covers p in 90 to 99 % of cases."""
+        interval covers p in 90 to 99 % of cases.
+        """
         rng = np.random.default_rng(4)
         p, covered = 0.8, 0
         for e in range(200):
@@ -93,16 +98,22 @@ class TestAccuracyInterval:
 
     def test_draws_are_means_of_resampled_cells(self):
         """Every draw is a mean of S x G cells of the matrix (a multiple of 1/(S G)) inside
-        [min, max], and the draws average to the data's mean."""
+        [min, max], and the draws average to the data's mean.
+        """
         values = synthetic_experiment(np.random.default_rng(10), 2, 30, 0.6)
         draws = crossed_bootstrap_means(values, n_boot=5000, seed=11)
         scaled = draws * values.size
         np.testing.assert_allclose(scaled, np.round(scaled), atol=1e-9)
         assert draws.mean() == pytest.approx(values.mean(), abs=0.01)
 
-    @pytest.mark.parametrize("bad, match", [(np.ones(5), "matrix"),
-                                            (np.ones((2, 0)), "matrix"),
-                                            (np.array([[1.0, np.nan]]), "non-finite")])
+    @pytest.mark.parametrize(
+        "bad, match",
+        [
+            (np.ones(5), "matrix"),
+            (np.ones((2, 0)), "matrix"),
+            (np.array([[1.0, np.nan]]), "non-finite"),
+        ],
+    )
     def test_bad_input(self, bad, match):
         """Not a finite (seeds, graphs) matrix: a clear error."""
         with pytest.raises(ValueError, match=match):
@@ -123,7 +134,8 @@ class TestPairedDifference:
     def test_paired_is_narrower_than_unpaired_for_correlated_models(self):
         """Two models that mostly fail on the same hard graphs: the paired interval of the
         difference is much narrower than the one from independent draws, and both are
-        centred on the same difference."""
+        centred on the same difference.
+        """
         rng = np.random.default_rng(13)
         hard = rng.random(500) < 0.25  # graphs both models tend to get wrong
         base = np.tile(~hard, (3, 1)).astype(float)
@@ -178,7 +190,8 @@ class TestRolloutIntervals:
 
     def test_reduction_coverage_on_synthetic_maps(self):
         """Policy lengths (1 - r) x left x noise with mean 1: over 200 simulated
-        evaluations of 100 maps the 95 % interval covers r in 90 to 99 % of cases."""
+        evaluations of 100 maps the 95 % interval covers r in 90 to 99 % of cases.
+        """
         rng = np.random.default_rng(18)
         r, covered = 0.1, 0
         for e in range(200):
@@ -190,7 +203,8 @@ class TestRolloutIntervals:
 
     def test_map_resampling_is_paired(self):
         """A policy always 10 % shorter than turn-left on every map: the paired reduction
-        is exactly 0.1 on every draw, however much the maps differ in length."""
+        is exactly 0.1 on every draw, however much the maps differ in length.
+        """
         left = np.random.default_rng(19).uniform(5, 50, 40)
         iv = apl_reduction_interval(0.9 * left, left, n_boot=500, seed=0)
         assert iv.lo == pytest.approx(0.1) and iv.hi == pytest.approx(0.1)
@@ -200,8 +214,9 @@ class TestRolloutIntervals:
         with pytest.raises(ValueError, match="shapes"):
             apl_reduction_interval(np.ones(3), np.ones(4), n_boot=10, seed=0)
         with pytest.raises(ValueError, match="no episode was solved"):
-            apl_reduction_interval(np.array([np.inf, 1.0]), np.array([1.0, np.nan]),
-                                   n_boot=10, seed=0)
+            apl_reduction_interval(
+                np.array([np.inf, 1.0]), np.array([1.0, np.nan]), n_boot=10, seed=0
+            )
 
 
 class TestRatioIntervals:
@@ -232,12 +247,15 @@ class TestRatioIntervals:
         assert (one.estimate, one.lo, one.hi) == (1.0, 1.0, 1.0) and one.n_boot < 200
         assert np.isnan(none.estimate) and np.isnan(none.lo) and none.n_boot == 0
 
-    @pytest.mark.parametrize("num, den, n_boot, match", [
-        (np.ones((2, 3)), np.ones((2, 4)), 10, "shapes"),
-        (np.ones(3), np.ones(3), 10, "shapes"),
-        (np.ones((1, 0)), np.ones((1, 0)), 10, "shapes"),
-        (np.ones((1, 3)), np.ones((1, 3)), 0, "n_boot"),
-    ])
+    @pytest.mark.parametrize(
+        "num, den, n_boot, match",
+        [
+            (np.ones((2, 3)), np.ones((2, 4)), 10, "shapes"),
+            (np.ones(3), np.ones(3), 10, "shapes"),
+            (np.ones((1, 0)), np.ones((1, 0)), 10, "shapes"),
+            (np.ones((1, 3)), np.ones((1, 3)), 0, "n_boot"),
+        ],
+    )
     def test_bad_input(self, num, den, n_boot, match):
         """Unequal or empty shapes, or n_boot < 1, are refused by name."""
         with pytest.raises(ValueError, match=match):
@@ -250,9 +268,13 @@ class TestPredictions:
     @staticmethod
     def preds(label, predicted) -> dict[str, np.ndarray]:
         label, predicted = np.asarray(label), np.asarray(predicted)
-        return {"index": np.arange(len(label)), "label": label, "predicted": predicted,
-                "correct": (label == predicted).astype(np.uint8),
-                "scene_seed": np.arange(len(label)) // 2}
+        return {
+            "index": np.arange(len(label)),
+            "label": label,
+            "predicted": predicted,
+            "correct": (label == predicted).astype(np.uint8),
+            "scene_seed": np.arange(len(label)) // 2,
+        }
 
     def test_round_trip(self, tmp_path):
         """Written arrays read back equal, with the documented dtypes; no temp file left."""
@@ -283,7 +305,8 @@ class TestPredictions:
 
     def test_predict_matches_the_model(self):
         """evaluate() + test_predictions() give argmax of the model's logits for every
-        graph, in store order (batches of 2 over 5 graphs)."""
+        graph, in store order (batches of 2 over 5 graphs).
+        """
         import torch
 
         from giwt.data.store import GraphStore
@@ -292,18 +315,25 @@ class TestPredictions:
         from giwt.train.predictions import test_predictions
 
         rng = np.random.default_rng(20)
-        store = GraphStore(attrs={"r_fov": 2.5, "map_size": 21, "resolution": 0.05,
-                                  "beams": 360})
+        store = GraphStore(attrs={"r_fov": 2.5, "map_size": 21, "resolution": 0.05, "beams": 360})
         for g, n in enumerate([1, 3, 2, 5, 4]):
             d = random_graph(rng, n, 21, 2.5)
             d.robot_ids = torch.arange(n)
-            store.append(d, y=int(d.y), path_length=1.0, scene_seed=100 + g, scene_index=g,
-                         snapshot=0, robot=0, pos=np.zeros(2), goal=np.ones(2))
+            store.append(
+                d,
+                y=int(d.y),
+                path_length=1.0,
+                scene_seed=100 + g,
+                scene_index=g,
+                snapshot=0,
+                robot=0,
+                pos=np.zeros(2),
+                goal=np.ones(2),
+            )
         store.finalize()
         torch.manual_seed(0)
         model = build_model("giwt", map_size=21, encoder_channels=[4, 8, 8], feature_dim=32)
-        got = test_predictions(evaluate(model, store, 2, torch.device("cpu"))["predicted"],
-                               store)
+        got = test_predictions(evaluate(model, store, 2, torch.device("cpu"))["predicted"], store)
         with torch.no_grad():
             want = model.eval()(store.batch(np.arange(5))).argmax(1).numpy()
         np.testing.assert_array_equal(got["predicted"], want)

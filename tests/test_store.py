@@ -15,12 +15,15 @@ ATTRS = {"r_fov": 2.5, "map_size": 9, "resolution": 0.05, "beams": 360}
 
 
 def _graph(rng: np.random.Generator, n: int) -> Data:
-    return Data(x=torch.from_numpy(rng.integers(0, 2, (n, 2, 9, 9), dtype=np.uint8)),
-                edge_index=torch.stack([torch.arange(1, n), torch.zeros(n - 1, dtype=torch.long)]),
-                dist=torch.from_numpy(rng.uniform(0, 2.5, n - 1).astype(np.float32)),
-                bearing=torch.from_numpy(rng.uniform(-3, 3, n - 1).astype(np.float32)),
-                cell=torch.from_numpy(np.concatenate([[24], rng.integers(0, 49, n - 1)])),
-                robot_ids=torch.arange(n), num_nodes=n)
+    return Data(
+        x=torch.from_numpy(rng.integers(0, 2, (n, 2, 9, 9), dtype=np.uint8)),
+        edge_index=torch.stack([torch.arange(1, n), torch.zeros(n - 1, dtype=torch.long)]),
+        dist=torch.from_numpy(rng.uniform(0, 2.5, n - 1).astype(np.float32)),
+        bearing=torch.from_numpy(rng.uniform(-3, 3, n - 1).astype(np.float32)),
+        cell=torch.from_numpy(np.concatenate([[24], rng.integers(0, 49, n - 1)])),
+        robot_ids=torch.arange(n),
+        num_nodes=n,
+    )
 
 
 def _store(sizes, seed=0) -> tuple[GraphStore, list[Data]]:
@@ -29,8 +32,17 @@ def _store(sizes, seed=0) -> tuple[GraphStore, list[Data]]:
     for g, n in enumerate(sizes):
         d = _graph(rng, n)
         graphs.append(d)
-        store.append(d, y=g % 2, path_length=1.0 + g, scene_seed=100 + g // 2, scene_index=g // 2,
-                     snapshot=0, robot=g, pos=np.zeros(2), goal=np.ones(2))
+        store.append(
+            d,
+            y=g % 2,
+            path_length=1.0 + g,
+            scene_seed=100 + g // 2,
+            scene_index=g // 2,
+            snapshot=0,
+            robot=g,
+            pos=np.zeros(2),
+            goal=np.ones(2),
+        )
     return store.finalize(), graphs
 
 
@@ -69,7 +81,7 @@ class TestGraphStore:
         assert np.array_equal(back.meta["y"], store.meta["y"])
 
     def test_select_and_concat(self):
-        """select keeps the chosen graphs in order; concat appends."""
+        """Select keeps the chosen graphs in order; concat appends."""
         store, graphs = _store([2, 3, 1, 2])
         part = store.select(np.array([2, 0]))
         assert torch.equal(part[0].x, graphs[2].x) and torch.equal(part[1].x, graphs[0].x)

@@ -17,7 +17,6 @@ from giwt.report.summary import (
     SummaryError,
     benchmark_regexes,
     cpu_flags,
-    git_state,
     job_times,
     latex_to_markdown,
     markdown_table,
@@ -25,6 +24,7 @@ from giwt.report.summary import (
     rule_of,
     write_summary,
 )
+from giwt.tracking import git_state
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Start of the hand-built run, a POSIX time [s] (2024-01-01T00:00:00Z).
@@ -42,11 +42,13 @@ def _bench(path, seconds, end):
 def _patterns(bench):
     """Benchmark regexes of three rules, as Snakemake builds them from the paths."""
     root = bench.as_posix()
-    return {"rollout": rf"{root}/eval/(?P<task>I|II)_(?P<policy>.+)_(?P<shard>[0-9]+)\.tsv$",
-            "eval_scenes": rf"{root}/eval/scenes_(?P<task>I|II)\.tsv$",
-            "arena_rollout": rf"{root}/arena/(?P<policy>.+)\.tsv$",
-            "arena_scenes": rf"{root}/arena/scenes\.tsv$",
-            "summary": rf"{root}/report/summary\.tsv$"}
+    return {
+        "rollout": rf"{root}/eval/(?P<task>I|II)_(?P<policy>.+)_(?P<shard>[0-9]+)\.tsv$",
+        "eval_scenes": rf"{root}/eval/scenes_(?P<task>I|II)\.tsv$",
+        "arena_rollout": rf"{root}/arena/(?P<policy>.+)\.tsv$",
+        "arena_scenes": rf"{root}/arena/scenes\.tsv$",
+        "summary": rf"{root}/report/summary\.tsv$",
+    }
 
 
 class TestJobTimes:
@@ -66,10 +68,12 @@ class TestJobTimes:
         assert times["start"] == "2024-01-01T00:00:00+00:00"
         assert times["end"] == "2024-01-01T00:01:40+00:00"
         assert times["wall_s"] == 100.0
-        assert times["rules"] == {"arena_rollout": {"jobs": 1, "seconds": 5.0},
-                                  "arena_scenes": {"jobs": 1, "seconds": 5.0},
-                                  "eval_scenes": {"jobs": 1, "seconds": 10.0},
-                                  "rollout": {"jobs": 2, "seconds": 50.75}}
+        assert times["rules"] == {
+            "arena_rollout": {"jobs": 1, "seconds": 5.0},
+            "arena_scenes": {"jobs": 1, "seconds": 5.0},
+            "eval_scenes": {"jobs": 1, "seconds": 10.0},
+            "rollout": {"jobs": 2, "seconds": 50.75},
+        }
         assert times["jobs"] == 5 and times["job_s"] == 70.75
         assert times["unmatched"] == [(bench / "old" / "gone.tsv").as_posix()]
 
@@ -95,9 +99,11 @@ class TestJobTimes:
 
     def test_regexes_of_rules(self):
         """Rules without a benchmark are left out."""
+
         class Pattern(str):
             def regex(self):
                 import re
+
                 return re.compile("x$")
 
         class Rule:
@@ -112,13 +118,20 @@ class TestMarkdown:
 
     def test_table_exact_text(self):
         """Numbers right-aligned, floats to 3 decimals, NaN empty, pipes escaped."""
-        frame = pd.DataFrame({"model": ["giwt", "a|b"], "acc": [0.81234, math.nan],
-                              "ci_lo": [0.5, -0.0001], "n": [3, 12]})
+        frame = pd.DataFrame(
+            {
+                "model": ["giwt", "a|b"],
+                "acc": [0.81234, math.nan],
+                "ci_lo": [0.5, -0.0001],
+                "n": [3, 12],
+            }
+        )
         assert markdown_table(frame) == (
             "| model |   acc |     ci_lo |   n |\n"
             "| ----- | ----: | --------: | --: |\n"
             "| giwt  | 0.812 |       0.5 |   3 |\n"
-            "| a\\|b  |       | -1.00e-04 |  12 |")
+            "| a\\|b  |       | -1.00e-04 |  12 |"
+        )
 
     def test_blank_index_header(self, tmp_path):
         """A CSV written with its unnamed index gets a blank header."""
@@ -155,38 +168,80 @@ class TestProvenance:
 
     def test_no_git(self, tmp_path):
         """Outside a repository the commit is unknown and nothing raises."""
-        assert git_state(tmp_path) == {"commit": NO_GIT, "dirty": None}
+        assert git_state(tmp_path) == {"commit": None, "dirty": None}
+
+    def test_git_checkout(self, tmp_path):
+        """In a checkout: its commit, and whether the tree is dirty only when asked."""
+        git = ["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t"]
+        subprocess.run([*git, "init", "-q"], check=True)
+        (tmp_path / "a.txt").write_text("a\n")
+        subprocess.run([*git, "add", "a.txt"], check=True)
+        subprocess.run([*git, "commit", "-q", "-m", "a"], check=True)
+        head = subprocess.run(
+            [*git, "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        assert git_state(tmp_path) == {"commit": head, "dirty": False}
+        (tmp_path / "a.txt").write_text("b\n")
+        assert git_state(tmp_path) == {"commit": head, "dirty": True}
+        assert git_state(tmp_path, dirty=False) == {"commit": head, "dirty": None}
 
     def test_cpu_flags(self):
         """Model name and flags of the first processor of a /proc/cpuinfo text."""
-        text = ("processor\t: 0\nvendor_id\t: GenuineIntel\n"
-                "model name\t: Intel(R) Xeon(R) Platinum 8480+\n"
-                "flags\t\t: fpu sse2 avx2 avx512f avx512bw amx_bf16 amx_tile\n\n"
-                "processor\t: 1\nmodel name\t: other\nflags\t\t: fpu\n")
-        assert cpu_flags(text) == {"model": "Intel(R) Xeon(R) Platinum 8480+", "avx512": True,
-                                   "amx": True}
+        text = (
+            "processor\t: 0\nvendor_id\t: GenuineIntel\n"
+            "model name\t: Intel(R) Xeon(R) Platinum 8480+\n"
+            "flags\t\t: fpu sse2 avx2 avx512f avx512bw amx_bf16 amx_tile\n\n"
+            "processor\t: 1\nmodel name\t: other\nflags\t\t: fpu\n"
+        )
+        assert cpu_flags(text) == {
+            "model": "Intel(R) Xeon(R) Platinum 8480+",
+            "avx512": True,
+            "amx": True,
+        }
         assert cpu_flags("model name : AMD EPYC\nflags : avx2 avx512_bf16\n") == {
-            "model": "AMD EPYC", "avx512": False, "amx": False}
+            "model": "AMD EPYC",
+            "avx512": False,
+            "amx": False,
+        }
         assert cpu_flags("") == {"model": None, "avx512": False, "amx": False}
 
 
 def test_write_summary(cfg, tmp_path):
     """The summary holds every table and the verdicts; provenance.json equals its block."""
     paired = tmp_path / "table1_paired.csv"
-    pd.DataFrame([("giwt", "ds1", 0.04, 0.01, 0.07)],
-                 columns=["model", "dataset", "diff_mean", "ci_lo", "ci_hi"]).to_csv(
-        paired, index=False)
+    pd.DataFrame(
+        [("giwt", "ds1", 0.04, 0.01, 0.07)],
+        columns=["model", "dataset", "diff_mean", "ci_lo", "ci_hi"],
+    ).to_csv(paired, index=False)
     table2 = tmp_path / "table2_rollouts.csv"
-    pd.DataFrame([("I", "giwt_best", 0.7, 0.8, 0.1, 0.05, 0.15, 0.5, 0.3, 0.7)],
-                 columns=["task", "policy", "acc", "offline_acc", "apl_red", "apl_red_lo",
-                          "apl_red_hi", "gap_closed", "gap_closed_lo", "gap_closed_hi"]
-                 ).to_csv(table2, index=False)
+    pd.DataFrame(
+        [("I", "giwt_best", 0.7, 0.8, 0.1, 0.05, 0.15, 0.5, 0.3, 0.7)],
+        columns=[
+            "task",
+            "policy",
+            "acc",
+            "offline_acc",
+            "apl_red",
+            "apl_red_lo",
+            "apl_red_hi",
+            "gap_closed",
+            "gap_closed_lo",
+            "gap_closed_hi",
+        ],
+    ).to_csv(table2, index=False)
     bench = tmp_path / "logs" / "benchmarks"
     _bench(bench / "eval" / "scenes_I.tsv", [4.0], T0 + 4)
     out_md, out_json = tmp_path / "out" / "summary.md", tmp_path / "out" / "provenance.json"
-    prov = write_summary(cfg, [paired, table2], verdict_csvs=(paired, table2), out_md=out_md,
-                         out_json=out_json, source_dir=tmp_path, bench_dir=bench,
-                         patterns=_patterns(bench))
+    prov = write_summary(
+        cfg,
+        [paired, table2],
+        verdict_csvs=(paired, table2),
+        out_md=out_md,
+        out_json=out_json,
+        source_dir=tmp_path,
+        bench_dir=bench,
+        patterns=_patterns(bench),
+    )
     text = out_md.read_text()
     assert "### table1_paired" in text and "### table2_rollouts" in text
     assert "| giwt  | ds1     |      0.04 |  0.01 |  0.07 |" in text
@@ -202,9 +257,25 @@ def test_write_summary(cfg, tmp_path):
 
 def test_all_ends_with_the_summary(tmp_path, repo_env):
     """A dry run of the default target schedules the summary once, after the paper."""
-    out = subprocess.run([sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d",
-                          str(tmp_path), "-n", "--config", "profile=tiny"], cwd=tmp_path,
-                         env=repo_env, capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "snakemake",
+            "-s",
+            str(ROOT / "Snakefile"),
+            "-d",
+            str(tmp_path),
+            "-n",
+            "--config",
+            "profile=tiny",
+        ],
+        cwd=tmp_path,
+        env=repo_env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     stats = out.stdout.split("Job stats:")[1].split("total")[0]
     counts = dict(line.split()[:2] for line in stats.splitlines()[3:] if line.strip())

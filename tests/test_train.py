@@ -50,7 +50,9 @@ class TestTrainLoop:
         for key in ("test_acc", "val_acc", "best_epoch"):
             assert m1[key] == m2[key]
         assert [h["train_loss"] for h in m1["history"]] == [h["train_loss"] for h in m2["history"]]
-        for (k, a), (_, b) in zip(o1["model"].state_dict().items(), o2["model"].state_dict().items()):
+        for (k, a), (_, b) in zip(
+            o1["model"].state_dict().items(), o2["model"].state_dict().items(), strict=True
+        ):
             assert torch.equal(a, b), k
         saved = json.loads((tmp_path / "a" / "metrics.json").read_text())
         assert saved["test_acc"] == m1["test_acc"] and 0.0 <= saved["test_acc"] <= 1.0
@@ -61,7 +63,8 @@ class TestTrainLoop:
 
     def test_seeds_in_one_process_equal_separate_runs(self, tcfg, tmp_path):
         """train_seeds writes one run a seed under the cell's root, and each seed's run is
-        the run a process of its own gives (the same metrics and weights)."""
+        the run a process of its own gives (the same metrics and weights).
+        """
         from giwt.train.loop import train_seeds
 
         with open_dict(tcfg):
@@ -76,8 +79,7 @@ class TestTrainLoop:
         saved, _ = load_checkpoint(tmp_path / "cell" / "seed1" / "checkpoint.pt")
         for k, v in objects["model"].state_dict().items():
             assert torch.equal(saved.state_dict()[k], v), k
-        assert json.loads((tmp_path / "cell" / "seed0" / "metrics.json").read_text())[
-            "seed"] == 0
+        assert json.loads((tmp_path / "cell" / "seed0" / "metrics.json").read_text())["seed"] == 0
 
     def test_checkpoint_roundtrip_and_mismatch(self, tcfg, tmp_path):
         """A checkpoint reloads to the same outputs; a mismatched config names both."""
@@ -102,14 +104,15 @@ class TestTrainLoop:
     def test_test_split_not_resident_while_training(self, tcfg, tmp_path, monkeypatch):
         """The test split is checked at start-up, released, and read again for the test
         pass: no training step runs with its maps alive (the training memory bound). The heap
-        is tuned only after the start-up reads."""
+        is tuned only after the start-up reads.
+        """
         import gc
         import weakref
 
         from giwt.train import loop
 
         loaded, alive_in_training = [], []
-        real_load, real_epoch = loop.load_split, loop._train_epoch
+        real_load, real_epoch = loop.load_split, loop.train_epoch
 
         def load(cfg, split, expected=None):
             ds = real_load(cfg, split, expected)
@@ -122,9 +125,12 @@ class TestTrainLoop:
             return real_epoch(*args, **kwargs)
 
         monkeypatch.setattr(loop, "load_split", load)
-        monkeypatch.setattr(loop, "_train_epoch", epoch)
-        monkeypatch.setattr(loop, "tune_cpu_allocator",  # the data keep mappings of their own
-                            lambda: loaded.append(("tune", lambda: None)))
+        monkeypatch.setattr(loop, "train_epoch", epoch)
+        monkeypatch.setattr(
+            loop,
+            "tune_cpu_allocator",  # the data keep mappings of their own
+            lambda: loaded.append(("tune", lambda: None)),
+        )
         metrics, _ = train(tcfg, tmp_path / "run")
         assert [s for s, _ in loaded] == ["train", "val", "test", "tune", "test"]
         assert alive_in_training and all(a == ["train", "val"] for a in alive_in_training)
@@ -142,14 +148,14 @@ class TestTrainLoop:
         with open_dict(tcfg):
             tcfg.paths.data_dir = str(data)
         test_file = dataset_dir(tcfg, "ds4") / "test.npz"
-        real_epoch = loop._train_epoch
+        real_epoch = loop.train_epoch
 
         def epoch(*args, **kwargs):  # rewritten with the same bytes: only its stamp moves
             test_file.write_bytes(test_file.read_bytes())
             os.utime(test_file, ns=(1, 1))
             return real_epoch(*args, **kwargs)
 
-        monkeypatch.setattr(loop, "_train_epoch", epoch)
+        monkeypatch.setattr(loop, "train_epoch", epoch)
         with pytest.raises(DatasetMismatchError, match=r"test\.npz: the test split changed"):
             train(tcfg, tmp_path / "run")
         assert not (tmp_path / "run" / "metrics.json").exists()
@@ -174,19 +180,39 @@ class TestBadInput:
             train(tcfg, tmp_path / "x")
 
     def test_unknown_model_cli(self, tiny_root, repo_env):
-        """python -m giwt.train model=foo fails with a message naming the option."""
-        out = subprocess.run([sys.executable, "-m", "giwt.train", "model=foo"], cwd=tiny_root,
-                             env=repo_env, capture_output=True, text=True, timeout=120)
+        """Python -m giwt.train model=foo fails with a message naming the option."""
+        out = subprocess.run(
+            [sys.executable, "-m", "giwt.train", "model=foo"],
+            cwd=tiny_root,
+            env=repo_env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert out.returncode != 0 and "foo" in out.stderr
         assert "Traceback" not in out.stderr
 
 
 def test_seeds_cli_refuses_repeated_seeds(tiny_root, repo_env):
-    """python -m giwt.train.seeds with a seed given twice fails before training, naming the
-    field and its value."""
-    out = subprocess.run([sys.executable, "-m", "giwt.train.seeds", "profile=tiny", "data=ds4",
-                          "trainer.seeds=[0,0]", "logger.enabled=false"], cwd=tiny_root,
-                         env=repo_env, capture_output=True, text=True, timeout=120)
+    """Python -m giwt.train.seeds with a seed given twice fails before training, naming the
+    field and its value.
+    """
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "giwt.train.seeds",
+            "profile=tiny",
+            "data=ds4",
+            "trainer.seeds=[0,0]",
+            "logger.enabled=false",
+        ],
+        cwd=tiny_root,
+        env=repo_env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     text = out.stdout + out.stderr
     assert out.returncode == 2, text[-3000:]
     assert "trainer.seeds" in text and "[0, 0]" in text and "Traceback" not in text
@@ -195,15 +221,30 @@ def test_seeds_cli_refuses_repeated_seeds(tiny_root, repo_env):
 
 class TestHydraCLI:
     """The Hydra app as users type it; runs land in the MLflow store. One single run in the
-    developer loop; the multiruns (several trainings each) are ``slow``."""
+    developer loop; the multiruns (several trainings each) are ``slow``.
+    """
 
     def _run(self, args, root, env):
         env = dict(env, GIWT_ROOT=str(root))
         flags = [a for a in args if a == "-m"]
         rest = [a for a in args if a != "-m"]
-        return subprocess.run([sys.executable, "-m", "giwt.train", *flags, "profile=tiny",
-                               "data=ds4", "trainer.device=cpu", *rest], cwd=root, env=env,
-                              capture_output=True, text=True, timeout=600)
+        return subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "giwt.train",
+                *flags,
+                "profile=tiny",
+                "data=ds4",
+                "trainer.device=cpu",
+                *rest,
+            ],
+            cwd=root,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
 
     def test_single_run_logs_mlflow(self, tiny_root, repo_env):
         """A tiny train writes its run directory and an MLflow run with test_acc."""
@@ -221,19 +262,32 @@ class TestHydraCLI:
         assert "test_acc" in run.data.metrics and run.data.tags["dataset"] == "ds4"
         assert run.data.params["model.name"] == "cnn"
         assert {a.path for a in client.list_artifacts(run.info.run_id)} >= {
-            "checkpoint.pt", "confusion.png", "config.yaml"}
+            "checkpoint.pt",
+            "confusion.png",
+            "config.yaml",
+        }
         history = client.get_metric_history(run.info.run_id, "val_acc")
         assert len(history) == json.loads((run_dir / "metrics.json").read_text())["epochs"]
 
     @pytest.mark.slow
     def test_multirun_ablation(self, tiny_root, repo_env, tmp_path):
         """The documented ablation multirun runs every variant, grouped by one tag (in its
-        own sweep directory, so no other test's runs are counted)."""
+        own sweep directory, so no other test's runs are counted).
+        """
         sweep = tmp_path / "sweep"
-        out = self._run(["-m", "+experiment=giwt_ablation", "model.self_term=paper,root",
-                         "model.beta=paper,learned", "model.pos_embedding=true",
-                         "logger.enabled=false", f"hydra.sweep.dir={sweep}"],
-                        tiny_root, repo_env)
+        out = self._run(
+            [
+                "-m",
+                "+experiment=giwt_ablation",
+                "model.self_term=paper,root",
+                "model.beta=paper,learned",
+                "model.pos_embedding=true",
+                "logger.enabled=false",
+                f"hydra.sweep.dir={sweep}",
+            ],
+            tiny_root,
+            repo_env,
+        )
         assert out.returncode == 0, out.stderr[-3000:]
         metrics = list(sweep.rglob("metrics.json"))
         assert len(metrics) == 4
@@ -242,12 +296,24 @@ class TestHydraCLI:
     def test_multirun_encoder_width(self, tiny_root, repo_env, tmp_path):
         """The documented encoder-width multirun trains one run per width."""
         sweep = tmp_path / "sweep"
-        out = self._run(["-m", "+experiment=encoder_width", "model=cnn",
-                         "model.encoder_channels=[4,4,4],[4,8,8]", "logger.enabled=false",
-                         f"hydra.sweep.dir={sweep}"], tiny_root, repo_env)
+        out = self._run(
+            [
+                "-m",
+                "+experiment=encoder_width",
+                "model=cnn",
+                "model.encoder_channels=[4,4,4],[4,8,8]",
+                "logger.enabled=false",
+                f"hydra.sweep.dir={sweep}",
+            ],
+            tiny_root,
+            repo_env,
+        )
         assert out.returncode == 0, out.stderr[-3000:]
-        runs = [d for d in sweep.iterdir() if "experiment=encoder_width" in d.name
-                and (d / "metrics.json").exists()]
+        runs = [
+            d
+            for d in sweep.iterdir()
+            if "experiment=encoder_width" in d.name and (d / "metrics.json").exists()
+        ]
         assert len(runs) == 2, runs
 
     @pytest.mark.slow
@@ -270,11 +336,17 @@ def test_cli_empty_split_is_clear(tiny_root, repo_env, tmp_path):
     root = tmp_path / "r"
     split_dir = root / "data" / "datasets" / "ds5" / "r2.5"
     for name in ("train", "val", "test"):
-        GraphStore(attrs={"r_fov": 2.5, "map_size": 101, "resolution": 0.05,
-                          "beams": 360}).finalize().save(split_dir / f"{name}.npz")
+        GraphStore(
+            attrs={"r_fov": 2.5, "map_size": 101, "resolution": 0.05, "beams": 360}
+        ).finalize().save(split_dir / f"{name}.npz")
     env = dict(repo_env, GIWT_ROOT=str(root))
-    out = subprocess.run([sys.executable, "-m", "giwt.train", "profile=tiny", "data=ds5",
-                          "logger.enabled=false"], cwd=root, env=env, capture_output=True,
-                         text=True, timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-m", "giwt.train", "profile=tiny", "data=ds5", "logger.enabled=false"],
+        cwd=root,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 2
     assert "empty" in out.stderr + out.stdout and "Traceback" not in out.stderr

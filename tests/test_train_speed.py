@@ -1,5 +1,6 @@
 """The fast training path: start-up checks of device and precision, the loop-free
-collate, bf16 / channels-last numerics against fp32 eager, and seeded training on both."""
+collate, bf16 / channels-last numerics against fp32 eager, and seeded training on both.
+"""
 
 from __future__ import annotations
 
@@ -16,8 +17,14 @@ from giwt.data.dataset import GraphBatcher, pool_stores
 from giwt.data.store import GRAPH_FIELDS, GraphStore
 from giwt.models import build_model
 from giwt.train import runtime as rt_mod
-from giwt.train.loop import (_train_epoch, batch_bounds, evaluate, iterate, node_batches,
-                             node_target, train)
+from giwt.train.loop import (
+    evaluate,
+    iterate,
+    node_batches,
+    node_target,
+    train,
+    train_epoch,
+)
 from giwt.train.runtime import Runtime, resolve_precision, resolve_runtime
 
 CPU = torch.device("cpu")
@@ -27,10 +34,12 @@ SMALL = {"map_size": 21, "encoder_channels": [4, 8, 8], "feature_dim": 32}
 MODELS = ["cnn", "sage", "gat", "giwt"]
 
 
-def make_store(n_graphs: int, seed: int, map_size: int = 21, signal: bool = False,
-               max_nodes: int = 4) -> GraphStore:
+def make_store(
+    n_graphs: int, seed: int, map_size: int = 21, signal: bool = False, max_nodes: int = 4
+) -> GraphStore:
     """A store of star graphs with 1..max_nodes nodes; with ``signal`` the label is the side
-    (left/right half) of node 0's map that holds a block of occupied cells."""
+    (left/right half) of node 0's map that holds a block of occupied cells.
+    """
     rng = np.random.default_rng(seed)
     sizes = rng.integers(1, max_nodes + 1, n_graphs)
     nodes, edges = int(sizes.sum()), int((sizes - 1).sum())
@@ -41,15 +50,17 @@ def make_store(n_graphs: int, seed: int, map_size: int = 21, signal: bool = Fals
         half = map_size // 2
         for g in range(n_graphs):
             cols = slice(0, half) if y[g] == 0 else slice(half + 1, map_size)
-            maps[ptr[g], 0, half - 3:half + 3, cols] = 1
+            maps[ptr[g], 0, half - 3 : half + 3, cols] = 1
     store = GraphStore(attrs={"r_fov": 2.5, "map_size": map_size})
     store.maps, store.node_ptr = maps, ptr
     store.cell = rng.integers(0, 49, nodes).astype(np.int8)
     store.robot_ids = np.zeros(nodes, dtype=np.int16)
     store.dist = rng.uniform(0.1, 2.5, edges).astype(np.float32)
     store.bearing = rng.uniform(-np.pi, np.pi, edges).astype(np.float32)
-    store.meta = {k: np.zeros((n_graphs, 2) if k in ("pos", "goal") else n_graphs, dtype=t)
-                  for k, t in GRAPH_FIELDS.items()}
+    store.meta = {
+        k: np.zeros((n_graphs, 2) if k in ("pos", "goal") else n_graphs, dtype=t)
+        for k, t in GRAPH_FIELDS.items()
+    }
     store.meta["y"] = y.astype(np.int64)
     return store.finalize()
 
@@ -132,10 +143,12 @@ class TestCollate:
 
 class TestNodeBatches:
     """Training batches of a fixed node count (``trainer.batching=nodes``): one buffer size
-    a step for the encoder, every graph once an epoch, CNN batches unchanged."""
+    a step for the encoder, every graph once an epoch, CNN batches unchanged.
+    """
 
-    @pytest.mark.parametrize("n, max_nodes, batch_size", [(2234, 5, 64), (500, 4, 32),
-                                                           (97, 3, 64), (40, 7, 8)])
+    @pytest.mark.parametrize(
+        "n, max_nodes, batch_size", [(2234, 5, 64), (500, 4, 32), (97, 3, 64), (40, 7, 8)]
+    )
     def test_partition_with_one_node_count(self, n, max_nodes, batch_size):
         sizes = np.random.default_rng(n).integers(1, max_nodes + 1, n)
         batches = node_batches(sizes, batch_size, np.random.default_rng(1))
@@ -152,9 +165,18 @@ class TestNodeBatches:
 
     def test_one_node_a_graph_slices_the_permutation(self):
         """With one node a graph (CNN) the batches are consecutive slices of the permutation,
-        batch_size graphs each, but a short tail: it and the batch before are halved."""
-        for n, want in ((1, [1]), (63, [63]), (64, [64]), (65, [33, 32]), (95, [48, 47]),
-                        (96, [64, 32]), (150, [64, 43, 43]), (1000, [64] * 15 + [40])):
+        batch_size graphs each, but a short tail: it and the batch before are halved.
+        """
+        for n, want in (
+            (1, [1]),
+            (63, [63]),
+            (64, [64]),
+            (65, [33, 32]),
+            (95, [48, 47]),
+            (96, [64, 32]),
+            (150, [64, 43, 43]),
+            (1000, [64] * 15 + [40]),
+        ):
             got = node_batches(np.ones(n, dtype=np.int64), 64, np.random.default_rng(n))
             assert [len(b) for b in got] == want, n
             assert np.array_equal(np.concatenate(got), np.random.default_rng(n).permutation(n))
@@ -187,7 +209,8 @@ class TestNodeBatches:
     def test_evaluation_does_not_depend_on_the_batches(self, name):
         """In eval mode a graph's logits do not depend on its batch: node batches at the
         training split's node count give the same loss, accuracy and per-graph predictions,
-        in store order, as batches of graphs."""
+        in store order, as batches of graphs.
+        """
         torch.manual_seed(0)
         model = Runtime(CPU, "fp32", True, "test").prepare(build_model(name, **SMALL))
         store = make_store(150, seed=13)
@@ -217,15 +240,17 @@ class TestNumerics:
     @pytest.mark.parametrize("train_mode", [False, True])
     def test_channels_last_fp32_matches(self, name, train_mode):
         ref = _logits(name, "fp32", False, train_mode)
-        torch.testing.assert_close(_logits(name, "fp32", True, train_mode), ref,
-                                   rtol=1e-4, atol=1e-5)
+        torch.testing.assert_close(
+            _logits(name, "fp32", True, train_mode), ref, rtol=1e-4, atol=1e-5
+        )
 
     @needs_bf16
     @pytest.mark.parametrize("name", MODELS)
     @pytest.mark.parametrize("train_mode", [False, True])
     def test_bf16_within_bf16_tolerance(self, name, train_mode):
         """bf16 keeps 8 mantissa bits (2^-8 = 0.4 %); through ~10 layers the logits stay
-        within a few percent of their scale, and are not identical (bf16 really ran)."""
+        within a few percent of their scale, and are not identical (bf16 really ran).
+        """
         ref = _logits(name, "fp32", False, train_mode)
         got = _logits(name, "bf16", True, train_mode)
         scale = float(ref.abs().max())
@@ -244,7 +269,7 @@ def _fit(precision: str, seed: int = 0, epochs: int = 7, device: torch.device = 
     tr, va = GraphBatcher(train_store, rt.pin_memory), GraphBatcher(val_store, rt.pin_memory)
     history = []
     for _ in range(epochs):
-        t = _train_epoch(model, tr, opt, 32, rt, rng)
+        t = train_epoch(model, tr, opt, 32, rt, rng)
         history.append((t["loss"], t["acc"], evaluate(model, va, 32, device)["acc"]))
     return history
 

@@ -16,9 +16,13 @@ from giwt.report.verdicts import (
 
 
 def _paired():
-    rows = [("giwt", "ds1", -0.10, -0.15, -0.05), ("giwt", "ds4", -0.02, -0.05, 0.01),
-            ("giwt_best", "ds1", 0.04, 0.01, 0.07), ("giwt_best", "ds4", 0.00, -0.02, 0.02),
-            ("sage", "ds1", 0.5, 0.4, 0.6)]
+    rows = [
+        ("giwt", "ds1", -0.10, -0.15, -0.05),
+        ("giwt", "ds4", -0.02, -0.05, 0.01),
+        ("giwt_best", "ds1", 0.04, 0.01, 0.07),
+        ("giwt_best", "ds4", 0.00, -0.02, 0.02),
+        ("sage", "ds1", 0.5, 0.4, 0.6),
+    ]
     return pd.DataFrame(rows, columns=["model", "dataset", "diff_mean", "ci_lo", "ci_hi"])
 
 
@@ -31,8 +35,18 @@ def _table2():
         ("I", "astar", 1.0, nan, 0.2, 0.15, 0.25, 1.0, 1.0, 1.0),
         ("II", "giwt_best", 0.60, 0.75, 0.05, 0.00, 0.10, 0.25, 0.00, 0.50),
     ]
-    cols = ["task", "policy", "acc", "offline_acc", "apl_red", "apl_red_lo", "apl_red_hi",
-            "gap_closed", "gap_closed_lo", "gap_closed_hi"]
+    cols = [
+        "task",
+        "policy",
+        "acc",
+        "offline_acc",
+        "apl_red",
+        "apl_red_lo",
+        "apl_red_hi",
+        "gap_closed",
+        "gap_closed_lo",
+        "gap_closed_hi",
+    ]
     return pd.DataFrame(rows, columns=cols)
 
 
@@ -70,12 +84,16 @@ def test_gap_reports_the_designated_policy_and_the_top_one():
 def _with_own_view(table2):
     """Table II with the own-view columns: GIWT worse than CNN in Task I, level in II."""
     nan = math.nan
-    own = {("I", "giwt_best"): ("cnn", -0.05, -0.09, -0.01),
-           ("I", "giwt_best_planner"): ("cnn_planner", 0.02, -0.01, 0.05),
-           ("II", "giwt_best"): ("cnn", 0.01, -0.02, 0.04)}
+    own = {
+        ("I", "giwt_best"): ("cnn", -0.05, -0.09, -0.01),
+        ("I", "giwt_best_planner"): ("cnn_planner", 0.02, -0.01, 0.05),
+        ("II", "giwt_best"): ("cnn", 0.01, -0.02, 0.04),
+    }
     cols = ["own_view", "apl_red_vs_own", "apl_red_vs_own_lo", "apl_red_vs_own_hi"]
-    extra = [own.get((t, p), ("", nan, nan, nan)) for t, p in zip(table2.task, table2.policy,
-                                                                 strict=True)]
+    extra = [
+        own.get((t, p), ("", nan, nan, nan))
+        for t, p in zip(table2.task, table2.policy, strict=True)
+    ]
     return pd.concat([table2, pd.DataFrame(extra, columns=cols)], axis=1)
 
 
@@ -83,8 +101,10 @@ def test_fusion_in_rollouts_pairs_each_giwt_policy_with_its_cnn():
     text = fusion_rollout_sentence(_with_own_view(_table2()))
     task1, task2 = text.split("Task II:")
     assert "GIWT (best on val) against CNN $-$5.0\\% [$-$9.0\\%, $-$1.0\\%] (worse)" in task1
-    assert ("GIWT (best on val), planner key points against CNN, planner key points "
-            "+2.0\\% [$-$1.0\\%, +5.0\\%] (indistinguishable)") in task1
+    assert (
+        "GIWT (best on val), planner key points against CNN, planner key points "
+        "+2.0\\% [$-$1.0\\%, +5.0\\%] (indistinguishable)"
+    ) in task1
     assert "+1.0\\% [$-$2.0\\%, +4.0\\%] (indistinguishable)" in task2
     assert text in fusion_verdict(_paired(), _with_own_view(_table2()))
     assert fusion_rollout_sentence(_table2()) == ""  # a CSV written before the column

@@ -15,10 +15,19 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def snakemake(args, tmp_path, env, timeout=600):
     """Run snakemake on the repository's Snakefile with tmp_path as working directory."""
-    cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(tmp_path),
-           *args]
-    return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True,
-                          timeout=timeout)
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "-s",
+        str(ROOT / "Snakefile"),
+        "-d",
+        str(tmp_path),
+        *args,
+    ]
+    return subprocess.run(
+        cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=timeout
+    )
 
 
 class TestWorkflowStatic:
@@ -27,14 +36,23 @@ class TestWorkflowStatic:
     def test_lint_only_conda(self, tmp_path, repo_env):
         """--lint reports nothing but the waived conda/container lint."""
         out = snakemake(["--lint"], tmp_path, repo_env)
-        lints = [l for l in out.stdout.splitlines() + out.stderr.splitlines()
-                 if l.startswith("    * ")]
+        lints = [
+            line
+            for line in out.stdout.splitlines() + out.stderr.splitlines()
+            if line.startswith("    * ")
+        ]
         assert lints, out.stdout + out.stderr  # the conda lint is expected on every rule
-        assert all("conda environment or container" in l for l in lints), lints
+        assert all("conda environment or container" in line for line in lints), lints
 
-    @pytest.mark.parametrize("profile", ["tiny", pytest.param("quick", marks=pytest.mark.slow),
-                                         pytest.param("study", marks=pytest.mark.slow),
-                                         pytest.param("paper", marks=pytest.mark.slow)])
+    @pytest.mark.parametrize(
+        "profile",
+        [
+            "tiny",
+            pytest.param("quick", marks=pytest.mark.slow),
+            pytest.param("study", marks=pytest.mark.slow),
+            pytest.param("paper", marks=pytest.mark.slow),
+        ],
+    )
     def test_dry_run(self, tmp_path, repo_env, profile):
         """Every profile resolves its DAG (tiny in the developer loop, the others slow)."""
         out = snakemake(["-n", "-q", "--config", f"profile={profile}"], tmp_path, repo_env)
@@ -48,17 +66,51 @@ class TestWorkflowStatic:
         See docs/design.md#planner-key-points and docs/design.md#dagger.
         """
         policies = "[left,right,giwt,cnn_dagger,giwt_best_planner,giwt_best_dagger,astar]"
-        out = snakemake(["-n", "dagger", "--config", "profile=tiny",
-                         f"overrides=['data.dagger_rounds=2','eval.policies={policies}']"],
-                        tmp_path, repo_env)
+        out = snakemake(
+            [
+                "-n",
+                "dagger",
+                "--config",
+                "profile=tiny",
+                f"overrides=['data.dagger_rounds=2','eval.policies={policies}']",
+            ],
+            tmp_path,
+            repo_env,
+        )
         assert out.returncode == 0, out.stderr[-3000:]
-        counts = dict(line.split()[:2] for line in out.stdout.splitlines()
-                      if line.split()[:1] and line.split()[0] in (
-                          "planner_dataset", "train_planner", "dagger_round", "train_dagger"))
+        counts = dict(
+            line.split()[:2]
+            for line in out.stdout.splitlines()
+            if line.split()[:1]
+            and line.split()[0]
+            in ("planner_dataset", "train_planner", "dagger_round", "train_dagger")
+        )
         # 6 datasets; 2 pools x the 2 models with a planner or DAgger policy; DAgger for both
         # (a DAgger policy starts from its model's planner-data checkpoint), two rounds each
-        assert counts == {"planner_dataset": "6", "train_planner": "4", "dagger_round": "8",
-                          "train_dagger": "8"}, out.stdout[-2000:]
+        assert counts == {
+            "planner_dataset": "6",
+            "train_planner": "4",
+            "dagger_round": "8",
+            "train_dagger": "8",
+        }, out.stdout[-2000:]
+
+    def test_fusion_is_its_own_target(self, tmp_path, repo_env):
+        """`fusion` builds the neighbour-strata table from the Table I runs; `all` does not.
+
+        See docs/design.md#neighbour-strata.
+        """
+
+        def jobs(out):
+            assert out.returncode == 0, out.stderr[-3000:]
+            rows = (line.split() for line in out.stdout.splitlines())
+            return {r[0]: r[1] for r in rows if len(r) == 2 and r[1].isdigit()}
+
+        fusion = jobs(snakemake(["-n", "fusion", "--config", "profile=tiny"], tmp_path, repo_env))
+        assert fusion["table1_by_neighbours"] == "1" and fusion["fusion"] == "1", fusion
+        assert "train" in fusion and "rollout" not in fusion, fusion
+        every = jobs(snakemake(["-n", "--config", "profile=tiny"], tmp_path, repo_env))
+        assert "summary" in every, every
+        assert "table1_by_neighbours" not in every and "fusion" not in every, every
 
     def test_unknown_profile(self, tmp_path, repo_env):
         """An unknown profile is refused before any job runs, naming the known ones."""
@@ -70,12 +122,18 @@ class TestWorkflowStatic:
         assert all(name in text for name in available_profiles()), text[-2000:]
         assert not (tmp_path / "data").exists()
 
-    @pytest.mark.parametrize("override, field", [("sensor.beams=4", "sensor.beams"),
-                                                 ("planner.theta_0=120", "planner.theta_0"),
-                                                 ("model.feature_dim=0", "model.feature_dim")])
+    @pytest.mark.parametrize(
+        "override, field",
+        [
+            ("sensor.beams=4", "sensor.beams"),
+            ("planner.theta_0=120", "planner.theta_0"),
+            ("model.feature_dim=0", "model.feature_dim"),
+        ],
+    )
     def test_bad_override(self, tmp_path, repo_env, override, field):
         """A bad value in any section (planner included) is refused at parse time, naming
-        the field, before any job runs."""
+        the field, before any job runs.
+        """
         out = snakemake(["-n", "all", "--config", f"overrides=[{override}]"], tmp_path, repo_env)
         text = out.stdout + out.stderr
         assert out.returncode != 0 and field in text and "ConfigError" in text, text[-2000:]
@@ -88,7 +146,8 @@ class TestWorkflowStatic:
 
     def test_report_annotations(self):
         """Every table CSV and the figure rule are annotated for `snakemake --report` with a
-        caption; the figure caption comes from the registry."""
+        caption; the figure caption comes from the registry.
+        """
         rules = "".join(p.read_text() for p in (ROOT / "workflow" / "rules").glob("*.smk"))
         for name in ("figure", "table1", "table2", "table3"):
             assert f'caption="../report/{name}.rst"' in rules, name
@@ -97,18 +156,22 @@ class TestWorkflowStatic:
 
     def test_every_config_rule_has_declared_digest(self):
         """Every rule that composes a config (an ``overrides`` param) has a ``digest``
-        built from declared reads, never from a hand list of sections."""
+        built from declared reads, never from a hand list of sections.
+        """
         for path in (ROOT / "workflow" / "rules").glob("*.smk"):
             for block in path.read_text().split("\nrule ")[1:]:
                 name = block.split(":")[0]
                 if "overrides=" in block:
-                    assert any(f"digest={helper}" in block for helper in (
-                        "get_digest(", "get_task_digest(", "get_figure_digest")), (path.name, name)
+                    assert any(
+                        f"digest={helper}" in block
+                        for helper in ("get_digest(", "get_task_digest(", "get_figure_digest")
+                    ), (path.name, name)
                 assert "get_config_digest" not in block
 
     def test_source_reads_match_the_decorators(self):
         """The reads each rule's digest takes from the entry point's source (the workflow
-        parses without importing torch) are exactly what the imported ``@reads`` records."""
+        parses without importing torch) are exactly what the imported ``@reads`` records.
+        """
         import importlib
         import re
 
@@ -133,7 +196,8 @@ class TestWorkflowStatic:
 
     def test_pdf_without_latexmk(self, tmp_path, repo_env):
         """Asking for the paper PDF without latexmk fails before any job, naming latexmk;
-        `all` then still resolves (it builds main.tex and says it skips the PDF)."""
+        `all` then still resolves (it builds main.tex and says it skips the PDF).
+        """
         env = dict(repo_env, GIWT_LATEXMK="latexmk-that-is-not-installed")
         out = snakemake(["-n", "results/paper/main.pdf", "--config", "profile=tiny"], tmp_path, env)
         text = out.stdout + out.stderr
@@ -209,7 +273,8 @@ def _params_reruns(text: str) -> set[str]:
 @pytest.fixture(scope="module")
 def touched(tmp_path_factory):
     """A tiny-profile work directory whose every output exists and is recorded (``--touch``)
-    with its params, and a private copy of conf/ that the workflow reads."""
+    with its params, and a private copy of conf/ that the workflow reads.
+    """
     root = tmp_path_factory.mktemp("touched")
     work, conf = root / "work", root / "conf"
     work.mkdir()
@@ -232,8 +297,11 @@ def touched(tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("file, key, value, expected", RERUNS,
-                         ids=[f"{f.split('/')[0]}.{k.strip()}" for f, k, _, _ in RERUNS])
+@pytest.mark.parametrize(
+    "file, key, value, expected",
+    RERUNS,
+    ids=[f"{f.split('/')[0]}.{k.strip()}" for f, k, _, _ in RERUNS],
+)
 def test_rerun_exactly_the_readers(touched, file, key, value, expected):
     """A changed value in conf/ reruns exactly the rules whose entry points declare it."""
     work, conf, env = touched
@@ -244,8 +312,7 @@ def test_rerun_exactly_the_readers(touched, file, key, value, expected):
     try:
         _set_value(path, key, value)
         assert path.read_text() != original
-        out = snakemake(["-n", "--rerun-triggers", "params", "--config", "profile=tiny"],
-                        work, env)
+        out = snakemake(["-n", "--rerun-triggers", "params", "--config", "profile=tiny"], work, env)
         assert out.returncode == 0, out.stderr[-3000:]
         assert _params_reruns(out.stdout) == expected, out.stdout[-4000:]
     finally:
@@ -255,10 +322,24 @@ def test_rerun_exactly_the_readers(touched, file, key, value, expected):
 @pytest.mark.slow
 def test_figures_target_from_saved_results(touched):
     """`figures` with the report rules forced redraws every table and figure and runs no
-    experiment."""
+    experiment.
+    """
     work, _, env = touched
-    out = snakemake(["-n", "figures", "--forcerun", "figure", "table1", "rollout_tables",
-                     "fov_sweep", "--config", "profile=tiny"], work, env)
+    out = snakemake(
+        [
+            "-n",
+            "figures",
+            "--forcerun",
+            "figure",
+            "table1",
+            "rollout_tables",
+            "fov_sweep",
+            "--config",
+            "profile=tiny",
+        ],
+        work,
+        env,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     stats = out.stdout.split("Job stats:")[1].split("total")[0]
     ran = {line.split()[0] for line in stats.splitlines()[3:] if line.strip()}
@@ -276,8 +357,7 @@ def test_one_task_map_count_reruns_that_task_only(touched):
     original = path.read_text()
     try:
         _set_value(path, "  maps_per_task", "{I: 4, II: 3}")  # tiny runs 3 maps per task
-        out = snakemake(["-n", "--rerun-triggers", "params", "--config", "profile=tiny"],
-                        work, env)
+        out = snakemake(["-n", "--rerun-triggers", "params", "--config", "profile=tiny"], work, env)
         assert out.returncode == 0, out.stderr[-3000:]
         assert _params_reruns(out.stdout) == {"eval_scenes"}, out.stdout[-4000:]
         tasks = {rule: set() for rule in ("eval_scenes", "rollout")}

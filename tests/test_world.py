@@ -3,30 +3,40 @@
 from __future__ import annotations
 
 import json
-import re
 import math
+import re
 
 import numpy as np
 import pytest
 
-from giwt.world import (Box, Cylinder, Robot, Scene, SceneFormatError, generate_scene,
-                        occupancy_grid, world_to_cell)
 from giwt.config import default_cfg
+from giwt.world import (
+    Box,
+    Cylinder,
+    Robot,
+    Scene,
+    SceneFormatError,
+    generate_scene,
+    occupancy_grid,
+    world_to_cell,
+)
 from giwt.world.generate import free_components
 
 CFG = default_cfg()
 
 
 def _one_box_scene() -> Scene:
-    return Scene(obstacles=[Box((10.0, 10.0), (2.0, 1.0), 0.0)],
-                 robots=[Robot(np.array([5.0, 5.0]), 0.0, np.array([15.0, 15.0]))])
+    return Scene(
+        obstacles=[Box((10.0, 10.0), (2.0, 1.0), 0.0)],
+        robots=[Robot(np.array([5.0, 5.0]), 0.0, np.array([15.0, 15.0]))],
+    )
 
 
 class TestSceneFormat:
     """The giwt-scene/1 JSON format round-trips and refuses malformed fields by name."""
 
     def test_round_trip(self, tmp_path):
-        """save -> load gives the same dict; from_dict(to_dict()) is the identity."""
+        """Save -> load gives the same dict; from_dict(to_dict()) is the identity."""
         scene = generate_scene("C", "I", 11, CFG)
         path = tmp_path / "s.json"
         scene.save(path)
@@ -35,16 +45,22 @@ class TestSceneFormat:
         assert Scene.from_dict(scene.to_dict()).to_dict() == scene.to_dict()
         assert len(again.robots) == 15 and again.robots[0].start.shape == (2,)
 
-    @pytest.mark.parametrize("mutate, field", [
-        (lambda d: d.pop("obstacles"), "obstacles"),
-        (lambda d: d.update(format="x"), "format"),
-        (lambda d: d.update(map_type="D"), "map_type"),
-        (lambda d: d["obstacles"][0].update(radius=-1.0, type="cylinder"), "obstacles[0].radius"),
-        (lambda d: d["obstacles"][0].update(type="cone"), "obstacles[0].type"),
-        (lambda d: d["robots"][0].update(start=[1.0]), "robots[0].start"),
-        (lambda d: d["robots"][0].pop("goal"), "robots[0].goal"),
-        (lambda d: d["obstacles"][0].update(size=[1.0, "a"]), "obstacles[0].size"),
-    ])
+    @pytest.mark.parametrize(
+        "mutate, field",
+        [
+            (lambda d: d.pop("obstacles"), "obstacles"),
+            (lambda d: d.update(format="x"), "format"),
+            (lambda d: d.update(map_type="D"), "map_type"),
+            (
+                lambda d: d["obstacles"][0].update(radius=-1.0, type="cylinder"),
+                "obstacles[0].radius",
+            ),
+            (lambda d: d["obstacles"][0].update(type="cone"), "obstacles[0].type"),
+            (lambda d: d["robots"][0].update(start=[1.0]), "robots[0].start"),
+            (lambda d: d["robots"][0].pop("goal"), "robots[0].goal"),
+            (lambda d: d["obstacles"][0].update(size=[1.0, "a"]), "obstacles[0].size"),
+        ],
+    )
     def test_malformed_field_named(self, tmp_path, mutate, field):
         """Every malformed field is refused with a message naming it and the file."""
         d = _one_box_scene().to_dict()
@@ -109,8 +125,12 @@ class TestGeneration:
 
     def test_deterministic(self):
         """Same seed -> identical scene; another seed -> another scene."""
-        assert generate_scene("C", "I", 5, CFG).to_dict() == generate_scene("C", "I", 5, CFG).to_dict()
-        assert generate_scene("C", "I", 5, CFG).to_dict() != generate_scene("C", "I", 6, CFG).to_dict()
+        assert (
+            generate_scene("C", "I", 5, CFG).to_dict() == generate_scene("C", "I", 5, CFG).to_dict()
+        )
+        assert (
+            generate_scene("C", "I", 5, CFG).to_dict() != generate_scene("C", "I", 6, CFG).to_dict()
+        )
 
     def test_cylinder_size_decision(self):
         """Diameter draws give radii in [0.25, 1.5]; radius draws in [0.5, 3].

@@ -21,7 +21,7 @@ seed: 100000                # scene seeds: seed + 1e6 * dataset number + map ind
 batch_size: 64
 # Where the labels come from (docs/design.md#planner-key-points, #dagger). snapshot = robot
 # redraws (the paper's datasets, Table I); planner = the key points DHbug itself declares in
-# exploration rollouts on the dataset's maps (giwt.sim.planner_data), split 3:1:1 by map as
+# exploration rollouts on the dataset's maps (giwt.imitation.planner_data), split 3:1:1 by map as
 # the snapshots are.
 keypoints: snapshot         # snapshot|planner
 expert_mix: 0.5             # planner: exploration turn = the expert's with this probability, else a fair coin

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from giwt.config import BETA_VARIANTS, ConfigError
+from giwt.config.base import BETA_VARIANTS, ConfigError
 
 #: How node i's own feature enters its output (docs/design.md#giwt-self-term).
 SELF_TERMS = ("paper", "skip", "root")
@@ -37,11 +37,14 @@ def validate_model_cfg(model_cfg: Mapping[str, Any]) -> None:
     """
     for key, allowed in (("self_term", SELF_TERMS), ("beta", GIWT_BETAS)):
         if key in model_cfg and model_cfg[key] not in allowed:
-            raise ConfigError(f"config field model.{key}={model_cfg[key]!r}: must be one of "
-                              f"{', '.join(allowed)}")
+            raise ConfigError(
+                f"config field model.{key}={model_cfg[key]!r}: must be one of {', '.join(allowed)}"
+            )
     if "pos_embedding" in model_cfg and not isinstance(model_cfg["pos_embedding"], bool):
-        raise ConfigError(f"config field model.pos_embedding={model_cfg['pos_embedding']!r}: "
-                          "must be true or false")
+        raise ConfigError(
+            f"config field model.pos_embedding={model_cfg['pos_embedding']!r}: "
+            "must be true or false"
+        )
 
 
 #: The GIWT options the ablation chooses among (``+experiment=giwt_ablation``;
@@ -59,16 +62,20 @@ def read_variant(path: str | Path) -> dict[str, Any]:
     """
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(f"model.variant_file={path} does not exist: the workflow's "
-                          f"giwt_ablation rule writes it (snakemake -j2 {path})")
+        raise ConfigError(
+            f"model.variant_file={path} does not exist: the workflow's "
+            f"giwt_ablation rule writes it (snakemake -j2 {path})"
+        )
     try:
         choice = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise ConfigError(f"model.variant_file={path}: not a JSON choice file ({err})") from err
     variant = choice.get("variant") if isinstance(choice, dict) else None
     if not isinstance(variant, dict) or set(variant) != set(VARIANT_KEYS):
-        raise ConfigError(f"model.variant_file={path}: field 'variant' must be an object with "
-                          f"exactly the keys {', '.join(VARIANT_KEYS)}, got {variant!r}")
+        raise ConfigError(
+            f"model.variant_file={path}: field 'variant' must be an object with "
+            f"exactly the keys {', '.join(VARIANT_KEYS)}, got {variant!r}"
+        )
     try:
         validate_model_cfg(variant)
     except ConfigError as err:
@@ -78,7 +85,8 @@ def read_variant(path: str | Path) -> dict[str, Any]:
 
 def resolve_variant(model_cfg: Mapping[str, Any]) -> dict[str, Any]:
     """``model_cfg`` with its ``variant_file`` (``model=giwt_best``) replaced by the variant
-    it names, so that the network and its checkpoint hold concrete options only."""
+    it names, so that the network and its checkpoint hold concrete options only.
+    """
     cfg = dict(model_cfg)
     path = cfg.pop("variant_file", None)
     if path is not None:

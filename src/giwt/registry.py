@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from giwt.config import CONF_DIR
+from giwt.config.base import CONF_DIR
 
 #: Kinds of turn policy: a fixed rule, a trained model (one per ``conf/model/`` file), the oracle.
 KINDS = ("rule", "model", "oracle")
@@ -23,7 +23,8 @@ SOURCES = ("snapshot", "planner", "dagger")
 @dataclass(frozen=True)
 class Policy:
     """A turn policy: its name, display label, figure colour and kind; a model policy also
-    names the model its checkpoint holds and the labels that model was trained on."""
+    names the model its checkpoint holds and the labels that model was trained on.
+    """
 
     name: str
     label: str
@@ -36,12 +37,12 @@ class Policy:
 #: The turn policies of the paper's tables, in display order (Table II rows: the proposed
 #: method after its baselines, the oracle last).
 _BASE_POLICIES: tuple[Policy, ...] = (
-    Policy("left", "turn left", "#949494", "rule"),      # grey
-    Policy("right", "turn right", "#de8f05", "rule"),    # orange
-    Policy("random", "random", "#cc78bc", "rule"),       # pink
-    Policy("cnn", "CNN", "#56b4e9", "model", "cnn"),             # light blue
-    Policy("sage", "GraphSAGE", "#029e73", "model", "sage"),     # green
-    Policy("gat", "GAT", "#ca9161", "model", "gat"),             # brown
+    Policy("left", "turn left", "#949494", "rule"),  # grey
+    Policy("right", "turn right", "#de8f05", "rule"),  # orange
+    Policy("random", "random", "#cc78bc", "rule"),  # pink
+    Policy("cnn", "CNN", "#56b4e9", "model", "cnn"),  # light blue
+    Policy("sage", "GraphSAGE", "#029e73", "model", "sage"),  # green
+    Policy("gat", "GAT", "#ca9161", "model", "gat"),  # brown
     Policy("giwt_skip", "GIWT (skip)", "#c2a5cf", "model", "giwt_skip"),  # variants
     Policy("giwt_root", "GIWT (root)", "#a6dba0", "model", "giwt_root"),
     Policy("giwt", "GIWT (as published)", "#7b3294", "model", "giwt"),  # the paper's method
@@ -53,7 +54,7 @@ _SOURCE_LABELS = {"planner": "planner key points", "dagger": "DAgger"}
 
 def _shade(colour: str, towards: int, share: float) -> str:
     """``colour`` (#rrggbb) moved ``share`` of the way towards white (255) or black (0)."""
-    rgb = [int(colour[i:i + 2], 16) for i in (1, 3, 5)]
+    rgb = [int(colour[i : i + 2], 16) for i in (1, 3, 5)]
     return "#" + "".join(f"{round(c + (towards - c) * share):02x}" for c in rgb)
 
 
@@ -64,16 +65,26 @@ def _trained_on(base: Policy, source: str) -> Policy:
     See docs/design.md#planner-key-points and docs/design.md#dagger.
     """
     colour = _shade(base.colour, 255, 0.45) if source == "planner" else _shade(base.colour, 0, 0.4)
-    return Policy(f"{base.name}_{source}", f"{base.label}, {_SOURCE_LABELS[source]}",
-                  colour, "model", base.model, source)
+    return Policy(
+        f"{base.name}_{source}",
+        f"{base.label}, {_SOURCE_LABELS[source]}",
+        colour,
+        "model",
+        base.model,
+        source,
+    )
 
 
 #: Every turn policy in display order: the paper's, each model on planner key points and
 #: after DAgger (the workflow rolls out those that ``eval.policies`` lists), the oracle.
 POLICY_TABLE: tuple[Policy, ...] = (
     *_BASE_POLICIES,
-    *(_trained_on(p, source) for source in ("planner", "dagger")
-      for p in _BASE_POLICIES if p.kind == "model"),
+    *(
+        _trained_on(p, source)
+        for source in ("planner", "dagger")
+        for p in _BASE_POLICIES
+        if p.kind == "model"
+    ),
     _ORACLE,
 )
 
@@ -117,5 +128,4 @@ def labels() -> dict[str, str]:
 
 def model_labels() -> dict[str, str]:
     """Display label of every model, in display order (Table I rows)."""
-    return {p.name: p.label for p in POLICY_TABLE
-            if p.kind == "model" and p.source == "snapshot"}
+    return {p.name: p.label for p in POLICY_TABLE if p.kind == "model" and p.source == "snapshot"}

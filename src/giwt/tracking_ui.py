@@ -27,14 +27,24 @@ def links(cfg: DictConfig) -> dict[str, str]:
     """The runs-table link of each stage's experiment (the store's tags updated first)."""
     ids = init_store(cfg)
     base = f"http://{cfg.logger.ui.host}:{cfg.logger.ui.port}"
-    return {stage: runs_url(base, exp_id, stage, cfg)
-            for stage, exp_id in zip(cfg.logger.experiments, ids)}
+    return {
+        stage: runs_url(base, exp_id, stage, cfg)
+        for stage, exp_id in zip(cfg.logger.experiments, ids, strict=True)
+    }
 
 
 def server_command(cfg: DictConfig) -> list[str]:
     """The ``mlflow server`` command line serving the store on the configured address."""
-    return ["mlflow", "server", "--backend-store-uri", cfg.logger.tracking_uri,
-            "--host", str(cfg.logger.ui.host), "--port", str(cfg.logger.ui.port)]
+    return [
+        "mlflow",
+        "server",
+        "--backend-store-uri",
+        cfg.logger.tracking_uri,
+        "--host",
+        str(cfg.logger.ui.host),
+        "--port",
+        str(cfg.logger.ui.port),
+    ]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -21,13 +21,18 @@ rule ablation_train:
         "python -m giwt.train.seeds {params.overrides} > {log} 2>&1"
 
 
-rule giwt_ablation:
+# A checkpoint, so that Snakemake decides again about the jobs that read the choice once it
+# has run (a rule's readers are marked to rerun before it runs): the writer leaves an
+# unchanged choice file as it was (update(): not deleted before the job), its checksum is
+# the one those jobs recorded, and they do not rerun; a changed choice reruns them. Jobs
+# further down (rollouts, DAgger rounds) keep their first-pass reason in Snakemake 9.27.
+checkpoint giwt_ablation:
     input:
         metrics=get_ablation_metrics(),
     output:
         tex=f"{RESULTS}/tables/giwt_ablation.tex",
         csv=report(f"{RESULTS}/tables/giwt_ablation.csv", caption="../report/giwt_ablation.rst", category="Tables"),
-        choice=BEST_VARIANT_FILE,
+        choice=update(BEST_VARIANT_FILE),
     log:
         f"{LOGS}/report/giwt_ablation.log",
     benchmark:

@@ -16,7 +16,7 @@ rule planner_shard:
         f"{LOGS}/benchmarks/planner/{{dataset}}_{{fov}}_{{shard}}.tsv"
     params:
         overrides=get_planner_overrides,
-        digest=get_digest("giwt.sim.planner_data:generate_planner_shard_tracked"),
+        digest=get_digest("giwt.imitation.planner_data:generate_planner_shard_tracked"),
     script:
         "../scripts/planner_shard.py"
 
@@ -36,7 +36,7 @@ rule planner_dataset:
         f"{LOGS}/benchmarks/planner/dataset_{{dataset}}_{{fov}}.tsv"
     params:
         overrides=get_planner_overrides,
-        digest=get_digest("giwt.sim.planner_data:merge_planner_shards_tracked"),
+        digest=get_digest("giwt.imitation.planner_data:merge_planner_shards_tracked"),
     script:
         "../scripts/planner_dataset.py"
 
@@ -75,7 +75,7 @@ rule dagger_round:
     params:
         overrides=get_dagger_overrides,
         previous=get_dagger_previous_dir,
-        digest=get_digest("giwt.sim.dagger:dagger_round_tracked"),
+        digest=get_digest("giwt.imitation.dagger:dagger_round_tracked"),
     script:
         "../scripts/dagger_round.py"
 

@@ -49,6 +49,7 @@ rule train_pool:
 rule table1:
     input:
         metrics=get_table1_metrics(),
+        manifests=get_manifests(),  # the test splits' nodes per graph and left share
     output:
         tex=f"{RESULTS}/tables/table1_accuracy.tex",
         csv=report(f"{RESULTS}/tables/table1_accuracy.csv", caption="../report/table1.rst", category="Tables"),

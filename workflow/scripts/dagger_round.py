@@ -4,7 +4,7 @@ See docs/design.md#dagger.
 """
 
 from giwt.config import script_config
-from giwt.sim.dagger import dagger_round_tracked, pool_members
+from giwt.imitation.dagger import dagger_round_tracked, pool_members
 
 cfg = script_config(snakemake)  # noqa: F821
 members = pool_members(cfg, snakemake.wildcards.data)  # noqa: F821

@@ -6,7 +6,7 @@ See docs/design.md#planner-key-points.
 from pathlib import Path
 
 from giwt.config import script_config
-from giwt.sim.planner_data import merge_planner_shards_tracked
+from giwt.imitation.planner_data import merge_planner_shards_tracked
 
 cfg = script_config(snakemake)  # noqa: F821
 merge_planner_shards_tracked(

@@ -4,7 +4,7 @@ See docs/design.md#planner-key-points.
 """
 
 from giwt.config import script_config
-from giwt.sim.planner_data import generate_planner_shard_tracked
+from giwt.imitation.planner_data import generate_planner_shard_tracked
 
 cfg = script_config(snakemake)  # noqa: F821
 generate_planner_shard_tracked(

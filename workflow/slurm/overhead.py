@@ -59,8 +59,11 @@ def main() -> None:
     queued = sum((t(j["Start"]) - t(j["Submit"])).total_seconds() for j in jobs)
     span = (max(t(j["End"]) for j in jobs) - min(t(j["Submit"]) for j in jobs)).total_seconds()
     bench = benchmark_seconds(args.workdir.resolve())
-    cpus = int(subprocess.run(["sinfo", "-h", "-o", "%C"], capture_output=True, text=True,
-                              check=True).stdout.split("/")[-1])
+    cpus = int(
+        subprocess.run(
+            ["sinfo", "-h", "-o", "%C"], capture_output=True, text=True, check=True
+        ).stdout.split("/")[-1]
+    )
     used = sum(int(j["ElapsedRaw"]) * int(j["AllocCPUS"]) for j in jobs)
     n = len(jobs)
     print(f"jobs: {n} ({sum(j['State'] == 'COMPLETED' for j in jobs)} COMPLETED)")
@@ -68,10 +71,13 @@ def main() -> None:
     print(f"elapsed in SLURM: {elapsed} s total, {elapsed / n:.1f} s per job")
     print(f"rules' own time (benchmark files): {bench:.0f} s total, {bench / n:.1f} s per job")
     print(f"in-job overhead (elapsed - benchmark): {(elapsed - bench) / n:.1f} s per job")
-    print(f"cluster busy: {100 * used / (span * cpus):.0f} % of {cpus} CPUs x {span:.0f} s "
-          "(the rest: sacct polling, submission, DAG waits)")
-    print(f"queue time (submit to start, waiting for a free CPU included): {queued / n:.1f} s "
-          "per job")
+    print(
+        f"cluster busy: {100 * used / (span * cpus):.0f} % of {cpus} CPUs x {span:.0f} s "
+        "(the rest: sacct polling, submission, DAG waits)"
+    )
+    print(
+        f"queue time (submit to start, waiting for a free CPU included): {queued / n:.1f} s per job"
+    )
 
 
 if __name__ == "__main__":

@@ -33,7 +33,8 @@ BENCHES: dict[str, Bench] = {
 
 def run(name: str, cfg: Any, seed: int = 0, **options: Any) -> dict:
     """Run the benchmark ``name`` of :data:`BENCHES` with ``cfg`` (and the module's own
-    CLI ``options``, see :func:`add_arguments`); returns its report."""
+    CLI ``options``, see :func:`add_arguments`); returns its report.
+    """
     if name not in BENCHES:
         raise ValueError(f"unknown benchmark {name!r}: choose one of {', '.join(BENCHES)}")
     return importlib.import_module(BENCHES[name].module).run(cfg, seed=seed, **options)

@@ -28,8 +28,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m giwt.bench", description=__doc__)
     sub = parser.add_subparsers(dest="which", required=True, metavar="NAME")
     for name in [*BENCHES, "all"]:
-        p = sub.add_parser(name, help="every benchmark in turn" if name == "all"
-                           else BENCHES[name].summary)
+        p = sub.add_parser(
+            name, help="every benchmark in turn" if name == "all" else BENCHES[name].summary
+        )
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. sensor.beams=720")
         if name != "all":
@@ -47,8 +48,11 @@ def main(argv: list[str] | None = None) -> dict:
     results = {}
     for name in names:
         t0 = time.perf_counter()
-        options = {k: v for k, v in vars(args).items()
-                   if k not in ("which", "seed", "overrides")} if name == args.which else {}
+        options = (
+            {k: v for k, v in vars(args).items() if k not in ("which", "seed", "overrides")}
+            if name == args.which
+            else {}
+        )
         results[name] = _jsonable(run(name, cfg, seed=args.seed, **options))
         results[name]["bench_seconds"] = round(time.perf_counter() - t0, 2)
         print(json.dumps({name: results[name]}), flush=True)

@@ -46,8 +46,9 @@ def make_queries(n_queries: int, size: int, seed: int, cfg) -> list[tuple]:
     return queries
 
 
-def benchmark_shortest_path(cfg, n_queries: int = 20, size: int = 400, seed: int = 0,
-                            repeats: int = 5) -> dict:
+def benchmark_shortest_path(
+    cfg, n_queries: int = 20, size: int = 400, seed: int = 0, repeats: int = 5
+) -> dict:
     """Queries per second of :func:`shortest_path` and of the heapq reference.
 
     The numba kernel is compiled (or loaded from its cache) before the clock starts. Its

@@ -19,7 +19,8 @@ from giwt.sensing import make_lidar, random_free_poses
 
 def _rate(fn, rays: int, min_time: float) -> float:
     """Rays per second of ``fn`` run at least once and until ``min_time`` [s] has passed
-    (best run)."""
+    (best run).
+    """
     best = np.inf
     total = 0.0
     while total <= min_time:
@@ -31,8 +32,14 @@ def _rate(fn, rays: int, min_time: float) -> float:
     return rays / best
 
 
-def benchmark_lidar(scene: Any, cfg: Any, n_poses: int = 2000, beams: int = 360, seed: int = 0,
-                    min_time: float = 0.5) -> dict[str, float]:
+def benchmark_lidar(
+    scene: Any,
+    cfg: Any,
+    n_poses: int = 2000,
+    beams: int = 360,
+    seed: int = 0,
+    min_time: float = 0.5,
+) -> dict[str, float]:
     """Rays per second of both backends on the same random free poses of one scene.
 
     Numba is warmed up (compiled) before timing; each backend runs its whole batch of
@@ -89,5 +96,10 @@ def run(cfg: Any, seed: int = 0) -> dict:
     """Fast caster against pybullet ``rayTestBatch``: rays/s on the same scene and rays."""
     from giwt.world import generate_scene
 
-    return benchmark_lidar(generate_scene("C", "I", seed, cfg), cfg, n_poses=2000,
-                           beams=int(cfg.sensor.beams), seed=seed)
+    return benchmark_lidar(
+        generate_scene("C", "I", seed, cfg),
+        cfg,
+        n_poses=2000,
+        beams=int(cfg.sensor.beams),
+        seed=seed,
+    )

@@ -44,13 +44,23 @@ def benchmark_rtf(cfg: Any, seed: int = 0, sim_seconds: float = 60.0) -> dict:
     with open_dict(bare_cfg):
         bare_cfg.sim.expert_labels = False
     bare = run_episode(scene, "right", moving="all", max_time=sim_seconds, cfg=bare_cfg)
-    same = all(np.array_equal(a.trajectory, b.trajectory)
-               for a, b in zip(res.robots, bare.robots, strict=True))
-    return {"rtf": res.sim_time / res.wall_time, "rtf_no_expert": bare.sim_time / bare.wall_time,
-            "sim_time_s": res.sim_time, "wall_s": res.wall_time, "robots": len(res.robots),
-            "reached": sum(r.reached for r in res.robots), "collisions": res.collisions,
-            "decisions": sum(len(r.decisions) for r in res.robots), "seed": seed,
-            "target_rtf": 200.0, "same_trajectories": bool(same)}
+    same = all(
+        np.array_equal(a.trajectory, b.trajectory)
+        for a, b in zip(res.robots, bare.robots, strict=True)
+    )
+    return {
+        "rtf": res.sim_time / res.wall_time,
+        "rtf_no_expert": bare.sim_time / bare.wall_time,
+        "sim_time_s": res.sim_time,
+        "wall_s": res.wall_time,
+        "robots": len(res.robots),
+        "reached": sum(r.reached for r in res.robots),
+        "collisions": res.collisions,
+        "decisions": sum(len(r.decisions) for r in res.robots),
+        "seed": seed,
+        "target_rtf": 200.0,
+        "same_trajectories": bool(same),
+    }
 
 
 def run(cfg: Any, seed: int = 0) -> dict:

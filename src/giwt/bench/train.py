@@ -33,10 +33,12 @@ def peak_rss_mb() -> float:
     return rss / 1024.0 if sys.platform != "darwin" else rss / 2**20
 
 
-def synthetic_store(n_graphs: int, nodes_per_graph: int, map_size: int, r_fov: float,
-                    seed: int = 0) -> GraphStore:
+def synthetic_store(
+    n_graphs: int, nodes_per_graph: int, map_size: int, r_fov: float, seed: int = 0
+) -> GraphStore:
     """A store of ``n_graphs`` star graphs of random 0/1 uint8 maps and neighbour offsets,
-    in the data stage's columnar format (what training reads)."""
+    in the data stage's columnar format (what training reads).
+    """
     rng = np.random.default_rng(seed)
     nodes = n_graphs * nodes_per_graph
     edges = n_graphs * (nodes_per_graph - 1)
@@ -48,15 +50,18 @@ def synthetic_store(n_graphs: int, nodes_per_graph: int, map_size: int, r_fov: f
     store.dist = radius.astype(np.float32)
     store.bearing = rng.uniform(-np.pi, np.pi, edges).astype(np.float32)
     store.node_ptr = np.arange(0, nodes + 1, nodes_per_graph, dtype=np.int64)
-    store.meta = {k: np.zeros((n_graphs, 2) if k in ("pos", "goal") else n_graphs, dtype=t)
-                  for k, t in GRAPH_FIELDS.items()}
+    store.meta = {
+        k: np.zeros((n_graphs, 2) if k in ("pos", "goal") else n_graphs, dtype=t)
+        for k, t in GRAPH_FIELDS.items()
+    }
     store.meta["y"] = rng.integers(0, 2, n_graphs).astype(np.int64)
     return store.finalize()
 
 
 def graph_r_fov(model: dict) -> float:
     """The lidar range [m] of a model's synthetic graphs: its own ``r_fov``, or the
-    sensor's for a model that does not read one (the CNN sees node 0 only)."""
+    sensor's for a model that does not read one (the CNN sees node 0 only).
+    """
     if "r_fov" in model:
         return float(model["r_fov"])
     from giwt.config import compose_cfg
@@ -67,8 +72,16 @@ def graph_r_fov(model: dict) -> float:
 class _Path:
     """One model trained along one path: its collate, runtime and optimizer."""
 
-    def __init__(self, name: str, cfg: dict, store: GraphStore, rt: Runtime, old: bool,
-                 seed: int, compile_model: bool = False):
+    def __init__(
+        self,
+        name: str,
+        cfg: dict,
+        store: GraphStore,
+        rt: Runtime,
+        old: bool,
+        seed: int,
+        compile_model: bool = False,
+    ):
         from giwt.models import build_model_from_cfg
 
         torch.manual_seed(seed)  # both paths start from the same weights
@@ -97,20 +110,31 @@ class _Path:
         return time.perf_counter() - t0
 
 
-def compare(name: str, widths: list[int], device: torch.device, precision: str = "bf16",
-            batch_size: int = 64, nodes_per_graph: int = 3, batches: int = 4, rounds: int = 5,
-            seed: int = 0, compile_model: bool = False, map_size: int | None = None
-            ) -> dict[str, Any]:
+def compare(
+    name: str,
+    widths: list[int],
+    device: torch.device,
+    precision: str = "bf16",
+    batch_size: int = 64,
+    nodes_per_graph: int = 3,
+    batches: int = 4,
+    rounds: int = 5,
+    seed: int = 0,
+    compile_model: bool = False,
+    map_size: int | None = None,
+) -> dict[str, Any]:
     """Old and new training path of model ``name`` at ``widths``, alternated ``rounds``
-    times on the same ``batches`` batches; graphs/s of each, their ratio, the peak RSS."""
+    times on the same ``batches`` batches; graphs/s of each, their ratio, the peak RSS.
+    """
     from giwt.models.build import model_cfg
 
     overrides: dict[str, Any] = {"encoder_channels": list(widths)}
     if map_size is not None:
         overrides["map_size"] = map_size
     cfg = model_cfg(name, **overrides)
-    store = synthetic_store(batch_size * batches, nodes_per_graph, int(cfg["map_size"]),
-                            graph_r_fov(cfg), seed)
+    store = synthetic_store(
+        batch_size * batches, nodes_per_graph, int(cfg["map_size"]), graph_r_fov(cfg), seed
+    )
     rng = np.random.default_rng(seed)
     index_batches = [rng.permutation(len(store))[:batch_size] for _ in range(batches)]
     prec, why = resolve_precision(precision, device)
@@ -124,18 +148,29 @@ def compare(name: str, widths: list[int], device: torch.device, precision: str =
         t_new.append(new.run(index_batches))
     graphs = batch_size * batches
     return {
-        "model": name, "widths": list(widths), "device": device.type, "precision": prec,
-        "old_graphs_per_s": graphs / min(t_old), "new_graphs_per_s": graphs / min(t_new),
+        "model": name,
+        "widths": list(widths),
+        "device": device.type,
+        "precision": prec,
+        "old_graphs_per_s": graphs / min(t_old),
+        "new_graphs_per_s": graphs / min(t_new),
         "ratio": statistics.median(o / n for o, n in zip(t_old, t_new, strict=True)),
-        "peak_rss_mb": peak_rss_mb(), "batch_size": batch_size,
-        "nodes_per_graph": nodes_per_graph, "threads": torch.get_num_threads(),
+        "peak_rss_mb": peak_rss_mb(),
+        "batch_size": batch_size,
+        "nodes_per_graph": nodes_per_graph,
+        "threads": torch.get_num_threads(),
         "compile": compile_model,
     }
 
 
-def benchmark_throughput(name: str, n_graphs: int = 256, batch_size: int = 64,
-                         nodes_per_graph: int = 3, seed: int = 0, **overrides: Any
-                         ) -> dict[str, Any]:
+def benchmark_throughput(
+    name: str,
+    n_graphs: int = 256,
+    batch_size: int = 64,
+    nodes_per_graph: int = 3,
+    seed: int = 0,
+    **overrides: Any,
+) -> dict[str, Any]:
     """Training throughput of model ``name`` on the CPU along the old path (fp32,
     contiguous, eager): graphs/s of forward, backward and Adam step on random batches
     (one warm-up batch not counted).
@@ -157,11 +192,13 @@ def benchmark_throughput(name: str, n_graphs: int = 256, batch_size: int = 64,
     tune_cpu_allocator()
     cfg = model_cfg(name, **overrides)
     n_batches = max(1, math.ceil(n_graphs / batch_size))
-    store = synthetic_store(batch_size * (n_batches + 1), nodes_per_graph,
-                            int(cfg["map_size"]), graph_r_fov(cfg), seed)
+    store = synthetic_store(
+        batch_size * (n_batches + 1), nodes_per_graph, int(cfg["map_size"]), graph_r_fov(cfg), seed
+    )
     idx = np.arange(len(store)).reshape(n_batches + 1, batch_size)
-    path = _Path(name, cfg, store, Runtime(torch.device("cpu"), "fp32", False, "old path"),
-                 True, seed)
+    path = _Path(
+        name, cfg, store, Runtime(torch.device("cpu"), "fp32", False, "old path"), True, seed
+    )
     path.run([idx[0]])
     seconds = path.run(list(idx[1:]))
     graphs = n_batches * batch_size
@@ -183,13 +220,21 @@ def profile_widths() -> dict[str, list[int]]:
     """Encoder widths of the ``quick`` and ``paper`` profiles (read from ``conf/``)."""
     from giwt.config import compose_cfg
 
-    return {p: list(compose_cfg([f"profile={p}"]).model.encoder_channels)
-            for p in ("quick", "paper")}
+    return {
+        p: list(compose_cfg([f"profile={p}"]).model.encoder_channels) for p in ("quick", "paper")
+    }
 
 
-def bench_train(cfg, seed: int = 0, device: str = "cpu", models: tuple[str, ...] = MODELS,
-                rounds: int = 5, compile_model: bool = False, threads: int | None = None,
-                printer=print) -> dict:
+def bench_train(
+    cfg,
+    seed: int = 0,
+    device: str = "cpu",
+    models: tuple[str, ...] = MODELS,
+    rounds: int = 5,
+    compile_model: bool = False,
+    threads: int | None = None,
+    printer=print,
+) -> dict:
     """Old vs new training path of every model at the quick and paper widths."""
     dev = pick_device(device)
     if dev.type == "cpu":
@@ -199,35 +244,55 @@ def bench_train(cfg, seed: int = 0, device: str = "cpu", models: tuple[str, ...]
 
     bs = batch_size_for(cfg, dev)
     out: dict[str, Any] = {}
-    printer(f"{'model':6} {'profile':7} {'widths':12} {'old g/s':>9} {'new g/s':>9} "
-            f"{'ratio':>6} {'peak RSS MB':>11}  ({dev.type}, {torch.get_num_threads()} "
-            f"thread(s), batch {bs})")
+    printer(
+        f"{'model':6} {'profile':7} {'widths':12} {'old g/s':>9} {'new g/s':>9} "
+        f"{'ratio':>6} {'peak RSS MB':>11}  ({dev.type}, {torch.get_num_threads()} "
+        f"thread(s), batch {bs})"
+    )
     for profile, widths in profile_widths().items():
         for name in models:
-            r = compare(name, widths, dev, str(cfg.trainer.precision), batch_size=bs,
-                        rounds=rounds, seed=seed, compile_model=compile_model)
+            r = compare(
+                name,
+                widths,
+                dev,
+                str(cfg.trainer.precision),
+                batch_size=bs,
+                rounds=rounds,
+                seed=seed,
+                compile_model=compile_model,
+            )
             r["profile"] = profile
             out[f"{name}_{profile}"] = r
-            printer(f"{name:6} {profile:7} {str(widths):12} {r['old_graphs_per_s']:9.1f} "
-                    f"{r['new_graphs_per_s']:9.1f} {r['ratio']:6.2f} {r['peak_rss_mb']:11.0f}"
-                    f"  {r['precision']}")
+            printer(
+                f"{name:6} {profile:7} {str(widths):12} {r['old_graphs_per_s']:9.1f} "
+                f"{r['new_graphs_per_s']:9.1f} {r['ratio']:6.2f} {r['peak_rss_mb']:11.0f}"
+                f"  {r['precision']}"
+            )
     return out
 
 
 def add_arguments(parser) -> None:
     """The train benchmark's own options on its ``python -m giwt.bench train`` subcommand."""
-    parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"],
-                        help="where it runs (cuda: needs a GPU)")
+    parser.add_argument(
+        "--device", default="cpu", choices=["cpu", "cuda"], help="where it runs (cuda: needs a GPU)"
+    )
     parser.add_argument("--rounds", type=int, default=5, help="old/new alternations")
     parser.add_argument("--models", nargs="+", default=list(MODELS), choices=list(MODELS))
     parser.add_argument("--compile", action="store_true", help="torch.compile the new path")
 
 
-def run(cfg, seed: int = 0, device: str = "cpu", rounds: int = 5,
-        models: list[str] | tuple[str, ...] = MODELS, compile: bool = False) -> dict:
+def run(
+    cfg,
+    seed: int = 0,
+    device: str = "cpu",
+    rounds: int = 5,
+    models: list[str] | tuple[str, ...] = MODELS,
+    compile: bool = False,
+) -> dict:
     """Registry entry of :data:`giwt.bench.BENCHES`: :func:`bench_train` with CLI options."""
-    return bench_train(cfg, seed=seed, device=device, models=tuple(models), rounds=rounds,
-                       compile_model=compile)
+    return bench_train(
+        cfg, seed=seed, device=device, models=tuple(models), rounds=rounds, compile_model=compile
+    )
 
 
 #: graphs per (scene, snapshot) of an expert dataset, measured on the quick ds4 dataset
@@ -238,23 +303,37 @@ GRAPHS_PER_SNAPSHOT = 2.5
 def paper_jobs(cfg) -> list[dict[str, Any]]:
     """The training jobs of a profile (Table I, the task pools, the FOV sweep), each with
     its train/eval graph counts, epochs (the max: early stopping only shortens) and its
-    map-size cost factor relative to ``sensor.map_size``."""
+    map-size cost factor relative to ``sensor.map_size``.
+    """
     d = cfg.data
     per_dataset = d.scenes * d.snapshots_per_scene * GRAPHS_PER_SNAPSHOT
     train_share = d.splits[0] / sum(d.splits)
     jobs = []
     for _ in range(len(d.catalog) * len(cfg.report.models) * len(cfg.trainer.seeds)):
-        jobs.append({"kind": "table1", "datasets": 1, "epochs": cfg.trainer.max_epochs,
-                     "cost": 1.0})
+        jobs.append(
+            {"kind": "table1", "datasets": 1, "epochs": cfg.trainer.max_epochs, "cost": 1.0}
+        )
     for pool in d.pools.values():
         for _ in range(len(cfg.report.models)):
-            jobs.append({"kind": "pool", "datasets": len(pool),
-                         "epochs": cfg.trainer.max_epochs, "cost": 1.0})
+            jobs.append(
+                {
+                    "kind": "pool",
+                    "datasets": len(pool),
+                    "epochs": cfg.trainer.max_epochs,
+                    "cost": 1.0,
+                }
+            )
     for r in cfg.fov.radii:
         side = 2 * r / cfg.world.resolution + 1  # local map cells per side at radius r
         for _ in range(len(cfg.fov.datasets) * len(cfg.fov.models) * len(cfg.fov.seeds)):
-            jobs.append({"kind": "fov", "datasets": 1, "epochs": cfg.fov.max_epochs,
-                         "cost": (side / cfg.sensor.map_size) ** 2})
+            jobs.append(
+                {
+                    "kind": "fov",
+                    "datasets": 1,
+                    "epochs": cfg.fov.max_epochs,
+                    "cost": (side / cfg.sensor.map_size) ** 2,
+                }
+            )
     for job in jobs:
         n = per_dataset * job.pop("datasets")
         job["train_graphs"], job["eval_graphs"] = n * train_share, n * (1 - train_share)
@@ -271,11 +350,12 @@ def gpu_check(epochs: int = 3, seed: int = 0, printer=print) -> dict[str, Any]:
     """
     from giwt.config import compose_cfg
     from giwt.models import build_model_from_cfg
-    from giwt.train.loop import _train_epoch, batch_size_for, evaluate
+    from giwt.train.loop import batch_size_for, evaluate, train_epoch
     from giwt.train.runtime import resolve_runtime
 
-    cfg = compose_cfg(["profile=paper", "model=giwt", "trainer.device=cuda",
-                       "logger.enabled=false"])
+    cfg = compose_cfg(
+        ["profile=paper", "model=giwt", "trainer.device=cuda", "logger.enabled=false"]
+    )
     rt = resolve_runtime(cfg)  # ConfigError without a GPU
     bs = batch_size_for(cfg, rt.device)
     jobs = paper_jobs(cfg)
@@ -292,7 +372,7 @@ def gpu_check(epochs: int = 3, seed: int = 0, printer=print) -> dict[str, Any]:
     for _ in range(epochs + 1):  # the first epoch warms up cuDNN autotuning and caches
         torch.cuda.synchronize()
         t0 = time.perf_counter()
-        _train_epoch(model, train_b, opt, bs, rt, rng)
+        train_epoch(model, train_b, opt, bs, rt, rng)
         torch.cuda.synchronize()
         t1 = time.perf_counter()
         evaluate(model, eval_b, bs, rt.device)
@@ -301,16 +381,29 @@ def gpu_check(epochs: int = 3, seed: int = 0, printer=print) -> dict[str, Any]:
         eval_times.append(time.perf_counter() - t1)
     train_rate = n_train / statistics.median(times[1:])
     eval_rate = n_eval / statistics.median(eval_times[1:])
-    total = sum(j["epochs"] * j["cost"] * (j["train_graphs"] / train_rate
-                                            + j["eval_graphs"] / eval_rate) for j in jobs)
-    out = {"device": torch.cuda.get_device_name(rt.device), "precision": rt.precision,
-           "batch_size": bs, "widths": list(m.encoder_channels), "train_graphs": n_train,
-           "train_graphs_per_s": train_rate, "eval_graphs_per_s": eval_rate,
-           "paper_jobs": len(jobs), "projected_paper_train_hours": total / 3600,
-           "peak_gpu_mem_gb": torch.cuda.max_memory_allocated() / 1e9}
-    printer(f"GIWT paper widths {out['widths']} on {out['device']} ({rt.precision}, batch "
-            f"{bs}): {train_rate:.0f} train graphs/s, {eval_rate:.0f} eval graphs/s")
-    printer(f"projected wall time of the {len(jobs)} paper training jobs, one GPU, max "
-            f"epochs (GIWT's rate for every model, an upper bound): "
-            f"{out['projected_paper_train_hours']:.2f} h")
+    total = sum(
+        j["epochs"] * j["cost"] * (j["train_graphs"] / train_rate + j["eval_graphs"] / eval_rate)
+        for j in jobs
+    )
+    out = {
+        "device": torch.cuda.get_device_name(rt.device),
+        "precision": rt.precision,
+        "batch_size": bs,
+        "widths": list(m.encoder_channels),
+        "train_graphs": n_train,
+        "train_graphs_per_s": train_rate,
+        "eval_graphs_per_s": eval_rate,
+        "paper_jobs": len(jobs),
+        "projected_paper_train_hours": total / 3600,
+        "peak_gpu_mem_gb": torch.cuda.max_memory_allocated() / 1e9,
+    }
+    printer(
+        f"GIWT paper widths {out['widths']} on {out['device']} ({rt.precision}, batch "
+        f"{bs}): {train_rate:.0f} train graphs/s, {eval_rate:.0f} eval graphs/s"
+    )
+    printer(
+        f"projected wall time of the {len(jobs)} paper training jobs, one GPU, max "
+        f"epochs (GIWT's rate for every model, an upper bound): "
+        f"{out['projected_paper_train_hours']:.2f} h"
+    )
     return out

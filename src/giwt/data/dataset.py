@@ -30,8 +30,11 @@ def dataset_dir(cfg: DictConfig, name: str, r_fov: float | None = None) -> Path:
     """
     r = cfg.sensor.r_fov if r_fov is None else r_fov
     d = cfg.data
-    root = (Path(d.dagger_dir) if d.dagger_dir is not None
-            else Path(cfg.paths.data_dir) / KEYPOINT_DIRS[d.keypoints])
+    root = (
+        Path(d.dagger_dir)
+        if d.dagger_dir is not None
+        else Path(cfg.paths.data_dir) / KEYPOINT_DIRS[d.keypoints]
+    )
     return root / name / fov_tag(r)
 
 
@@ -50,7 +53,7 @@ def pool_stores(stores: list[GraphStore]) -> GraphStore:
     at = 0
     for s in stores:
         n = len(s.maps)
-        maps[at:at + n] = s.maps
+        maps[at : at + n] = s.maps
         s.maps = s.maps[:0]  # drop the member's copy; concat below sees no maps
         at += n
     pooled = GraphStore.concat(stores)
@@ -78,7 +81,8 @@ class ExpertGraphDataset(Dataset):
                 have = store.attrs.get(key)
                 if have is None or abs(float(have) - float(want)) > 1e-9:
                     raise DatasetMismatchError(
-                        f"{f}: built with {key}={have}, but the model config expects {key}={want}")
+                        f"{f}: built with {key}={have}, but the model config expects {key}={want}"
+                    )
             stores.append(store)
         if not stores:
             raise DatasetMismatchError("no dataset files given")
@@ -89,9 +93,11 @@ class ExpertGraphDataset(Dataset):
         self.files = [Path(f) for f in files]
 
     def len(self) -> int:
+        """Number of graphs in the pooled split (the PyG ``Dataset`` length hook)."""
         return len(self.store)
 
     def get(self, idx: int) -> Data:
+        """Graph ``idx`` of the pooled split as a PyG ``Data`` (the PyG item hook)."""
         return self.store[idx]
 
 
@@ -131,8 +137,9 @@ class GraphBatcher:
     def _gather_maps(self, nodes: torch.Tensor) -> torch.Tensor:
         if not self.pin_memory:
             return self.maps.index_select(0, nodes)
-        out = torch.empty((len(nodes), *self.maps.shape[1:]), dtype=self.maps.dtype,
-                          pin_memory=True)
+        out = torch.empty(
+            (len(nodes), *self.maps.shape[1:]), dtype=self.maps.dtype, pin_memory=True
+        )
         return torch.index_select(self.maps, 0, nodes, out=out)
 
     def batch(self, graphs: np.ndarray) -> Batch:
@@ -172,5 +179,6 @@ def load_split(cfg: DictConfig, split: str, expected: dict | None = None) -> Exp
     missing = [str(f) for f in files if not f.exists()]
     if missing:
         raise DatasetMismatchError(
-            f"dataset split missing: {', '.join(missing)} (build it with `snakemake -j2 datasets`)")
+            f"dataset split missing: {', '.join(missing)} (build it with `snakemake -j2 datasets`)"
+        )
     return ExpertGraphDataset(files, expected)

@@ -18,7 +18,7 @@ def main(show: bool = False) -> dict:
         import matplotlib.pyplot as plt
 
         fig, axes = plt.subplots(1, 2)
-        for ax, channel in zip(axes, ("occupied", "free")):
+        for ax, channel in zip(axes, ("occupied", "free"), strict=True):
             ax.imshow(store[0].x[0, 0 if channel == "occupied" else 1].numpy(), origin="lower")
             ax.set_title(channel)
         plt.show()

@@ -19,6 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from giwt.config import dataset_spec, reads
+from giwt.tracking import numeric_values, tracked_call
 from giwt.utils import atomic_dir, write_json
 from giwt.world import Scene, SceneParams, generate_scene, occupancy_grid, scene_seed
 from giwt.world.generate import free_components, redraw_robots
@@ -40,14 +41,20 @@ def generate_scenes(cfg: DictConfig, dataset: str, out_dir: str | Path) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     obstacles = 0
-    for k, path in enumerate(tqdm(scene_files(out_dir, cfg.data.scenes), desc=f"scenes {dataset}",
-                                  mininterval=2)):
+    for k, path in enumerate(
+        tqdm(scene_files(out_dir, cfg.data.scenes), desc=f"scenes {dataset}", mininterval=2)
+    ):
         scene = generate_scene(map_type, task, scene_seed(cfg.data.seed, number, k), cfg)
         scene.save(path)
         obstacles += len(scene.obstacles)
-    summary = {"dataset": dataset, "map_type": map_type, "task": task,
-               "scenes": int(cfg.data.scenes), "mean_obstacles": obstacles / cfg.data.scenes,
-               "seconds": time.perf_counter() - t0}
+    summary = {
+        "dataset": dataset,
+        "map_type": map_type,
+        "task": task,
+        "scenes": int(cfg.data.scenes),
+        "mean_obstacles": obstacles / cfg.data.scenes,
+        "seconds": time.perf_counter() - t0,
+    }
     write_json(out_dir / "index.json", {k: v for k, v in summary.items() if k != "seconds"})
     return summary
 
@@ -66,8 +73,9 @@ def expert_samples(scene: Scene, scene_index: int, cfg: DictConfig, store) -> in
     components = free_components(free)
     geometry = scene.geometry(wall_thickness=float(cfg.world.wall_thickness))
     s = cfg.sensor
-    lidar = make_lidar(geometry, backend=cfg.expert.lidar_backend, beams=s.beams, r_fov=s.r_fov,
-                       height=s.height)
+    lidar = make_lidar(
+        geometry, backend=cfg.expert.lidar_backend, beams=s.beams, r_fov=s.r_fov, height=s.height
+    )
     added = 0
     try:
         for snap_index in range(cfg.data.snapshots_per_scene):
@@ -81,16 +89,25 @@ def expert_samples(scene: Scene, scene_index: int, cfg: DictConfig, store) -> in
             scans = lidar.scan_many(np.column_stack([pos, yaws]))
             adjacency = comm_neighbours(pos, geometry, cfg.comm.r_com, cfg.comm.require_los)
             for i in range(len(pos)):
-                if not is_key_point(scans[i], yaws[i], pos[i], goals[i], p.r_protect,
-                                    cfg.expert.key_dist):
+                if not is_key_point(
+                    scans[i], yaws[i], pos[i], goals[i], p.r_protect, cfg.expert.key_dist
+                ):
                     continue
                 label = expert_label(snap, pos[i], goals[i], free=free, cfg=cfg)
                 if label.label == 0:  # unreachable from here: no label
                     continue
                 data = build_graph(i, pos, goals[i], scans, yaws, adjacency, cfg)
-                store.append(data, y=0 if label.label > 0 else 1, path_length=label.length_m,
-                             scene_seed=scene.seed, scene_index=scene_index,
-                             snapshot=snap_index, robot=i, pos=pos[i], goal=goals[i])
+                store.append(
+                    data,
+                    y=0 if label.label > 0 else 1,
+                    path_length=label.length_m,
+                    scene_seed=scene.seed,
+                    scene_index=scene_index,
+                    snapshot=snap_index,
+                    robot=i,
+                    pos=pos[i],
+                    goal=goals[i],
+                )
                 added += 1
     finally:
         lidar.close()
@@ -100,19 +117,24 @@ def expert_samples(scene: Scene, scene_index: int, cfg: DictConfig, store) -> in
 def store_attrs(cfg: DictConfig) -> dict:
     """Attributes that a model must agree with to read a store."""
     s = cfg.sensor
-    return {"r_fov": float(s.r_fov), "map_size": int(s.map_size),
-            "resolution": float(s.map_resolution), "beams": int(s.beams)}
+    return {
+        "r_fov": float(s.r_fov),
+        "map_size": int(s.map_size),
+        "resolution": float(s.map_resolution),
+        "beams": int(s.beams),
+    }
 
 
-def generate_shard(cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | Path,
-                   out_path: str | Path) -> dict:
+def generate_shard(
+    cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | Path, out_path: str | Path
+) -> dict:
     """Label the scenes ``shard, shard + shards, ...`` of a dataset into one store file."""
     from giwt.data.store import GraphStore
 
     if not 0 <= shard < cfg.data.shards:
         raise ValueError(f"shard={shard}: must be in [0, data.shards={cfg.data.shards})")
     files = scene_files(scenes_dir, cfg.data.scenes)
-    missing = [str(f) for f in files[shard::cfg.data.shards] if not f.exists()]
+    missing = [str(f) for f in files[shard :: cfg.data.shards] if not f.exists()]
     if missing:
         raise FileNotFoundError(f"scene files missing for {dataset}: {missing[:3]}")
     t0 = time.perf_counter()
@@ -122,8 +144,13 @@ def generate_shard(cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | 
         expert_samples(Scene.load(files[k]), k, cfg, store)
     store.finalize()
     store.save(out_path)
-    summary = {"dataset": dataset, "shard": shard, "scenes": len(indices),
-               "seconds": time.perf_counter() - t0, **store.label_balance()}
+    summary = {
+        "dataset": dataset,
+        "shard": shard,
+        "scenes": len(indices),
+        "seconds": time.perf_counter() - t0,
+        **store.label_balance(),
+    }
     summary["samples_per_second"] = summary["graphs"] / max(summary["seconds"], 1e-9)
     write_json(Path(out_path).with_suffix(".json"), summary)
     return summary
@@ -140,8 +167,8 @@ def split_of_scenes(n_scenes: int, splits, seed: int) -> np.ndarray:
     n_test = int(round(n_scenes * splits[1] / sum(splits)))
     out = np.empty(n_scenes, dtype=object)
     out[order[:n_train]] = "train"
-    out[order[n_train:n_train + n_test]] = "test"
-    out[order[n_train + n_test:]] = "val"
+    out[order[n_train : n_train + n_test]] = "test"
+    out[order[n_train + n_test :]] = "val"
     return out
 
 
@@ -159,13 +186,18 @@ MERGE_READS = (*DATA_SECTIONS, *(f"data.{k}" for k in DATA_KEYS), "profile")
 def data_config(cfg: DictConfig) -> dict:
     """The resolved config values that determine a dataset (manifest and MLflow params)."""
     out = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in DATA_SECTIONS}
-    out["data"] = {k: OmegaConf.to_container(cfg.data[k], resolve=True)
-                   if OmegaConf.is_config(cfg.data[k]) else cfg.data[k] for k in DATA_KEYS}
+    out["data"] = {
+        k: OmegaConf.to_container(cfg.data[k], resolve=True)
+        if OmegaConf.is_config(cfg.data[k])
+        else cfg.data[k]
+        for k in DATA_KEYS
+    }
     return out
 
 
-def merge_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
-                 out_dir: str | Path) -> dict:
+def merge_shards(
+    cfg: DictConfig, dataset: str, shard_paths: list[str | Path], out_dir: str | Path
+) -> dict:
     """Merge shards into ``train/test/val.npz`` and a ``manifest.json``.
 
     See docs/design.md#expert-datasets.
@@ -191,10 +223,13 @@ def merge_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
         if side.exists():
             shard_seconds += json.loads(side.read_text())["seconds"]
     manifest = {
-        "dataset": dataset, "seed": int(cfg.data.seed), "split_seed": split_seed,
+        "dataset": dataset,
+        "seed": int(cfg.data.seed),
+        "split_seed": split_seed,
         "profile": str(cfg.get("profile", "")),
         "config": data_config(cfg),
-        "counts": counts, "total": store.label_balance(),
+        "counts": counts,
+        "total": store.label_balance(),
         "seconds": {"shards": shard_seconds, "merge": time.perf_counter() - t0},
     }
     write_json(out_dir / "manifest.json", manifest)
@@ -202,61 +237,72 @@ def merge_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
 
 
 # ---------------------------------------------------------------------- tracked entry points
-def _data_params(cfg: DictConfig) -> dict:
+def data_params(cfg: DictConfig) -> dict:
+    """The params of a data-experiment run: the data config (its catalog left out) and seed."""
     params = data_config(cfg)
     params["data"] = {k: v for k, v in params["data"].items() if k != "catalog"}
     return params | {"seed": int(cfg.seed)}
 
 
-def _log_summary(mlflow, summary: dict) -> None:
-    if mlflow is None:
-        return
-    mlflow.log_metrics({k: float(v) for k, v in summary.items()
-                        if isinstance(v, (int, float)) and not isinstance(v, bool)})
-
-
 @reads(*SCENE_READS)
 def generate_scenes_tracked(cfg: DictConfig, dataset: str, out_dir: str | Path) -> dict:
     """:func:`generate_scenes` into a temporary directory renamed at the end, as an MLflow run."""
-    from giwt.tracking import mlflow_run
-
-    with atomic_dir(out_dir) as tmp, mlflow_run(
-            cfg, "data", f"scenes-{dataset}", _data_params(cfg),
-            {"dataset": dataset, "step": "scenes"}) as mlflow:
-        summary = generate_scenes(cfg, dataset, tmp)
-        _log_summary(mlflow, summary)
+    with atomic_dir(out_dir) as tmp:
+        summary = tracked_call(
+            cfg,
+            "data",
+            f"scenes-{dataset}",
+            data_params(cfg),
+            {"dataset": dataset, "step": "scenes"},
+            lambda: generate_scenes(cfg, dataset, tmp),
+        )
     log.info("scenes %s: %s", dataset, summary)
     return summary
 
 
 @reads(*SHARD_READS)
-def generate_shard_tracked(cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | Path,
-                           out_path: str | Path) -> dict:
+def generate_shard_tracked(
+    cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | Path, out_path: str | Path
+) -> dict:
     """:func:`generate_shard` as an MLflow run with its params, counts and timing."""
-    from giwt.tracking import mlflow_run
-
-    with mlflow_run(cfg, "data", f"expert-{dataset}-{shard}", _data_params(cfg),
-                    {"dataset": dataset, "step": "expert", "shard": shard}) as mlflow:
-        summary = generate_shard(cfg, dataset, shard, scenes_dir, out_path)
-        _log_summary(mlflow, summary)
+    summary = tracked_call(
+        cfg,
+        "data",
+        f"expert-{dataset}-{shard}",
+        data_params(cfg),
+        {"dataset": dataset, "step": "expert", "shard": shard},
+        lambda: generate_shard(cfg, dataset, shard, scenes_dir, out_path),
+    )
     log.info("expert %s shard %d: %s", dataset, shard, summary)
     return summary
 
 
-@reads(*MERGE_READS)
-def merge_shards_tracked(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
-                         out_dir: str | Path) -> dict:
-    """:func:`merge_shards` as an MLflow run; the manifest is logged as an artifact."""
-    from giwt.tracking import mlflow_run
+def _merge_metrics(manifest: dict) -> dict[str, float]:
+    """The metrics of a dataset run: counts per split, the totals and the shards' seconds."""
+    flat = {f"{split}_{k}": v for split, c in manifest["counts"].items() for k, v in c.items()}
+    return numeric_values(
+        {
+            **flat,
+            **{f"total_{k}": v for k, v in manifest["total"].items()},
+            "seconds_shards": manifest["seconds"]["shards"],
+        }
+    )
 
-    with mlflow_run(cfg, "data", f"dataset-{dataset}", _data_params(cfg),
-                    {"dataset": dataset, "step": "dataset"}) as mlflow:
-        manifest = merge_shards(cfg, dataset, shard_paths, out_dir)
-        if mlflow is not None:
-            flat = {f"{split}_{k}": v for split, c in manifest["counts"].items()
-                    for k, v in c.items()}
-            _log_summary(mlflow, {**flat, **{f"total_{k}": v for k, v in manifest["total"].items()},
-                                  "seconds_shards": manifest["seconds"]["shards"]})
-            mlflow.log_artifact(str(Path(out_dir) / "manifest.json"))
+
+@reads(*MERGE_READS)
+def merge_shards_tracked(
+    cfg: DictConfig, dataset: str, shard_paths: list[str | Path], out_dir: str | Path
+) -> dict:
+    """:func:`merge_shards` as an MLflow run; the manifest is logged as an artifact."""
+    manifest = tracked_call(
+        cfg,
+        "data",
+        f"dataset-{dataset}",
+        data_params(cfg),
+        {"dataset": dataset, "step": "dataset"},
+        lambda: merge_shards(cfg, dataset, shard_paths, out_dir),
+        metrics=_merge_metrics,
+        artifacts=[Path(out_dir) / "manifest.json"],
+    )
     log.info("dataset %s: %s", dataset, manifest["counts"])
     return manifest

@@ -24,8 +24,15 @@ def goal_frame(pos: np.ndarray, goal: np.ndarray) -> float:
     return math.atan2(float(goal[1] - pos[1]), float(goal[0] - pos[0]))
 
 
-def build_graph(i: int, positions: np.ndarray, goal_xy: np.ndarray, scans: np.ndarray,
-                yaws: np.ndarray, adjacency: np.ndarray, cfg: DictConfig) -> Data:
+def build_graph(
+    i: int,
+    positions: np.ndarray,
+    goal_xy: np.ndarray,
+    scans: np.ndarray,
+    yaws: np.ndarray,
+    adjacency: np.ndarray,
+    cfg: DictConfig,
+) -> Data:
     """Build the model input of robot ``i`` from everyone's scans, live or offline.
 
     Args:
@@ -43,8 +50,14 @@ def build_graph(i: int, positions: np.ndarray, goal_xy: np.ndarray, scans: np.nd
     neighbours = neighbours[neighbours != i]
     nodes = np.concatenate([[i], neighbours]).astype(np.int64)
     frame = goal_frame(positions[i], np.asarray(goal_xy, dtype=np.float64))
-    maps = local_maps(np.asarray(scans)[nodes], np.asarray(yaws)[nodes], frame, s.r_fov,
-                      s.map_size, s.map_resolution)
+    maps = local_maps(
+        np.asarray(scans)[nodes],
+        np.asarray(yaws)[nodes],
+        frame,
+        s.r_fov,
+        s.map_size,
+        s.map_resolution,
+    )
     c, sn = math.cos(frame), math.sin(frame)
     d = positions[neighbours] - positions[i]
     rel = np.stack([c * d[:, 0] + sn * d[:, 1], -sn * d[:, 0] + c * d[:, 1]], axis=1)

@@ -22,14 +22,14 @@ if TYPE_CHECKING:  # torch and PyG load when a graph is rebuilt: merging shards 
     from torch_geometric.data import Batch, Data
 
 GRAPH_FIELDS = {  # per-graph metadata: name -> dtype
-    "y": np.int64,            # 0 = left, 1 = right
+    "y": np.int64,  # 0 = left, 1 = right
     "path_length": np.float32,  # [m] expert shortest path
     "scene_seed": np.int64,
     "scene_index": np.int64,
     "snapshot": np.int64,
     "robot": np.int64,
-    "pos": np.float32,         # (G, 2) [m] deciding robot
-    "goal": np.float32,        # (G, 2) [m]
+    "pos": np.float32,  # (G, 2) [m] deciding robot
+    "goal": np.float32,  # (G, 2) [m]
 }
 ATTRS = ("r_fov", "map_size", "resolution", "beams")
 
@@ -62,10 +62,12 @@ class GraphStore:
     def finalize(self) -> GraphStore:
         """Concatenate the appended pieces into arrays (idempotent)."""
         s = int(self.attrs.get("map_size", 101))
+
         def cat(parts, dtype, shape=()):
             if isinstance(parts, np.ndarray):
                 return parts
             return np.concatenate(parts).astype(dtype) if parts else np.zeros((0, *shape), dtype)
+
         self.maps = cat(self.maps, np.uint8, (2, s, s))
         self.cell = cat(self.cell, np.int8)
         self.robot_ids = cat(self.robot_ids, np.int16)
@@ -104,15 +106,18 @@ class GraphStore:
 
     def batch(self, graphs: np.ndarray) -> Batch:
         """Collate graphs straight from the columns into a PyG ``Batch`` (no per-graph
-        ``Data`` objects: the fast path of training and evaluation)."""
+        ``Data`` objects: the fast path of training and evaluation).
+        """
         import torch
         from torch_geometric.data import Batch
 
         graphs = np.asarray(graphs, dtype=np.int64)
         starts, ends = self.node_ptr[graphs], self.node_ptr[graphs + 1]
         sizes = ends - starts
-        nodes = np.concatenate([np.arange(a, b) for a, b in zip(starts, ends)])
-        edges = np.concatenate([np.arange(a - g, b - g - 1) for a, b, g in zip(starts, ends, graphs)])
+        nodes = np.concatenate([np.arange(a, b) for a, b in zip(starts, ends, strict=True)])
+        edges = np.concatenate(
+            [np.arange(a - g, b - g - 1) for a, b, g in zip(starts, ends, graphs, strict=True)]
+        )
         ptr = np.concatenate([[0], np.cumsum(sizes)])
         batch_vec = np.repeat(np.arange(len(graphs)), sizes)
         # edges j -> 0 of each graph: sources are the non-root nodes, targets their root
@@ -142,9 +147,14 @@ class GraphStore:
             return out.finalize()
         sizes = self.node_ptr[graphs + 1] - self.node_ptr[graphs]
         nodes = np.concatenate([np.arange(self.node_ptr[g], self.node_ptr[g + 1]) for g in graphs])
-        edges = np.concatenate([np.arange(self.node_ptr[g] - g, self.node_ptr[g + 1] - g - 1)
-                                for g in graphs])
-        out.maps, out.cell, out.robot_ids = self.maps[nodes], self.cell[nodes], self.robot_ids[nodes]
+        edges = np.concatenate(
+            [np.arange(self.node_ptr[g] - g, self.node_ptr[g + 1] - g - 1) for g in graphs]
+        )
+        out.maps, out.cell, out.robot_ids = (
+            self.maps[nodes],
+            self.cell[nodes],
+            self.robot_ids[nodes],
+        )
         out.dist, out.bearing = self.dist[edges], self.bearing[edges]
         out.node_ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         out.meta = {k: v[graphs] for k, v in self.meta.items()}
@@ -158,7 +168,9 @@ class GraphStore:
             raise ValueError("concat: no stores given")
         for s in stores[1:]:
             if s.attrs != stores[0].attrs:
-                raise ValueError(f"concat: stores differ in attributes {s.attrs} vs {stores[0].attrs}")
+                raise ValueError(
+                    f"concat: stores differ in attributes {s.attrs} vs {stores[0].attrs}"
+                )
         out = GraphStore(attrs=dict(stores[0].attrs))
         out.maps = np.concatenate([s.maps for s in stores])
         out.cell = np.concatenate([s.cell for s in stores])
@@ -174,8 +186,14 @@ class GraphStore:
     def save(self, path: str | os.PathLike) -> None:
         """Write the store to ``path`` (.npz, compressed) atomically."""
         self.finalize()
-        arrays = {"maps": self.maps, "cell": self.cell, "robot_ids": self.robot_ids,
-                  "dist": self.dist, "bearing": self.bearing, "node_ptr": self.node_ptr}
+        arrays = {
+            "maps": self.maps,
+            "cell": self.cell,
+            "robot_ids": self.robot_ids,
+            "dist": self.dist,
+            "bearing": self.bearing,
+            "node_ptr": self.node_ptr,
+        }
         arrays.update({f"meta_{k}": v for k, v in self.meta.items()})
         arrays.update({f"attr_{k}": np.asarray(v) for k, v in self.attrs.items()})
         with atomic_path(path) as tmp:
@@ -201,6 +219,10 @@ class GraphStore:
     def label_balance(self) -> dict:
         """Counts and the left share of the labels."""
         y = np.asarray(self.meta["y"])
-        return {"graphs": int(len(y)), "left": int((y == 0).sum()), "right": int((y == 1).sum()),
-                "left_share": float((y == 0).mean()) if len(y) else float("nan"),
-                "mean_nodes": float(np.diff(self.node_ptr).mean()) if len(y) else 0.0}
+        return {
+            "graphs": int(len(y)),
+            "left": int((y == 0).sum()),
+            "right": int((y == 1).sum()),
+            "left_share": float((y == 0).mean()) if len(y) else float("nan"),
+            "mean_nodes": float(np.diff(self.node_ptr).mean()) if len(y) else 0.0,
+        }

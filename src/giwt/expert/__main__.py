@@ -4,5 +4,6 @@ from giwt.expert.demo import main
 
 if __name__ == "__main__":
     out = main()
-    print(f"demo: key point {out['key_point']}, label {out['label']:+d}, "
-          f"path {out['length_m']:.3f} m")
+    print(
+        f"demo: key point {out['key_point']}, label {out['label']:+d}, path {out['length_m']:.3f} m"
+    )

@@ -65,7 +65,8 @@ def _jump_straight(pad, x, off, side, goal):
         if x == goal:
             return x
         if (pad[x + side] and not pad[x - off + side]) or (
-                pad[x - side] and not pad[x - off - side]):
+            pad[x - side] and not pad[x - off - side]
+        ):
             return x
 
 
@@ -83,8 +84,10 @@ def _jump_diag(pad, x, offr, offc, w2, goal):
         x += offr + offc
         if x == goal:
             return x
-        if _jump_straight(pad, x, offc, w2, goal) >= 0 or _jump_straight(
-                pad, x, offr, 1, goal) >= 0:
+        if (
+            _jump_straight(pad, x, offc, w2, goal) >= 0
+            or _jump_straight(pad, x, offr, 1, goal) >= 0
+        ):
             return x
 
 
@@ -217,14 +220,23 @@ def _unroll(parent, start, goal, w2):
 def jps_kernel(pad, w2, start, goal, g, hf, hh, parent, stamp, heap, pos, gen):
     """A* over jump points on a flat bool grid ``pad`` with a blocked one-cell border.
 
+    The work arrays have length >= pad.size and are reused across calls without
+    clearing: a cell's entries belong to this search only when ``stamp`` >= ``gen``
+    (``gen`` = open, ``gen + 1`` = closed), so a query costs what it explores, not the
+    grid size.
+
     Args:
         pad: flat bool grid, (H + 2) x w2 with w2 = W + 2, border cells False.
         w2: its row length.
-        start, goal: flat indices of free cells.
-        g, hf, hh, parent, stamp, heap, pos: work arrays of length >= pad.size, reused
-            across calls without clearing: a cell's entries belong to this search only
-            when ``stamp`` >= ``gen`` (``gen`` = open, ``gen + 1`` = closed), so a query
-            costs what it explores, not the grid size.
+        start: flat index of the start cell (free).
+        goal: flat index of the goal cell (free).
+        g: work array, cost [cells] from start of each reached cell.
+        hf: work array, f = g + h heap key of each open cell.
+        hh: work array, octile heuristic h to the goal of each reached cell.
+        parent: work array, previous jump point of each reached cell (-1 at start).
+        stamp: work array, the search that last touched each cell.
+        heap: work array, the binary heap of open cells.
+        pos: work array, each open cell's slot in ``heap``.
         gen: this search's stamp (even, larger than every earlier one).
 
     Returns:
@@ -290,8 +302,7 @@ class _Workspace:
             self.pos = np.empty(c, dtype=np.int64)
             self.gen = 0
         self.gen += 2
-        return (self.g, self.hf, self.hh, self.parent, self.stamp, self.heap, self.pos,
-                self.gen)
+        return (self.g, self.hf, self.hh, self.parent, self.stamp, self.heap, self.pos, self.gen)
 
 
 _WORKSPACE = _Workspace()
@@ -322,8 +333,13 @@ def shortest_path(free, start, goal) -> tuple[np.ndarray | None, float]:
     w2 = w + 2
     pad = np.zeros((h + 2, w2), dtype=bool)
     pad[1:-1, 1:-1] = free
-    flat = jps_kernel(pad.ravel(), w2, (s[0] + 1) * w2 + s[1] + 1,
-                      (t[0] + 1) * w2 + t[1] + 1, *_WORKSPACE.arrays(pad.size))
+    flat = jps_kernel(
+        pad.ravel(),
+        w2,
+        (s[0] + 1) * w2 + s[1] + 1,
+        (t[0] + 1) * w2 + t[1] + 1,
+        *_WORKSPACE.arrays(pad.size),
+    )
     if flat.size == 0:
         return None, math.inf
     rows, cols = np.divmod(flat, w2)

@@ -57,8 +57,9 @@ def check_cell(cell, name: str) -> tuple[int, int]:
         raise ValueError(f"{name}: cannot be read as (row, col) ({err})") from None
     if arr.shape != (2,):
         raise ValueError(f"{name}: must be a (row, col) pair of length 2, got {cell!r}")
-    if arr.dtype.kind not in "iuf" or (arr.dtype.kind == "f" and not np.all(
-            np.isfinite(arr) & (arr == np.round(arr)))):
+    if arr.dtype.kind not in "iuf" or (
+        arr.dtype.kind == "f" and not np.all(np.isfinite(arr) & (arr == np.round(arr)))
+    ):
         raise ValueError(f"{name}: must hold two integers (row, col), got {cell!r}")
     return int(arr[0]), int(arr[1])
 
@@ -83,7 +84,8 @@ def path_length(path: np.ndarray) -> float:
 def prepare_query(free, start, goal):
     """Validate a query; returns (free, start, goal, answer) where ``answer`` is the
     result of a trivial query (blocked or out-of-bounds end: ``(None, inf)``; start ==
-    goal: ``([start], 0.0)``) and None when a search is needed."""
+    goal: ``([start], 0.0)``) and None when a search is needed.
+    """
     free = check_free(free)
     s = check_cell(start, "start")
     t = check_cell(goal, "goal")

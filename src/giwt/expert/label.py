@@ -98,8 +98,9 @@ def snap_to_free(free: np.ndarray, xy, resolution: float, max_cells: int) -> tup
     return int(rows[k]), int(cols[k])
 
 
-def label_from_path(path_xy: np.ndarray, start_xy, goal_xy, label_dist: float,
-                    straight_label: int) -> int:
+def label_from_path(
+    path_xy: np.ndarray, start_xy, goal_xy, label_dist: float, straight_label: int
+) -> int:
     """Turn label of a path (docs/design.md#expert-label): +1 left, -1 right.
 
     The sign of the lateral offset (goal frame) at the first point farther than
@@ -126,15 +127,16 @@ def label_from_path(path_xy: np.ndarray, start_xy, goal_xy, label_dist: float,
     lateral = u[0] * rel[:, 1] - u[1] * rel[:, 0]  # [m] +y = left of the start-goal line
     beyond = np.flatnonzero(np.hypot(rel[:, 0], rel[:, 1]) > label_dist)
     if beyond.size:
-        later = lateral[beyond[0]:]
+        later = lateral[beyond[0] :]
         off = later[np.abs(later) > ZERO_OFFSET]
         if off.size:
             return 1 if off[0] > 0 else -1
     return int(straight_label)
 
 
-def expert_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, *,
-                 cfg: DictConfig) -> ExpertLabel:
+def expert_label(
+    scene, start_xy, goal_xy, free: np.ndarray | None = None, *, cfg: DictConfig
+) -> ExpertLabel:
     """The expert's turn label and optimal path at one pose (docs/design.md#expert-label).
 
     Args:
@@ -163,8 +165,10 @@ def expert_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, *,
         free = expert_free_grid(scene, cfg)
     free = check_free(free)
     if free.shape != shape:
-        raise ValueError(f"free: shape {free.shape} does not match the scene grid {shape} "
-                         f"at world.resolution={res}")
+        raise ValueError(
+            f"free: shape {free.shape} does not match the scene grid {shape} "
+            f"at world.resolution={res}"
+        )
     start_xy = np.asarray(start_xy, dtype=float)
     goal_xy = np.asarray(goal_xy, dtype=float)
     if np.array_equal(start_xy, goal_xy):
@@ -185,13 +189,13 @@ def expert_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, *,
             pts[0] = start_xy[::-1] / res  # pull taut from the robot itself, not its cell
         keep = taut_vertices(free, pts)
         label_xy = densify(pts[keep][:, ::-1] * res, 0.5 * res)
-    label = label_from_path(label_xy, start_xy, goal_xy, float(cfg.expert.label_dist),
-                            int(cfg.expert.straight_label))
+    label = label_from_path(
+        label_xy, start_xy, goal_xy, float(cfg.expert.label_dist), int(cfg.expert.straight_label)
+    )
     return ExpertLabel(label, length * res, path_xy)
 
 
-def turn_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, *,
-               cfg: DictConfig) -> int:
+def turn_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, *, cfg: DictConfig) -> int:
     """The expert's turn at one pose: +1 left, -1 right (docs/design.md#expert-label).
 
     Args:
@@ -208,5 +212,6 @@ def turn_label(scene, start_xy, goal_xy, free: np.ndarray | None = None, *,
     if result.label == 0:
         raise UnreachableGoalError(
             f"goal {tuple(float(v) for v in goal_xy)} cannot be reached from start "
-            f"{tuple(float(v) for v in start_xy)} on the grid inflated by r_protect")
+            f"{tuple(float(v) for v in start_xy)} on the grid inflated by r_protect"
+        )
     return result.label

@@ -17,8 +17,16 @@ import numpy as np
 
 from giwt.expert.grid_query import SQRT2, path_length, prepare_query
 
-_MOVES = ((-1, 0, 1.0), (1, 0, 1.0), (0, -1, 1.0), (0, 1, 1.0),
-          (-1, -1, SQRT2), (-1, 1, SQRT2), (1, -1, SQRT2), (1, 1, SQRT2))
+_MOVES = (
+    (-1, 0, 1.0),
+    (1, 0, 1.0),
+    (0, -1, 1.0),
+    (0, 1, 1.0),
+    (-1, -1, SQRT2),
+    (-1, 1, SQRT2),
+    (1, -1, SQRT2),
+    (1, 1, SQRT2),
+)
 
 
 def calc_heuristic(i: int, j: int, gi: int, gj: int) -> float:

@@ -35,8 +35,10 @@ def segment_free(free, r0, c0, r1, c1) -> bool:
 
     Args:
         free: bool grid (H, W); cell (i, j) covers rows [i, i + 1) and columns [j, j + 1).
-        r0, c0: start point (row, col) [cells] (a cell centre is (i + 0.5, j + 0.5)).
-        r1, c1: end point (row, col) [cells].
+        r0: start point row [cells] (a cell centre is (i + 0.5, j + 0.5)).
+        c0: start point column [cells].
+        r1: end point row [cells].
+        c1: end point column [cells].
     """
     i, j = int(math.floor(r0)), int(math.floor(c0))
     i1, j1 = int(math.floor(r1)), int(math.floor(c1))
@@ -91,8 +93,7 @@ def taut_vertices(free, pts) -> np.ndarray:
     a = 0
     while a < k - 1:
         j = a + 1
-        while j + 1 < k and segment_free(free, pts[a, 0], pts[a, 1], pts[j + 1, 0],
-                                         pts[j + 1, 1]):
+        while j + 1 < k and segment_free(free, pts[a, 0], pts[a, 1], pts[j + 1, 0], pts[j + 1, 1]):
             j += 1
         keep[m] = j
         m += 1
@@ -103,7 +104,7 @@ def taut_vertices(free, pts) -> np.ndarray:
 def densify(vertices: np.ndarray, step: float) -> np.ndarray:
     """Points every ``step`` along a polyline, its vertices included, (M, 2)."""
     out = [vertices[:1]]
-    for a, b in zip(vertices[:-1], vertices[1:]):
+    for a, b in zip(vertices[:-1], vertices[1:], strict=True):
         n = max(int(math.ceil(math.dist(a, b) / step)), 1)
         t = np.arange(1, n + 1)[:, None] / n
         out.append(a + t * (b - a))

@@ -89,12 +89,14 @@ def build_model_from_cfg(cfg: Mapping[str, Any] | DictConfig) -> nn.Module:
     if not target:
         raise ValueError(f"model config has no _target_: {cfg}")
     accepted = _constructor_params(get_class(target))
-    unused = sorted(k for k in cfg if k not in accepted and k not in ("_target_",
-                                                                       *_CONFIG_ONLY_KEYS))
+    unused = sorted(
+        k for k in cfg if k not in accepted and k not in ("_target_", *_CONFIG_ONLY_KEYS)
+    )
     if unused:
         raise ValueError(
             f"model {cfg.get('name', '?')!r} ({target}) takes no config key(s) "
-            f"{', '.join(f'model.{k}' for k in unused)}; it takes {', '.join(sorted(accepted))}")
+            f"{', '.join(f'model.{k}' for k in unused)}; it takes {', '.join(sorted(accepted))}"
+        )
     kwargs = {k: v for k, v in cfg.items() if k in accepted}
     log.info("building model %s: %s", cfg.get("name", "?"), target)
     return instantiate({"_target_": target, **kwargs}, _convert_="all")
@@ -107,8 +109,11 @@ def _constructor_params(cls: type) -> set[str]:
         if "__init__" not in vars(klass):
             continue
         params = inspect.signature(vars(klass)["__init__"]).parameters.values()
-        names.update(p.name for p in params
-                      if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name != "self")
+        names.update(
+            p.name
+            for p in params
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name != "self"
+        )
         if not any(p.kind == p.VAR_KEYWORD for p in params):
             break
     return names - set(_CONFIG_ONLY_KEYS)

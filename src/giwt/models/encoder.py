@@ -73,7 +73,8 @@ class MiniVGG(nn.Module):
 
     def set_channels_last(self, enabled: bool) -> MiniVGG:
         """Run the convolutions (inputs and weights) channels-last, or contiguous; narrow
-        batch norms (and a max pooling right after one) then run contiguous."""
+        batch norms (and a max pooling right after one) then run contiguous.
+        """
         self.channels_last = bool(enabled)
         fmt = torch.channels_last if self.channels_last else torch.contiguous_format
         self.features.to(memory_format=fmt)
@@ -110,4 +111,5 @@ class MiniVGG(nn.Module):
         return self.fc(self.features(self.input_tensor(x)).flatten(1))
 
     def extra_repr(self) -> str:
+        """The sizes ``repr`` shows: map side, block widths and feature size F."""
         return f"map_size={self.map_size}, channels={self.channels}, F={self.feature_dim}"

@@ -1,5 +1,6 @@
 """Drop-in encoder layers that run faster on the CPU: same parameters, state-dict keys,
-values and gradients as their ``torch.nn`` parents; only the layout and kernels change."""
+values and gradients as their ``torch.nn`` parents; only the layout and kernels change.
+"""
 
 from __future__ import annotations
 
@@ -15,8 +16,11 @@ NARROW_CHANNELS = 8
 
 def _layout_of(x: Tensor) -> torch.memory_format:
     """The memory format ``x`` is stored in (channels-last or contiguous)."""
-    if x.dim() == 4 and not x.is_contiguous() and x.is_contiguous(
-            memory_format=torch.channels_last):
+    if (
+        x.dim() == 4
+        and not x.is_contiguous()
+        and x.is_contiguous(memory_format=torch.channels_last)
+    ):
         return torch.channels_last
     return torch.contiguous_format
 
@@ -74,7 +78,8 @@ class LayoutBatchNorm2d(nn.BatchNorm2d):
 
 def _quarters(x: Tensor) -> tuple[tuple[Tensor, ...], tuple[Tensor, Tensor]]:
     """The four strided cells of every 2 x 2 window (floor mode) and the top and bottom
-    pair maxima."""
+    pair maxima.
+    """
     h, w = x.shape[-2] // 2 * 2, x.shape[-1] // 2 * 2
     a, b = x[..., 0:h:2, 0:w:2], x[..., 0:h:2, 1:w:2]
     c, d = x[..., 1:h:2, 0:w:2], x[..., 1:h:2, 1:w:2]
@@ -86,7 +91,8 @@ class _MaxPool2x2(torch.autograd.Function):
     maxima: the values, the chosen index (the first maximum in scan order, as
     ``max_pool2d``) and so the gradient are identical to ``max_pool2d``'s, in about two thirds
     of its time, forward and backward, on narrow contiguous maps (measured 40 against 59 ms
-    at 192 x 4 x 101 x 101 in bf16: the native kernel loops per output cell)."""
+    at 192 x 4 x 101 x 101 in bf16: the native kernel loops per output cell).
+    """
 
     @staticmethod
     def forward(ctx, x: Tensor) -> Tensor:
@@ -98,16 +104,18 @@ class _MaxPool2x2(torch.autograd.Function):
         low = bottom > top
         dt = torch.int16 if width < 2**14 else torch.int64
         offset = low.to(dt).mul_(width).add_(torch.where(low, d > c, b > a))
-        base = (torch.arange(ho, device=x.device).mul_(2 * width).view(ho, 1)
-                + torch.arange(wo, device=x.device).mul_(2).view(1, wo))
+        base = torch.arange(ho, device=x.device).mul_(2 * width).view(ho, 1) + torch.arange(
+            wo, device=x.device
+        ).mul_(2).view(1, wo)
         ctx.save_for_backward(x, torch.add(base, offset))
         return out
 
     @staticmethod
     def backward(ctx, grad: Tensor) -> Tensor:
         x, index = ctx.saved_tensors
-        return aten.max_pool2d_with_indices_backward(grad, x, [2, 2], [2, 2], [0, 0], [1, 1],
-                                                     False, index)
+        return aten.max_pool2d_with_indices_backward(
+            grad, x, [2, 2], [2, 2], [0, 0], [1, 1], False, index
+        )
 
 
 class PairMaxPool2d(nn.MaxPool2d):

@@ -147,11 +147,13 @@ class GIWTConv(MessagePassing):
         kwargs.setdefault("aggr", "add")
         super().__init__(node_dim=0, **kwargs)
         if beta not in GIWT_BETAS:
-            raise ValueError(f"unknown beta variant {beta!r}: choose one of "
-                             f"{', '.join(GIWT_BETAS)}")
+            raise ValueError(
+                f"unknown beta variant {beta!r}: choose one of {', '.join(GIWT_BETAS)}"
+            )
         if self_term not in SELF_TERMS:
-            raise ValueError(f"unknown self_term {self_term!r}: choose one of "
-                             f"{', '.join(SELF_TERMS)}")
+            raise ValueError(
+                f"unknown self_term {self_term!r}: choose one of {', '.join(SELF_TERMS)}"
+            )
         if not r_fov > 0:
             raise ValueError(f"r_fov must be > 0, got {r_fov!r}")
 
@@ -166,13 +168,11 @@ class GIWTConv(MessagePassing):
         self.negative_slope = negative_slope
         self.dropout = dropout
 
-        self.lin = Linear(in_channels, out_channels, bias=False,
-                          weight_initializer="glorot")
+        self.lin = Linear(in_channels, out_channels, bias=False, weight_initializer="glorot")
         self.pos_emb = Embedding(num_cells, out_channels) if self.pos_embedding else None
         self.att_dst = Parameter(torch.empty(1, out_channels))
         self.att_src = Parameter(torch.empty(1, out_channels))
-        self.lin2 = Linear(out_channels, out_channels, bias=False,
-                           weight_initializer="glorot")
+        self.lin2 = Linear(out_channels, out_channels, bias=False, weight_initializer="glorot")
         if bias:
             self.bias = Parameter(torch.empty(out_channels))
         else:
@@ -180,12 +180,16 @@ class GIWTConv(MessagePassing):
         self.act = activation_resolver(act)
         # self-term extras, built after the paper's weights so that "paper" draws the
         # same initial values as before they existed
-        self.lin_skip = (Linear(in_channels, out_channels, bias=False,
-                                weight_initializer="glorot")
-                         if self_term == "skip" else None)
-        self.lin_root = (Linear(out_channels, out_channels, bias=False,
-                                weight_initializer="glorot")
-                         if self_term == "root" else None)
+        self.lin_skip = (
+            Linear(in_channels, out_channels, bias=False, weight_initializer="glorot")
+            if self_term == "skip"
+            else None
+        )
+        self.lin_root = (
+            Linear(out_channels, out_channels, bias=False, weight_initializer="glorot")
+            if self_term == "root"
+            else None
+        )
         if beta == "learned":
             self.beta_scale = Parameter(torch.empty(1))
         else:
@@ -194,6 +198,7 @@ class GIWTConv(MessagePassing):
         self.reset_parameters()
 
     def reset_parameters(self):
+        """Re-draw every weight: glorot attention vectors, zero bias, unit beta scale."""
         super().reset_parameters()
         self.lin.reset_parameters()
         if self.pos_emb is not None:
@@ -257,8 +262,9 @@ class GIWTConv(MessagePassing):
             out = self.propagate(edge_index, x=self.lin2(pf), coef=alpha + beta)
         else:  # root: the neighbours through W2, node i itself through W_r
             num_edges = edge_index.size(1) - num_nodes
-            out = self.propagate(edge_index[:, :num_edges], x=self.lin2(pf),
-                                 coef=(alpha + beta)[:num_edges])
+            out = self.propagate(
+                edge_index[:, :num_edges], x=self.lin2(pf), coef=(alpha + beta)[:num_edges]
+            )
             out = out + self.lin_root(pf)
         if self.bias is not None:
             out = out + self.bias
@@ -270,16 +276,26 @@ class GIWTConv(MessagePassing):
             return out, (edge_index, alpha)
         return out
 
-    def edge_update(self, alpha_j: Tensor, alpha_i: Tensor, index: Tensor,
-                    ptr: OptTensor, dim_size: Optional[int]) -> Tensor:
+    def edge_update(
+        self,
+        alpha_j: Tensor,
+        alpha_i: Tensor,
+        index: Tensor,
+        ptr: OptTensor,
+        dim_size: Optional[int],
+    ) -> Tensor:
+        """Attention alpha(i, j) of each edge: LeakyReLU, softmax over the target, dropout."""
         alpha = F.leaky_relu(alpha_j + alpha_i, self.negative_slope)
         alpha = softmax(alpha, index, ptr, dim_size)
         return F.dropout(alpha, p=self.dropout, training=self.training)
 
     def message(self, x_j: Tensor, coef: Tensor) -> Tensor:
+        """Neighbour j's projected feature weighted by its coefficient alpha + beta."""
         return coef.unsqueeze(-1) * x_j
 
     def __repr__(self) -> str:
-        return (f"{self.__class__.__name__}({self.in_channels}, {self.out_channels}, "
-                f"beta={self.beta!r}, pos_embedding={self.pos_embedding}, "
-                f"self_term={self.self_term!r})")
+        return (
+            f"{self.__class__.__name__}({self.in_channels}, {self.out_channels}, "
+            f"beta={self.beta!r}, pos_embedding={self.pos_embedding}, "
+            f"self_term={self.self_term!r})"
+        )

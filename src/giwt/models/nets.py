@@ -61,7 +61,8 @@ class TurnNet(nn.Module, abc.ABC):
         """Encoded features ``(nodes, F)`` of every node: the message a robot shares.
 
         All nodes of the batch go through the encoder in one call; the uint8 maps are
-        converted there, once, to the compute dtype."""
+        converted there, once, to the compute dtype.
+        """
         return self.encoder(batch.x)
 
     @abc.abstractmethod
@@ -159,9 +160,15 @@ class GATNet(TurnNet):
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
-        self.conv = GATConv(self.feature_dim, self.feature_dim, heads=heads, concat=False,
-                            negative_slope=negative_slope, dropout=attn_dropout,
-                            add_self_loops=True)
+        self.conv = GATConv(
+            self.feature_dim,
+            self.feature_dim,
+            heads=heads,
+            concat=False,
+            negative_slope=negative_slope,
+            dropout=attn_dropout,
+            add_self_loops=True,
+        )
         self.act = activation_resolver(act)
 
     def graph(self, features: Tensor, batch: Data) -> Tensor:
@@ -199,12 +206,23 @@ class GIWTNet(TurnNet):
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
-        self.conv = GIWTConv(self.feature_dim, self.feature_dim, r_fov=r_fov, beta=beta,
-                             pos_embedding=pos_embedding, self_term=self_term,
-                             negative_slope=negative_slope,
-                             dropout=attn_dropout, act=act)
+        self.conv = GIWTConv(
+            self.feature_dim,
+            self.feature_dim,
+            r_fov=r_fov,
+            beta=beta,
+            pos_embedding=pos_embedding,
+            self_term=self_term,
+            negative_slope=negative_slope,
+            dropout=attn_dropout,
+            act=act,
+        )
 
     def graph(self, features: Tensor, batch: Data) -> Tensor:
         """``GIWTConv(f, edge_index, cell, dist)``."""
-        return self.conv(features, batch.edge_index, cell=getattr(batch, "cell", None),
-                         dist=getattr(batch, "dist", None))
+        return self.conv(
+            features,
+            batch.edge_index,
+            cell=getattr(batch, "cell", None),
+            dist=getattr(batch, "dist", None),
+        )

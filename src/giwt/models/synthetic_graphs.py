@@ -1,5 +1,6 @@
 """Synthetic star graphs in the data stage's sample format, for the model tests, the
-demo of ``python -m giwt.models`` and the training benchmark (``python -m giwt.bench train``)."""
+demo of ``python -m giwt.models`` and the training benchmark (``python -m giwt.bench train``).
+"""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ from torch_geometric.data import Data
 
 def grid_cell(dx: float, dy: float, r_fov: float, cells: int = 7) -> int:
     """Index (row-major, row = y) of the cell of a ``cells x cells`` grid over
-    ``[-r_fov, r_fov]^2`` holding the offset (dx, dy) [m]; the centre is ``cells**2 // 2``."""
+    ``[-r_fov, r_fov]^2`` holding the offset (dx, dy) [m]; the centre is ``cells**2 // 2``.
+    """
     size = 2.0 * r_fov / cells
     col = min(max(int(math.floor((dx + r_fov) / size)), 0), cells - 1)
     row = min(max(int(math.floor((dy + r_fov) / size)), 0), cells - 1)

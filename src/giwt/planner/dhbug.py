@@ -155,12 +155,25 @@ class PlannerState(NamedTuple):
     @classmethod
     def zeros(cls, n: int) -> PlannerState:
         """Fresh state of ``n`` robots in standby."""
-        return cls(np.zeros(n, np.int64), np.zeros(n, np.bool_), np.zeros(n, np.int64),
-                   np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros((n, 3)),
-                   np.zeros(n, np.bool_), np.zeros((n, 3)), np.zeros((n, 2)),
-                   np.zeros(n, np.int64), np.zeros((n, 2)), np.full(n, np.inf),
-                   np.zeros(n, np.int64), np.zeros((n, ANCHORS, 4)), np.zeros(n, np.int64),
-                   np.zeros(n, np.bool_))
+        return cls(
+            np.zeros(n, np.int64),
+            np.zeros(n, np.bool_),
+            np.zeros(n, np.int64),
+            np.zeros((n, 2)),
+            np.zeros(n),
+            np.zeros(n),
+            np.zeros((n, 3)),
+            np.zeros(n, np.bool_),
+            np.zeros((n, 3)),
+            np.zeros((n, 2)),
+            np.zeros(n, np.int64),
+            np.zeros((n, 2)),
+            np.full(n, np.inf),
+            np.zeros(n, np.int64),
+            np.zeros((n, ANCHORS, 4)),
+            np.zeros(n, np.int64),
+            np.zeros(n, np.bool_),
+        )
 
 
 class TeamArrays(NamedTuple):
@@ -178,8 +191,15 @@ class TeamArrays(NamedTuple):
     def empty(cls, n: int) -> TeamArrays:
         """No teammates for ``n`` robots."""
         z = np.zeros((n, 0))
-        return cls(np.zeros((n, 0), np.bool_), z, z, z, z, np.zeros((n, 0), np.int64),
-                   np.zeros((n, 0), np.bool_))
+        return cls(
+            np.zeros((n, 0), np.bool_),
+            z,
+            z,
+            z,
+            z,
+            np.zeros((n, 0), np.int64),
+            np.zeros((n, 0), np.bool_),
+        )
 
 
 class PlanInputs(NamedTuple):
@@ -212,21 +232,35 @@ def planner_params(cfg) -> PlannerParams:
     pl, r = cfg.planner, cfg.robot
     zone = SafeZone.from_cfg(cfg)
     return PlannerParams(
-        dt=zone.dt, k=float(pl.k), theta_0=math.radians(pl.theta_0),
-        theta_1=math.radians(pl.theta_1), r_goal=float(pl.r_goal), v_max=float(r.v_max),
-        w_max=float(r.w_max), a_max=float(r.a_max), radius=float(r.radius),
-        r_safe=zone.r_safe, half_sec=0.5 * zone.theta_sec, cos_half=math.cos(0.5 * zone.theta_sec),
-        oa=zone.oa, reach=zone.reach,
+        dt=zone.dt,
+        k=float(pl.k),
+        theta_0=math.radians(pl.theta_0),
+        theta_1=math.radians(pl.theta_1),
+        r_goal=float(pl.r_goal),
+        v_max=float(r.v_max),
+        w_max=float(r.w_max),
+        a_max=float(r.a_max),
+        radius=float(r.radius),
+        r_safe=zone.r_safe,
+        half_sec=0.5 * zone.theta_sec,
+        cos_half=math.cos(0.5 * zone.theta_sec),
+        oa=zone.oa,
+        reach=zone.reach,
         reach_all=max(zone.reach, math.hypot(float(pl.follow_dist), float(pl.follow_lookahead))),
-        v_safe_min=float(pl.v_safe_min), follow_dist=float(pl.follow_dist),
-        follow_lookahead=float(pl.follow_lookahead), w_turn=float(pl.w_turn),
-        leave_margin=float(pl.leave_margin), loop_radius=float(pl.loop_radius),
+        v_safe_min=float(pl.v_safe_min),
+        follow_dist=float(pl.follow_dist),
+        follow_lookahead=float(pl.follow_lookahead),
+        w_turn=float(pl.w_turn),
+        leave_margin=float(pl.leave_margin),
+        loop_radius=float(pl.loop_radius),
         loop_winding=math.radians(pl.loop_winding),
         loop_min_length=float(pl.loop_min_length),
-        loop_anchor_step=float(pl.loop_anchor_step), follow_lost_dist=float(pl.follow_lost_dist),
-        safety_dist=float(pl.safety_dist), disc_horizon=float(pl.disc_horizon),
-        goal_fix_tol=float(pl.goal_fix_tol))
-
+        loop_anchor_step=float(pl.loop_anchor_step),
+        follow_lost_dist=float(pl.follow_lost_dist),
+        safety_dist=float(pl.safety_dist),
+        disc_horizon=float(pl.disc_horizon),
+        goal_fix_tol=float(pl.goal_fix_tol),
+    )
 
 
 class DHBugPlanner:
@@ -241,8 +275,9 @@ class DHBugPlanner:
     def __init__(self, n: int, cfg, priorities: Sequence[int] | None = None) -> None:
         self.n = int(n)
         self.params = planner_params(cfg)
-        self.priorities = np.asarray(range(self.n) if priorities is None else priorities,
-                                     dtype=np.int64)
+        self.priorities = np.asarray(
+            range(self.n) if priorities is None else priorities, dtype=np.int64
+        )
         if self.priorities.shape != (self.n,):
             raise ValueError(f"priorities must have shape ({self.n},), got {self.priorities.shape}")
         self.state = PlannerState.zeros(self.n)
@@ -251,12 +286,19 @@ class DHBugPlanner:
         self._angles = np.zeros(0)
 
     # ------------------------------------------------------------------ tick
-    def step(self, ranges: np.ndarray, angle_min: float, angle_increment: float,
-             goal_bearing: np.ndarray, goal_distance: np.ndarray, odom: np.ndarray,
-             speed: np.ndarray, team: TeamArrays | None = None,
-             active: np.ndarray | None = None,
-             decide: Callable[[np.ndarray], Sequence[int]] | None = None
-             ) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self,
+        ranges: np.ndarray,
+        angle_min: float,
+        angle_increment: float,
+        goal_bearing: np.ndarray,
+        goal_distance: np.ndarray,
+        odom: np.ndarray,
+        speed: np.ndarray,
+        team: TeamArrays | None = None,
+        active: np.ndarray | None = None,
+        decide: Callable[[np.ndarray], Sequence[int]] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """One tick for all robots; returns the commands (v [m/s], w [rad/s]), (N,) each.
 
         Args:
@@ -282,14 +324,21 @@ class DHBugPlanner:
         if self._angles_key != key:
             self._angles_key = key
             self._angles = (angle_min + angle_increment * np.arange(beams) + np.pi) % (
-                2 * np.pi) - np.pi
+                2 * np.pi
+            ) - np.pi
         angles = self._angles
-        inputs = PlanInputs(ranges, float(angle_min), float(angle_increment), angles,
-                            np.ascontiguousarray(goal_bearing, dtype=np.float64),
-                            np.ascontiguousarray(goal_distance, dtype=np.float64),
-                            np.ascontiguousarray(odom, dtype=np.float64),
-                            np.ascontiguousarray(speed, dtype=np.float64), active,
-                            self.priorities)
+        inputs = PlanInputs(
+            ranges,
+            float(angle_min),
+            float(angle_increment),
+            angles,
+            np.ascontiguousarray(goal_bearing, dtype=np.float64),
+            np.ascontiguousarray(goal_distance, dtype=np.float64),
+            np.ascontiguousarray(odom, dtype=np.float64),
+            np.ascontiguousarray(speed, dtype=np.float64),
+            active,
+            self.priorities,
+        )
         out = self._out
         plan_step(inputs, team, self.state, self.params, out)
         if out.key.any():
@@ -299,12 +348,15 @@ class DHBugPlanner:
     def apply_turns(self, idx: np.ndarray, decide) -> None:
         """Ask the turn policy at a key point and enter C (left) or D (right)."""
         if decide is None:
-            raise ValueError(f"robots {idx.tolist()} reached a key point but no turn policy "
-                             "was given")
+            raise ValueError(
+                f"robots {idx.tolist()} reached a key point but no turn policy was given"
+            )
         choices = np.asarray(decide(idx), dtype=np.int64).reshape(-1)
         if choices.shape != idx.shape or not np.isin(choices, (LEFT, RIGHT)).all():
-            raise ValueError(f"turn policy returned {choices.tolist()} for robots "
-                             f"{idx.tolist()}: expected one of +1 (left) / -1 (right) each")
+            raise ValueError(
+                f"turn policy returned {choices.tolist()} for robots "
+                f"{idx.tolist()}: expected one of +1 (left) / -1 (right) each"
+            )
         p = self.params
         self.state.side[idx] = choices
         self.state.spin[idx] = 0
@@ -336,8 +388,9 @@ class DHBugPlanner:
         mode = self.state.mode
         return (mode == REACHED) | (mode == UNREACHABLE)
 
-    def broadcast_states(self, active: np.ndarray | None = None,
-                         speeds: np.ndarray | None = None) -> np.ndarray:
+    def broadcast_states(
+        self, active: np.ndarray | None = None, speeds: np.ndarray | None = None
+    ) -> np.ndarray:
         """(N,) int state each robot broadcasts: 0 moving, 1 waiting, 2 static.
 
         A robot that was told to stand (v = 0) and has stopped (``speeds`` ~ 0) counts as
@@ -346,12 +399,16 @@ class DHBugPlanner:
         """
         code = np.empty(self.n, dtype=np.int64)
         none = np.zeros(self.n)
-        broadcast_codes(self.state.mode, self.state.waiting, self._out.v,
-                        none if speeds is None else np.ascontiguousarray(speeds, np.float64),
-                        speeds is not None,
-                        none.astype(np.bool_) if active is None
-                        else np.ascontiguousarray(active, np.bool_),
-                        active is not None, code)
+        broadcast_codes(
+            self.state.mode,
+            self.state.waiting,
+            self._out.v,
+            none if speeds is None else np.ascontiguousarray(speeds, np.float64),
+            speeds is not None,
+            none.astype(np.bool_) if active is None else np.ascontiguousarray(active, np.bool_),
+            active is not None,
+            code,
+        )
         return code
 
 
@@ -365,4 +422,3 @@ def _clean(ranges) -> np.ndarray:
         r[np.isnan(r)] = np.inf
         r[np.isneginf(r)] = 0.0
     return np.ascontiguousarray(r)
-

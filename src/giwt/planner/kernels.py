@@ -36,7 +36,7 @@ LEFT, RIGHT = 1, -1
 
 @njit(cache=True)
 def clip(x, lo, hi):  # pragma: no cover - compiled
-    """x clipped to [lo, hi]."""
+    """X clipped to [lo, hi]."""
     return min(max(x, lo), hi)
 
 
@@ -116,8 +116,9 @@ def must_wait(i, waiting, own_v, team, prio_i, safety_dist):  # pragma: no cover
         c = math.hypot(team.x[i, j], team.y[i, j])
         if c < safety_dist:
             near = True
-            rate = (team.x[i, j] * (team.vx[i, j] - own_v)
-                    + team.y[i, j] * team.vy[i, j]) / max(c, 1e-9)  # [m/s] range rate
+            rate = (team.x[i, j] * (team.vx[i, j] - own_v) + team.y[i, j] * team.vy[i, j]) / max(
+                c, 1e-9
+            )  # [m/s] range rate
             if rate < 0.0:
                 approaching = True
     if waiting:
@@ -160,15 +161,37 @@ def update_goal_fix(i, x, y, psi, dist, g_a, g_b, goal_fix, goal_xy, tol):  # pr
 @njit(cache=True)
 def speed_along(phi, pts, n, p):  # pragma: no cover - compiled
     """Safe speed [m/s] along ``phi`` [rad] (eq. 2) over the close points ``pts``."""
-    return speed_toward(math.cos(phi), math.sin(phi), pts[0], pts[1], pts[2], n, p.r_safe,
-                        p.cos_half, p.oa, p.a_max, p.v_max)
+    return speed_toward(
+        math.cos(phi),
+        math.sin(phi),
+        pts[0],
+        pts[1],
+        pts[2],
+        n,
+        p.r_safe,
+        p.cos_half,
+        p.oa,
+        p.a_max,
+        p.v_max,
+    )
 
 
 @njit(cache=True)
 def is_safe(phi, pts, n, p):  # pragma: no cover - compiled
     """Is ``phi`` [rad] a safe direction: safe speed (eq. 2) >= planner.v_safe_min?"""
-    return safe_toward(math.cos(phi), math.sin(phi), pts[0], pts[1], pts[2], n, p.r_safe,
-                       p.cos_half, p.oa, p.a_max, p.v_safe_min)
+    return safe_toward(
+        math.cos(phi),
+        math.sin(phi),
+        pts[0],
+        pts[1],
+        pts[2],
+        n,
+        p.r_safe,
+        p.cos_half,
+        p.oa,
+        p.a_max,
+        p.v_safe_min,
+    )
 
 
 @njit(cache=True)
@@ -222,7 +245,8 @@ def obstacle_bearing(ranges, angles, side, lookahead):  # pragma: no cover - com
 @njit(cache=True)
 def corridor_free(c_phi, s_phi, pts, n, half_width, length):  # pragma: no cover - compiled
     """True when no return lies in the corridor of ``half_width`` [m] along the direction
-    (c_phi, s_phi), from the robot up to ``length`` [m] ahead."""
+    (c_phi, s_phi), from the robot up to ``length`` [m] ahead.
+    """
     pc, ps, pd = pts[0], pts[1], pts[2]
     for j in range(n):
         along = pd[j] * (pc[j] * c_phi + ps[j] * s_phi)
@@ -249,8 +273,8 @@ def find_follow_direction(start, side, pts, n, inc, p):  # pragma: no cover - co
         phi = wrap_angle(start + side * s * inc)
         c, sn = math.cos(phi), math.sin(phi)
         if corridor_free(c, sn, pts, n, p.follow_dist, p.follow_lookahead) and safe_toward(
-                c, sn, pts[0], pts[1], pts[2], n, p.r_safe, p.cos_half, p.oa, p.a_max,
-                p.v_safe_min):
+            c, sn, pts[0], pts[1], pts[2], n, p.r_safe, p.cos_half, p.oa, p.a_max, p.v_safe_min
+        ):
             return phi
     for s in range(steps):  # a passage narrower than the corridor: safe is enough
         phi = wrap_angle(start + side * s * inc)
@@ -270,8 +294,9 @@ def command_along(phi, in_b, i, spin, pts, n, p):  # pragma: no cover - compiled
     keeping the sense of turn (``spin[i]``) until the heading is safe again, so that two
     free sides of equal angle cannot make it dither.
     """
-    v_ahead = speed_toward(1.0, 0.0, pts[0], pts[1], pts[2], n, p.r_safe, p.cos_half, p.oa,
-                           p.a_max, p.v_max)
+    v_ahead = speed_toward(
+        1.0, 0.0, pts[0], pts[1], pts[2], n, p.r_safe, p.cos_half, p.oa, p.a_max, p.v_max
+    )
     if v_ahead < p.v_safe_min:
         if spin[i] == 0:
             spin[i] = 1 if phi >= 0.0 else -1
@@ -304,19 +329,23 @@ def closes_loop(i, x, y, side, st, p):  # pragma: no cover - compiled
         st.anchors[i, j, 2], st.anchors[i, j, 3] = st.winding[i], st.follow_len[i]
         st.n_anchors[i] += 1
     for j in range(min(st.n_anchors[i], k_max)):
-        if (st.follow_len[i] - st.anchors[i, j, 3] >= p.loop_min_length
-                and math.hypot(x - st.anchors[i, j, 0], y - st.anchors[i, j, 1]) < p.loop_radius
-                and -side * (st.winding[i] - st.anchors[i, j, 2]) >= p.loop_winding):
+        if (
+            st.follow_len[i] - st.anchors[i, j, 3] >= p.loop_min_length
+            and math.hypot(x - st.anchors[i, j, 0], y - st.anchors[i, j, 1]) < p.loop_radius
+            and -side * (st.winding[i] - st.anchors[i, j, 2]) >= p.loop_winding
+        ):
             return True
     return False
 
 
 @njit(cache=True)
-def broadcast_codes(mode, waiting, v_cmd, speeds, use_speeds, active, use_active,
-                    code):  # pragma: no cover - compiled
+def broadcast_codes(
+    mode, waiting, v_cmd, speeds, use_speeds, active, use_active, code
+):  # pragma: no cover - compiled
     """Fill code (N,) with the broadcast states of ``DHBugPlanner.broadcast_states``:
     1 waiting (or told to stand, v_cmd <= 0, and stopped, |speed| < 1e-6, when
-    ``use_speeds``), 2 finished or (when ``use_active``) inactive, else 0."""
+    ``use_speeds``), 2 finished or (when ``use_active``) inactive, else 0.
+    """
     for i in range(mode.shape[0]):
         c = 1 if waiting[i] else 0
         if use_speeds and v_cmd[i] <= 0.0 and abs(speeds[i]) < 1e-6:
@@ -363,8 +392,9 @@ def plan_step(inp, team, st, p, out):  # pragma: no cover - compiled
         st.last[i, 0], st.last[i, 1], st.last[i, 2] = x, y, yaw
         st.has_last[i] = True
         tg = goal_bearing[i]
-        update_goal_fix(i, x, y, yaw + tg, goal_dist[i], st.g_a, st.g_b, st.goal_fix,
-                        st.goal_xy, p.goal_fix_tol)
+        update_goal_fix(
+            i, x, y, yaw + tg, goal_dist[i], st.g_a, st.g_b, st.goal_fix, st.goal_xy, p.goal_fix_tol
+        )
         if (not math.isnan(goal_dist[i])) and goal_dist[i] < p.r_goal:
             st.mode[i] = REACHED
             continue
@@ -415,13 +445,17 @@ def plan_step(inp, team, st, p, out):  # pragma: no cover - compiled
                 closer = st.free_leave[i]
                 if st.goal_fix[i] > 0:
                     d_now = math.hypot(st.goal_xy[i, 0] - x, st.goal_xy[i, 1] - y)
-                    d_hit = math.hypot(st.goal_xy[i, 0] - st.hit[i, 0],
-                                       st.goal_xy[i, 1] - st.hit[i, 1])
+                    d_hit = math.hypot(
+                        st.goal_xy[i, 0] - st.hit[i, 0], st.goal_xy[i, 1] - st.hit[i, 1]
+                    )
                     closer = closer or d_now < d_hit - p.leave_margin
                 leave = closer and is_safe(tg, pts, n_pts, p)  # the leave rule
             looped = closes_loop(i, x, y, side, st, p)
-            if (to_hit < p.loop_radius and -side * st.winding[i] >= p.loop_winding
-                    and st.follow_len[i] >= p.loop_min_length):
+            if (
+                to_hit < p.loop_radius
+                and -side * st.winding[i] >= p.loop_winding
+                and st.follow_len[i] >= p.loop_min_length
+            ):
                 m = UNREACHABLE  # all the way round the obstacle met at the hit point
             elif looped and st.free_leave[i]:
                 m = UNREACHABLE  # round another boundary twice without a way out
@@ -439,4 +473,3 @@ def plan_step(inp, team, st, p, out):  # pragma: no cover - compiled
                     out_v[i], out_w[i] = command_along(phi, False, i, st.spin, pts, n_pts, p)
         st.mode[i] = m
         out_v[i] = clip(out_v[i], 0.0, p.v_max)
-

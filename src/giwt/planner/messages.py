@@ -59,7 +59,8 @@ class LaserScan:
 
     def clean_ranges(self) -> np.ndarray:
         """Ranges as the planner reads them (REP 117): NaN and values beyond range_max
-        -> +inf (no return), -inf (too close to measure) -> 0."""
+        -> +inf (no return), -inf (too close to measure) -> 0.
+        """
         r = np.array(self.ranges, dtype=np.float64)
         r[np.isnan(r) | (r > self.range_max)] = np.inf
         r[r == -np.inf] = 0.0

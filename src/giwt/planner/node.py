@@ -48,8 +48,13 @@ class DHBugNode:
         self.time = 0.0  # [s]
         self.decisions: list[dict] = []
 
-    def step(self, scan: LaserScan, goal: GoalObservation, odom: Odometry,
-             teammates: Sequence[TeammateMessage] = ()) -> Twist:
+    def step(
+        self,
+        scan: LaserScan,
+        goal: GoalObservation,
+        odom: Odometry,
+        teammates: Sequence[TeammateMessage] = (),
+    ) -> Twist:
         """One tick: read the messages, return the velocity command."""
         from giwt.planner.policies import DecisionContext
 
@@ -59,18 +64,30 @@ class DHBugNode:
 
         def decide(idx):
             ctx = DecisionContext(
-                index=self.index, time=self.time, pose=np.array([odom.x, odom.y, odom.yaw]),
-                ranges=ranges[0], goal_bearing=float(goal.bearing), goal_distance=goal.distance,
-                neighbours=tuple(int(t.index) for t in teammates))
+                index=self.index,
+                time=self.time,
+                pose=np.array([odom.x, odom.y, odom.yaw]),
+                ranges=ranges[0],
+                goal_bearing=float(goal.bearing),
+                goal_distance=goal.distance,
+                neighbours=tuple(int(t.index) for t in teammates),
+            )
             choice = int(self.turn_policy(ctx))
-            self.decisions.append({"time": self.time, "pose": ctx.pose.tolist(),
-                                   "choice": choice})
+            self.decisions.append({"time": self.time, "pose": ctx.pose.tolist(), "choice": choice})
             return [choice]
 
-        v, w = self.planner.step(ranges, scan.angle_min, scan.angle_increment,
-                                 np.array([goal.bearing]), np.array([dist]),
-                                 np.array([[odom.x, odom.y, odom.yaw]]), np.array([odom.v]),
-                                 team, None, decide)
+        v, w = self.planner.step(
+            ranges,
+            scan.angle_min,
+            scan.angle_increment,
+            np.array([goal.bearing]),
+            np.array([dist]),
+            np.array([[odom.x, odom.y, odom.yaw]]),
+            np.array([odom.v]),
+            team,
+            None,
+            decide,
+        )
         self.time += self.planner.params.dt
         return Twist(float(v[0]), float(w[0]))
 
@@ -102,10 +119,15 @@ def team_from_messages(teammates: Sequence[TeammateMessage]) -> TeamArrays:
     def column(attr: str) -> np.ndarray:
         return np.array([[float(getattr(t, attr)) for t in teammates]]).reshape(1, k)
 
-    return TeamArrays(np.ones((1, k), np.bool_), column("x"), column("y"), column("vx"),
-                      column("vy"),
-                      np.array([[int(t.index) for t in teammates]], np.int64).reshape(1, k),
-                      np.array([[t.state != MOVING for t in teammates]], np.bool_).reshape(1, k))
+    return TeamArrays(
+        np.ones((1, k), np.bool_),
+        column("x"),
+        column("y"),
+        column("vx"),
+        column("vy"),
+        np.array([[int(t.index) for t in teammates]], np.int64).reshape(1, k),
+        np.array([[t.state != MOVING for t in teammates]], np.bool_).reshape(1, k),
+    )
 
 
 def main(show: bool = False, max_steps: int = 600) -> list[str]:
@@ -120,8 +142,11 @@ def main(show: bool = False, max_steps: int = 600) -> list[str]:
     from giwt.world import Box, Robot, Scene
 
     cfg = compose_cfg([])  # the repository's config: a demo runs outside any pipeline
-    scene = Scene(size=(8.0, 8.0), obstacles=[Box((4.0, 4.0), (0.4, 4.0), 0.0)],
-                  robots=[Robot(np.array([1.5, 4.0]), 0.0, np.array([6.5, 4.2]))])
+    scene = Scene(
+        size=(8.0, 8.0),
+        obstacles=[Box((4.0, 4.0), (0.4, 4.0), 0.0)],
+        robots=[Robot(np.array([1.5, 4.0]), 0.0, np.array([6.5, 4.2]))],
+    )
     geometry = scene.geometry(wall_thickness=float(cfg.world.wall_thickness))
     lidar = lidar_from_cfg(geometry, cfg, backend="fast")
     node = DHBugNode(0, cfg, turn_policy=lambda ctx: LEFT)
@@ -132,8 +157,9 @@ def main(show: bool = False, max_steps: int = 600) -> list[str]:
     for _ in range(max_steps):
         scan = LaserScan.from_ranges(lidar.scan(x, y, yaw), lidar.range_max)
         bearing, dist = goal_observation((x, y), goal, geometry, lidar.r_fov)
-        twist = node.step(scan, GoalObservation(wrap_angle(bearing - yaw), dist),
-                          Odometry(x, y, yaw, v))
+        twist = node.step(
+            scan, GoalObservation(wrap_angle(bearing - yaw), dist), Odometry(x, y, yaw, v)
+        )
         modes.append(node.mode)
         if node.reached or node.unreachable:
             break

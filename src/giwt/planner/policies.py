@@ -90,6 +90,7 @@ class TurnPolicy(abc.ABC):
     name = "base"
 
     def __call__(self, ctx: DecisionContext) -> int:
+        """The turn of one robot: :meth:`decide_many` on a batch of one."""
         return int(self.decide_many([ctx])[0])
 
     @abc.abstractmethod
@@ -110,6 +111,7 @@ class FixedTurn(TurnPolicy):
         self.name = "left" if direction == 1 else "right"
 
     def decide_many(self, contexts: Sequence[DecisionContext]) -> np.ndarray:
+        """The fixed direction for every robot, whatever it sees."""
         return np.full(len(contexts), self.direction, dtype=np.int64)
 
 
@@ -122,6 +124,7 @@ class RandomTurn(TurnPolicy):
         self.rng = np.random.default_rng(int(seed))
 
     def decide_many(self, contexts: Sequence[DecisionContext]) -> np.ndarray:
+        """One coin flip per robot, drawn in context order from the policy's generator."""
         return np.where(self.rng.random(len(contexts)) < 0.5, 1, -1).astype(np.int64)
 
 
@@ -137,9 +140,17 @@ def scene_free_grid(scene, cfg) -> np.ndarray:
     """
     from giwt.expert import expert_free_grid
 
-    key = hashlib.sha1(json.dumps(
-        [scene.to_dict()["obstacles"], list(scene.size), float(cfg.world.resolution),
-         float(cfg.robot.r_protect)], sort_keys=True).encode()).hexdigest()
+    key = hashlib.sha1(
+        json.dumps(
+            [
+                scene.to_dict()["obstacles"],
+                list(scene.size),
+                float(cfg.world.resolution),
+                float(cfg.robot.r_protect),
+            ],
+            sort_keys=True,
+        ).encode()
+    ).hexdigest()
     if key in _FREE_CACHE:
         _FREE_CACHE.move_to_end(key)
         return _FREE_CACHE[key]
@@ -197,6 +208,7 @@ class AstarTurn(TurnPolicy):
         self.fallback = int(fallback)
 
     def decide_many(self, contexts: Sequence[DecisionContext]) -> np.ndarray:
+        """The expert label at each robot's pose, the fallback turn where it has none."""
         out = []
         for ctx in contexts:
             if ctx.goal_xy is None:
@@ -225,8 +237,9 @@ class ModelTurn(TurnPolicy):
         self.name = name
         self.cfg = cfg
         try:  # a policy trained on planner key points or DAgger data holds its base model
-            self.model, self.model_cfg = load_checkpoint(checkpoint,
-                                                         expected_model=policy(name).model)
+            self.model, self.model_cfg = load_checkpoint(
+                checkpoint, expected_model=policy(name).model
+            )
         except CheckpointError as err:
             raise PolicyError(f"policy {name!r}: {err}") from err
         self.device = resolve_device(cfg)  # the rollout runs the model where training did
@@ -239,10 +252,13 @@ class ModelTurn(TurnPolicy):
             want = self.model_cfg.get(key)
             have = cfg.sensor[key]
             if want is not None and float(want) != float(have):
-                raise PolicyError(f"policy {name!r}: checkpoint {checkpoint} was trained with "
-                                  f"{key}={want} but sensor.{key}={have}")
+                raise PolicyError(
+                    f"policy {name!r}: checkpoint {checkpoint} was trained with "
+                    f"{key}={want} but sensor.{key}={have}"
+                )
 
     def decide_many(self, contexts: Sequence[DecisionContext]) -> np.ndarray:
+        """The model's argmax turn on each robot's live star graph, in one batch."""
         import torch
         from torch_geometric.data import Batch
 
@@ -253,8 +269,11 @@ class ModelTurn(TurnPolicy):
             w = ctx.world
             if w is None or ctx.goal_xy is None:
                 raise PolicyError(f"policy {self.name!r} needs the team snapshot and the goal")
-            graphs.append(build_graph(ctx.index, w.positions, ctx.goal_xy, w.scans, w.yaws,
-                                      w.adjacency, self.cfg))
+            graphs.append(
+                build_graph(
+                    ctx.index, w.positions, ctx.goal_xy, w.scans, w.yaws, w.adjacency, self.cfg
+                )
+            )
         with torch.no_grad():
             batch = Batch.from_data_list(graphs).to(self.device, non_blocking=True)
             logits = self.model(batch).float()
@@ -262,8 +281,15 @@ class ModelTurn(TurnPolicy):
         return np.where(col == 0, 1, -1).astype(np.int64)  # column 0 = left, 1 = right
 
 
-def make_policy(name: str, scene=None, checkpoint=None, seed: int = 0, *, cfg,
-                oracle: ExpertOracle | None = None) -> TurnPolicy:
+def make_policy(
+    name: str,
+    scene=None,
+    checkpoint=None,
+    seed: int = 0,
+    *,
+    cfg,
+    oracle: ExpertOracle | None = None,
+) -> TurnPolicy:
     """Build a turn policy by name.
 
     Args:

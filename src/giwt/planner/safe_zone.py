@@ -58,8 +58,9 @@ def collect_close(ranges, reach, close):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def direction_speed(ranges, angles, close, n_close, phi, r_safe, half_sec, oa, a_max,
-                    v_max):  # pragma: no cover - compiled
+def direction_speed(
+    ranges, angles, close, n_close, phi, r_safe, half_sec, oa, a_max, v_max
+):  # pragma: no cover - compiled
     """Safe speed [m/s] of eq. 2 along direction ``phi`` (body frame) [rad].
 
     Only the ``n_close`` beams listed in ``close`` are visited (see the module docstring).
@@ -87,7 +88,8 @@ COS_EDGE = math.sin(EDGE_EPS)
 @njit(cache=True)
 def close_points(ranges, cos_a, sin_a, reach, pc, ps, pd):  # pragma: no cover - compiled
     """Beams with range < ``reach`` as unit directions (pc, ps) and ranges pd; returns
-    their count. cos_a / sin_a are the cosines and sines of the beam angles."""
+    their count. cos_a / sin_a are the cosines and sines of the beam angles.
+    """
     n = 0
     for k in range(ranges.shape[0]):
         if ranges[k] < reach:
@@ -99,8 +101,9 @@ def close_points(ranges, cos_a, sin_a, reach, pc, ps, pd):  # pragma: no cover -
 
 
 @njit(cache=True)
-def speed_toward(c_phi, s_phi, pc, ps, pd, n, r_safe, cos_half, oa, a_max,
-                 v_max):  # pragma: no cover - compiled
+def speed_toward(
+    c_phi, s_phi, pc, ps, pd, n, r_safe, cos_half, oa, a_max, v_max
+):  # pragma: no cover - compiled
     """:func:`direction_speed` over precomputed close points, for the direction with
     cosine ``c_phi`` and sine ``s_phi``, without trigonometry per beam.
 
@@ -123,10 +126,12 @@ def speed_toward(c_phi, s_phi, pc, ps, pd, n, r_safe, cos_half, oa, a_max,
 
 
 @njit(cache=True)
-def safe_toward(c_phi, s_phi, pc, ps, pd, n, r_safe, cos_half, oa, a_max,
-                v_min):  # pragma: no cover - compiled
+def safe_toward(
+    c_phi, s_phi, pc, ps, pd, n, r_safe, cos_half, oa, a_max, v_min
+):  # pragma: no cover - compiled
     """True when the safe speed (eq. 2) toward (c_phi, s_phi) is at least ``v_min``
-    (<= v_max): every beam of the half-plane has 2 a_max (d - l) >= (v_min cos theta)^2."""
+    (<= v_max): every beam of the half-plane has 2 a_max (d - l) >= (v_min cos theta)^2.
+    """
     for j in range(n):
         c = pc[j] * c_phi + ps[j] * s_phi
         if c <= COS_EDGE:
@@ -158,8 +163,9 @@ class SafeZone:
     def from_cfg(cls, cfg) -> SafeZone:
         """Read robot.r_protect, robot.v_max, robot.a_max and 1 / planner.rate."""
         r = cfg.robot
-        return cls(float(r.r_protect), float(r.v_max), float(r.a_max),
-                   1.0 / float(cfg.planner.rate))
+        return cls(
+            float(r.r_protect), float(r.v_max), float(r.a_max), 1.0 / float(cfg.planner.rate)
+        )
 
     @property
     def d(self) -> float:
@@ -184,7 +190,7 @@ class SafeZone:
     @property
     def reach(self) -> float:
         """Beams at or beyond this range [m] never limit the speed."""
-        return self.r_safe + self.v_max ** 2 / (2.0 * self.a_max)
+        return self.r_safe + self.v_max**2 / (2.0 * self.a_max)
 
     def length(self, theta) -> np.ndarray:
         """l(theta) [m] (eq. 1) for angles |theta| <= pi/2 [rad]; vectorised."""
@@ -205,8 +211,20 @@ class SafeZone:
         angles = np.ascontiguousarray(angles, dtype=np.float64)
         close = np.empty(ranges.shape[0], dtype=np.int64)
         n = collect_close(ranges, self.reach, close)
-        return float(direction_speed(ranges, angles, close, n, float(direction), self.r_safe,
-                                     0.5 * self.theta_sec, self.oa, self.a_max, self.v_max))
+        return float(
+            direction_speed(
+                ranges,
+                angles,
+                close,
+                n,
+                float(direction),
+                self.r_safe,
+                0.5 * self.theta_sec,
+                self.oa,
+                self.a_max,
+                self.v_max,
+            )
+        )
 
     def speeds(self, ranges, angles, directions) -> np.ndarray:
         """Safe speeds [m/s] along several directions [rad]."""

@@ -22,9 +22,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from giwt.config import CONF_DIR, ConfigError, reads
+from giwt.config.base import CONF_DIR, ConfigError
+from giwt.config.digest import reads
 from giwt.model_options import VARIANT_KEYS, validate_model_cfg
-from giwt.utils import write_json, write_text
+from giwt.utils import write_text
 
 if TYPE_CHECKING:  # pandas is imported where a table is built, not when the workflow parses
     import pandas as pd
@@ -41,11 +42,15 @@ def _parse_choice(text: str) -> Any:
 def experiment_grid() -> dict[str, list]:
     """The full grid of ``+experiment=giwt_ablation``, read from its sweeper params."""
     params = OmegaConf.load(EXPERIMENT_FILE).hydra.sweeper.params
-    grid = {key.removeprefix("model."): [_parse_choice(v) for v in str(value).split(",")]
-            for key, value in params.items()}
+    grid = {
+        key.removeprefix("model."): [_parse_choice(v) for v in str(value).split(",")]
+        for key, value in params.items()
+    }
     if set(grid) != set(VARIANT_KEYS):
-        raise ConfigError(f"{EXPERIMENT_FILE}: sweeps {sorted(grid)}, expected the model "
-                          f"keys {list(VARIANT_KEYS)}")
+        raise ConfigError(
+            f"{EXPERIMENT_FILE}: sweeps {sorted(grid)}, expected the model "
+            f"keys {list(VARIANT_KEYS)}"
+        )
     return grid
 
 
@@ -60,12 +65,15 @@ def ablation_grid(cfg: DictConfig) -> dict[str, list]:
         return experiment_grid()
     grid = OmegaConf.to_container(grid, resolve=True)
     if not isinstance(grid, dict) or set(grid) != set(VARIANT_KEYS):
-        raise ConfigError(f"config field report.ablation.grid={grid!r}: must map exactly "
-                          f"{', '.join(VARIANT_KEYS)} to lists of values")
+        raise ConfigError(
+            f"config field report.ablation.grid={grid!r}: must map exactly "
+            f"{', '.join(VARIANT_KEYS)} to lists of values"
+        )
     for key, values in grid.items():
         if not isinstance(values, list) or not values:
-            raise ConfigError(f"config field report.ablation.grid.{key}={values!r}: must be a "
-                              "non-empty list")
+            raise ConfigError(
+                f"config field report.ablation.grid.{key}={values!r}: must be a non-empty list"
+            )
         for value in values:
             try:
                 validate_model_cfg({key: value})
@@ -100,8 +108,10 @@ def cell_overrides(cfg: DictConfig, cell: str) -> list[str]:
     if cell not in cells:
         raise ConfigError(f"unknown ablation cell {cell!r}; the grid has {list(cells)}")
     variant = cells[cell]
-    return ["model=giwt", *(f"model.{k}={str(v).lower() if isinstance(v, bool) else v}"
-                           for k, v in variant.items())]
+    return [
+        "model=giwt",
+        *(f"model.{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in variant.items()),
+    ]
 
 
 def _runs(metrics_files: Iterable[str | os.PathLike]) -> list[dict]:
@@ -114,10 +124,17 @@ def _runs(metrics_files: Iterable[str | os.PathLike]) -> list[dict]:
         variant = m.get("variant")
         if not isinstance(variant, dict) or set(variant) != set(VARIANT_KEYS):
             raise ValueError(f"{f}: metrics without the GIWT variant ({list(VARIANT_KEYS)})")
-        runs.append({"cell": cell_name(variant), "variant": variant, "seed": int(m["seed"]),
-                     "dataset": m["dataset"], "val_acc": float(m["val_acc"]),
-                     "test_acc": float(m["test_acc"]),
-                     "predictions": read_predictions(Path(f).parent / FILE_NAME)})
+        runs.append(
+            {
+                "cell": cell_name(variant),
+                "variant": variant,
+                "seed": int(m["seed"]),
+                "dataset": m["dataset"],
+                "val_acc": float(m["val_acc"]),
+                "test_acc": float(m["test_acc"]),
+                "predictions": read_predictions(Path(f).parent / FILE_NAME),
+            }
+        )
     if not runs:
         raise ValueError("giwt ablation: no metrics files given")
     return runs
@@ -141,16 +158,18 @@ def write_ablation(cfg: DictConfig, metrics_files: Iterable[str | os.PathLike], 
     """
     import pandas as pd
 
-    from giwt.report.stats import accuracy_interval, correct_matrix
-    from giwt.report.tables import _ci, _ds_col, latex_table
+    from giwt.report.tables import dataset_column, format_interval, latex_table
+    from giwt.stats import accuracy_interval, correct_matrix
 
     cells = ablation_cells(cfg)
     runs = _runs(metrics_files)
     by_cell: dict[str, list[dict]] = {}
     for r in runs:
         if r["cell"] not in cells:
-            raise ValueError(f"giwt ablation: a run of cell {r['cell']!r}, which is not in the "
-                             f"grid {list(cells)}")
+            raise ValueError(
+                f"giwt ablation: a run of cell {r['cell']!r}, which is not in the "
+                f"grid {list(cells)}"
+            )
         by_cell.setdefault(r["cell"], []).append(r)
     missing = [c for c in cells if c not in by_cell]
     if missing:
@@ -158,41 +177,79 @@ def write_ablation(cfg: DictConfig, metrics_files: Iterable[str | os.PathLike], 
     rows = []
     for name, variant in cells.items():
         group = sorted(by_cell[name], key=lambda r: r["seed"])
-        ci = accuracy_interval(correct_matrix([r["predictions"] for r in group]),
-                               n_boot=int(cfg.report.bootstrap), seed=int(cfg.seed))
-        rows.append({"cell": name, **variant, "dataset": group[0]["dataset"],
-                     "seeds": len(group), "val_acc": float(np.mean([r["val_acc"] for r in group])),
-                     "test_acc": ci.estimate, "test_lo": ci.lo, "test_hi": ci.hi})
+        ci = accuracy_interval(
+            correct_matrix([r["predictions"] for r in group]),
+            n_boot=int(cfg.report.bootstrap),
+            seed=int(cfg.seed),
+        )
+        rows.append(
+            {
+                "cell": name,
+                **variant,
+                "dataset": group[0]["dataset"],
+                "seeds": len(group),
+                "val_acc": float(np.mean([r["val_acc"] for r in group])),
+                "test_acc": ci.estimate,
+                "test_lo": ci.lo,
+                "test_hi": ci.hi,
+            }
+        )
     frame = pd.DataFrame(rows)
     best = choose_variant(frame)
     frame["chosen"] = frame.cell == best.cell
-    shown = pd.DataFrame(index=frame.cell.to_list(), data={
-        "self term": frame.self_term.to_list(), "beta": frame.beta.to_list(),
-        "pos. emb.": np.where(frame.pos_embedding, "yes", "no"),
-        "val Acc": [f"{v:.3f}" for v in frame.val_acc],
-        "test Acc": [_ci(r.test_acc, r.test_lo, r.test_hi, ".3f") for r in frame.itertuples()],
-        "chosen": np.where(frame.chosen, "yes", ""),
-    })
+    shown = pd.DataFrame(
+        index=frame.cell.to_list(),
+        data={
+            "self term": frame.self_term.to_list(),
+            "beta": frame.beta.to_list(),
+            "pos. emb.": np.where(frame.pos_embedding, "yes", "no"),
+            "val Acc": [f"{v:.3f}" for v in frame.val_acc],
+            "test Acc": [
+                format_interval(r.test_acc, r.test_lo, r.test_hi, ".3f") for r in frame.itertuples()
+            ],
+            "chosen": np.where(frame.chosen, "yes", ""),
+        },
+    )
     bold = pd.DataFrame(False, index=shown.index, columns=shown.columns)
     bold.loc[best.cell, "val Acc"] = True
     seeds = int(frame.seeds.max())
-    caption = (f"GIWT ablation on dataset {_ds_col(best.dataset)} (profile {cfg.profile}, {seeds} "
-               f"seed{'s' if seeds > 1 else ''}, {len(frame)} cells): the self term and "
-               "information-gain weight and the positional embedding. The variant "
-               "trained as ``GIWT (best on val)'' is the cell with the highest mean validation "
-               "accuracy (bold); test accuracy, with a 95\\% seed x test-graph bootstrap "
-               "interval, is shown but not used to choose.")
+    caption = (
+        f"GIWT ablation on dataset {dataset_column(best.dataset)} (profile {cfg.profile}, {seeds} "
+        f"seed{'s' if seeds > 1 else ''}, {len(frame)} cells): the self term and "
+        "information-gain weight and the positional embedding. The variant "
+        "trained as ``GIWT (best on val)'' is the cell with the highest mean validation "
+        "accuracy (bold); test accuracy, with a 95\\% seed x test-graph bootstrap "
+        "interval, is shown but not used to choose."
+    )
     write_text(output.tex, latex_table(shown, bold, caption, "table:giwt_ablation"))
     write_text(output.csv, frame.to_csv(index=False))
-    choice = {"variant": {k: _plain(best[k]) for k in VARIANT_KEYS}, "cell": best.cell,
-              "val_acc": float(best.val_acc), "dataset": best.dataset,
-              "seeds": sorted(r["seed"] for r in by_cell[best.cell]),
-              "criterion": "highest mean validation accuracy over seeds; test split not read"}
-    write_json(output.choice, choice)
+    choice = {
+        "variant": {k: _plain(best[k]) for k in VARIANT_KEYS},
+        "cell": best.cell,
+        "val_acc": float(best.val_acc),
+        "dataset": best.dataset,
+        "seeds": sorted(r["seed"] for r in by_cell[best.cell]),
+        "criterion": "highest mean validation accuracy over seeds; test split not read",
+    }
+    write_choice(output.choice, choice)
     return {"frame": frame, "choice": choice}
+
+
+def write_choice(path: str | os.PathLike, choice: Mapping[str, Any]) -> bool:
+    """Write the choice file as :func:`giwt.utils.write_json` does (atomically), unless it
+    already holds those bytes: an unchanged choice keeps its file and mtime, so the trainings
+    of ``giwt_best`` that read it do not rerun. Returns whether it was written.
+    """
+    text = json.dumps(choice, indent=1, sort_keys=True) + "\n"
+    try:
+        if Path(path).read_bytes() == text.encode():
+            return False
+    except FileNotFoundError:
+        pass
+    write_text(path, text)
+    return True
 
 
 def _plain(value: Any) -> Any:
     """A numpy scalar as the plain Python value JSON needs."""
     return value.item() if hasattr(value, "item") else value
-

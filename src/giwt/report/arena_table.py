@@ -22,7 +22,7 @@ from omegaconf import DictConfig
 
 from giwt.config import reads
 from giwt.registry import labels
-from giwt.report.tables import _ci, best_mask, latex_table, write_table
+from giwt.report.tables import best_mask, format_interval, latex_table, write_table
 
 #: Rows after the per-map ones.
 AVERAGE, ARRIVED = "average", "arrived"
@@ -42,19 +42,30 @@ def map_records(episodes: pd.DataFrame) -> pd.DataFrame:
         raise ValueError(f"arena episodes lack field(s) {sorted(missing)}")
     rows = []
     for e in episodes.itertuples(index=False):
-        ok = [float(length) for length, r in zip(e.moving_lengths, e.moving_reached, strict=True)
-              if r]
-        rows.append({"task": "arena", "policy": e.policy, "scene": int(e.scene),
-                     "map_type": getattr(e, "map_type", ""), "seed": getattr(e, "seed", -1),
-                     "reached": bool(ok), "path_length": float(np.mean(ok)) if ok else np.nan,
-                     "arrived": len(ok), "robots": len(e.moving_reached),
-                     "decisions": list(getattr(e, "decisions", [])),
-                     "collisions": int(getattr(e, "collisions", 0))})
+        ok = [
+            float(length) for length, r in zip(e.moving_lengths, e.moving_reached, strict=True) if r
+        ]
+        rows.append(
+            {
+                "task": "arena",
+                "policy": e.policy,
+                "scene": int(e.scene),
+                "map_type": getattr(e, "map_type", ""),
+                "seed": getattr(e, "seed", -1),
+                "reached": bool(ok),
+                "path_length": float(np.mean(ok)) if ok else np.nan,
+                "arrived": len(ok),
+                "robots": len(e.moving_reached),
+                "decisions": list(getattr(e, "decisions", [])),
+                "collisions": int(getattr(e, "collisions", 0)),
+            }
+        )
     return pd.DataFrame(rows)
 
 
-def table4(episodes: pd.DataFrame, policies: Sequence[str], n_boot: int, seed: int,
-           profile: str = "") -> tuple[pd.DataFrame, str]:
+def table4(
+    episodes: pd.DataFrame, policies: Sequence[str], n_boot: int, seed: int, profile: str = ""
+) -> tuple[pd.DataFrame, str]:
     """Table IV: APL [m] per arena map and policy, the mean with its 95 % interval.
 
     Args:
@@ -77,14 +88,16 @@ def table4(episodes: pd.DataFrame, policies: Sequence[str], n_boot: int, seed: i
     recs = recs[recs.policy.isin(policies)]
     scenes = sorted(set(recs.scene))
     cols = [labels().get(p, p) for p in policies]
-    apl = (recs.pivot(index="scene", columns="policy", values="path_length")
-           .reindex(index=scenes, columns=list(policies)))
+    apl = recs.pivot(index="scene", columns="policy", values="path_length").reindex(
+        index=scenes, columns=list(policies)
+    )
     apl.index = [str(k + 1) for k in range(len(scenes))]
     apl.columns = cols
     # one call per policy with the same seed: every policy resamples the same maps
     recs = recs.sort_values(["policy", "scene"]).reset_index(drop=True)
-    metrics = pd.concat([policy_metrics(recs[recs.policy == p], n_boot=n_boot, seed=seed)
-                         for p in policies]).set_index("policy")
+    metrics = pd.concat(
+        [policy_metrics(recs[recs.policy == p], n_boot=n_boot, seed=seed) for p in policies]
+    ).set_index("policy")
     frame = apl.copy()
     frame.loc[AVERAGE] = [metrics.loc[p, "apl"] for p in policies]
     frame.loc["ci_lo"] = [metrics.loc[p, "apl_lo"] for p in policies]
@@ -94,29 +107,43 @@ def table4(episodes: pd.DataFrame, policies: Sequence[str], n_boot: int, seed: i
     frame.index.name = "map"
 
     cells = apl.map(lambda v: "--" if np.isnan(v) else f"{v:.2f}").astype(object)
-    cells.loc[AVERAGE] = [_ci(metrics.loc[p, "apl"], metrics.loc[p, "apl_lo"],
-                              metrics.loc[p, "apl_hi"], ".2f") for p in policies]
-    cells.loc[ARRIVED] = [f"{int(share.loc[p, 'arrived'])}/{int(share.loc[p, 'robots'])}"
-                          for p in policies]
+    cells.loc[AVERAGE] = [
+        format_interval(
+            metrics.loc[p, "apl"], metrics.loc[p, "apl_lo"], metrics.loc[p, "apl_hi"], ".2f"
+        )
+        for p in policies
+    ]
+    cells.loc[ARRIVED] = [
+        f"{int(share.loc[p, 'arrived'])}/{int(share.loc[p, 'robots'])}" for p in policies
+    ]
     shown = pd.concat([apl, frame.loc[[AVERAGE]]])
     bold = best_mask(shown, higher_is_better=False, axis=1)
     bold.loc[ARRIVED] = False
     robots = int(recs.groupby("scene").robots.first().max())
-    caption = (f"Average path length [m] of {robots} robots crossing the arena on "
-               f"{len(scenes)} maps (simulated analogue of the physical test; profile "
-               f"{profile or 'unknown'}; 95\\% bootstrap interval over maps in brackets; "
-               "last row: robots that arrived).")
-    return frame, latex_table(cells, bold.reindex(cells.index), caption,
-                              "table:physical_test_arena")
+    caption = (
+        f"Average path length [m] of {robots} robots crossing the arena on "
+        f"{len(scenes)} maps (simulated analogue of the physical test; profile "
+        f"{profile or 'unknown'}; 95\\% bootstrap interval over maps in brackets; "
+        "last row: robots that arrived)."
+    )
+    return frame, latex_table(
+        cells, bold.reindex(cells.index), caption, "table:physical_test_arena"
+    )
 
 
 @reads("arena.policies", "report.bootstrap", "seed", "profile")
-def write_table4(cfg: DictConfig, episode_files: Iterable[str | os.PathLike],
-                 tex_path: str | os.PathLike) -> pd.DataFrame:
+def write_table4(
+    cfg: DictConfig, episode_files: Iterable[str | os.PathLike], tex_path: str | os.PathLike
+) -> pd.DataFrame:
     """Read the arena episode files and write ``table4_arena.tex`` with its CSV beside it."""
     from giwt.sim.evaluate import read_episodes
 
-    frame, tex = table4(read_episodes(episode_files), list(cfg.arena.policies),
-                        int(cfg.report.bootstrap), int(cfg.seed), str(cfg.profile))
+    frame, tex = table4(
+        read_episodes(episode_files),
+        list(cfg.arena.policies),
+        int(cfg.report.bootstrap),
+        int(cfg.seed),
+        str(cfg.profile),
+    )
     write_table(Path(tex_path), frame, tex)
     return frame

@@ -26,8 +26,10 @@ def plot_episode(result: EpisodeResult, scene, ax=None, show: bool = False):
         else:
             c, s = math.cos(o.yaw), math.sin(o.yaw)
             hx, hy = o.size[0] / 2, o.size[1] / 2
-            corners = [(o.center[0] + c * a - s * b, o.center[1] + s * a + c * b)
-                       for a, b in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy))]
+            corners = [
+                (o.center[0] + c * a - s * b, o.center[1] + s * a + c * b)
+                for a, b in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy))
+            ]
             ax.add_patch(Polygon(corners, color="0.6"))
     for r in result.robots:
         if r.moving:
@@ -40,8 +42,7 @@ def plot_episode(result: EpisodeResult, scene, ax=None, show: bool = False):
     ax.set_xlim(0, scene.size[0])
     ax.set_ylim(0, scene.size[1])
     ax.set_aspect("equal")
-    ax.set_title(f"policy {result.policy}, {result.moving} moving, "
-                 f"{result.collisions} collisions")
+    ax.set_title(f"policy {result.policy}, {result.moving} moving, {result.collisions} collisions")
     if show:  # pragma: no cover
         plt.show()
     return ax

@@ -51,8 +51,11 @@ def _trajectory_arguments(inputs: Mapping[str, Any], cfg: DictConfig) -> dict:
     for path in inputs["trajectories"]:
         traj.setdefault(Path(path).parent.name, []).append(path)  # .../<task>/<policy>/shard0
     dirs = {Path(d).name: d for d in inputs["scenes"]}  # data/eval/<task>
-    return {"traj_files": traj, "scenes_dirs": dirs,
-            "policies": tuple(cfg.report.trajectory_policies)}
+    return {
+        "traj_files": traj,
+        "scenes_dirs": dirs,
+        "policies": tuple(cfg.report.trajectory_policies),
+    }
 
 
 def _gallery_arguments(inputs: Mapping[str, Any], cfg: DictConfig) -> dict:
@@ -71,46 +74,84 @@ def _only(arg: str, key: str) -> Callable[[Mapping[str, Any], DictConfig], dict]
         if not isinstance(value, (str, Path)):  # a one-file list
             (value,) = list(value)
         return {arg: str(value)}
+
     return arguments
 
 
 def _tsne_arguments(inputs: Mapping[str, Any], cfg: DictConfig) -> dict:
-    return {"features_npz": str(inputs["features"]),
-            "perplexity": float(cfg.report.tsne_perplexity), "seed": int(cfg.seed)}
+    return {
+        "features_npz": str(inputs["features"]),
+        "perplexity": float(cfg.report.tsne_perplexity),
+        "seed": int(cfg.seed),
+    }
 
 
 #: Every figure of the paper, in the paper's order.
-FIGURES: dict[str, Figure] = {f.name: f for f in (
-    Figure("fov_sweep", "giwt.report.figures:plot_fov_sweep", ("csv",), _only("csv", "csv"),
-           "Test accuracy against perception radius $R_{FOV}$ (data regenerated at each "
-           "radius), one line per model of the sweep (\\texttt{fov.models}, named in the "
-           "legend)."),
-    Figure("tsne", "giwt.report.tsne:plot_tsne", ("features",), _tsne_arguments,
-           "t-SNE of a trained GIWT on a test split: raw input, encoder output, graph layer "
-           "output and final layer, coloured by the expert label.",
-           ("report.tsne_perplexity", "seed")),
-    Figure("ft_hist", "giwt.report.figures:plot_ft_hist", ("episodes",),
-           _only("episodes_csv", "episodes"),
-           "Flowtime increase $FT=(l-l^\\star)/l^\\star$ of GIWT against always turning "
-           "right, Task I and Task II."),
-    Figure("trajectories", "giwt.report.trajectories:plot_trajectories",
-           ("trajectories", "scenes"), _trajectory_arguments,
-           "Example maps with the trajectories of two turn policies, the decision "
-           "points and the neighbours in contact at each decision.",
-           ("report.trajectory_policies",)),
-    Figure("mode_trace", "giwt.report.figures:plot_mode_trace", ("trajectories",),
-           _only("traj_file", "trajectories"),
-           "DHbug mode trace of one episode (modes A-F, waiting W)."),
-    Figure("scene_gallery", "giwt.report.figures:plot_scene_gallery", ("scenes",),
-           _gallery_arguments,
-           "One example map per type: A (boxes), B (cylinders), C (mixed)."),
-    Figure("model_input", "giwt.report.model_input:plot_model_input", ("split",),
-           _only("split", "split"),
-           "One decision's input (the paper's Fig.~3b): the deciding robot's goal-frame "
-           "local map with the $7\\times7$ cell grid over $[-R_{FOV}, R_{FOV}]^2$, its "
-           "neighbours and their cells marked, and every node's occupied and observed-free "
-           "channels.", ("report.model_input_data",)),
-)}
+FIGURES: dict[str, Figure] = {
+    f.name: f
+    for f in (
+        Figure(
+            "fov_sweep",
+            "giwt.report.figures:plot_fov_sweep",
+            ("csv",),
+            _only("csv", "csv"),
+            "Test accuracy against perception radius $R_{FOV}$ (data regenerated at each "
+            "radius), one line per model of the sweep (\\texttt{fov.models}, named in the "
+            "legend).",
+        ),
+        Figure(
+            "tsne",
+            "giwt.report.tsne:plot_tsne",
+            ("features",),
+            _tsne_arguments,
+            "t-SNE of a trained GIWT on a test split: raw input, encoder output, graph layer "
+            "output and final layer, coloured by the expert label.",
+            ("report.tsne_perplexity", "seed"),
+        ),
+        Figure(
+            "ft_hist",
+            "giwt.report.figures:plot_ft_hist",
+            ("episodes",),
+            _only("episodes_csv", "episodes"),
+            "Flowtime increase $FT=(l-l^\\star)/l^\\star$ of GIWT against always turning "
+            "right, Task I and Task II.",
+        ),
+        Figure(
+            "trajectories",
+            "giwt.report.trajectories:plot_trajectories",
+            ("trajectories", "scenes"),
+            _trajectory_arguments,
+            "Example maps with the trajectories of two turn policies, the decision "
+            "points and the neighbours in contact at each decision.",
+            ("report.trajectory_policies",),
+        ),
+        Figure(
+            "mode_trace",
+            "giwt.report.figures:plot_mode_trace",
+            ("trajectories",),
+            _only("traj_file", "trajectories"),
+            "DHbug mode trace of one episode (modes A-F, waiting W).",
+        ),
+        Figure(
+            "scene_gallery",
+            "giwt.report.figures:plot_scene_gallery",
+            ("scenes",),
+            _gallery_arguments,
+            "One example map per type: A (boxes), B (cylinders), C (mixed).",
+        ),
+        Figure(
+            "model_input",
+            "giwt.report.model_input:plot_model_input",
+            ("split",),
+            _only("split", "split"),
+            "One decision's input (the paper's Fig.~3b): the deciding robot's goal-frame "
+            "local map with the $7\\times7$ cell grid over $[-R_{FOV}, R_{FOV}]^2$, its "
+            "neighbours and their cells marked, and every node's occupied and observed-free "
+            "channels.",
+            ("report.model_input_data",),
+        ),
+    )
+}
 
 
 def figure(name: str) -> Figure:

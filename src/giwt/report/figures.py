@@ -46,14 +46,30 @@ TEAM_COLOUR = "#4a7fd6"
 #: Mode trace letters in plotting order (giwt.sim.episode.TRACE_LETTERS, grouped).
 MODE_ORDER = "SABCDEFWGUI"
 MODE_COLOURS = {
-    "S": "#bbbbbb", "A": "#8da0cb", "B": "#66c2a5", "C": "#1f5fbf", "D": "#d62728",
-    "E": "#7fa6e6", "F": "#f08a8b", "W": "#e5c494", "G": "#2ca02c", "U": "#000000",
+    "S": "#bbbbbb",
+    "A": "#8da0cb",
+    "B": "#66c2a5",
+    "C": "#1f5fbf",
+    "D": "#d62728",
+    "E": "#7fa6e6",
+    "F": "#f08a8b",
+    "W": "#e5c494",
+    "G": "#2ca02c",
+    "U": "#000000",
     "I": "#eeeeee",
 }
 MODE_NAMES = {
-    "S": "standby", "A": "turn to goal", "B": "move to goal", "C": "turn left",
-    "D": "turn right", "E": "follow (left)", "F": "follow (right)", "W": "waiting",
-    "G": "reached", "U": "unreachable", "I": "inactive",
+    "S": "standby",
+    "A": "turn to goal",
+    "B": "move to goal",
+    "C": "turn left",
+    "D": "turn right",
+    "E": "follow (left)",
+    "F": "follow (right)",
+    "W": "waiting",
+    "G": "reached",
+    "U": "unreachable",
+    "I": "inactive",
 }
 MAP_TYPE_NAMES = {"A": "boxes", "B": "cylinders", "C": "mixed"}
 #: Figure widths [in]: one column and the full text width of a two-column paper.
@@ -79,16 +95,33 @@ def set_paper_style() -> None:
     """
     import seaborn as sns
 
-    sns.set_theme(context="paper", style="whitegrid", palette=list(PALETTE.values()),
-                  font="serif", rc={
-                      "font.serif": ["DejaVu Serif"], "mathtext.fontset": "dejavuserif",
-                      "font.size": 8, "axes.titlesize": 8, "axes.labelsize": 8,
-                      "xtick.labelsize": 7, "ytick.labelsize": 7, "legend.fontsize": 7,
-                      "legend.frameon": False, "lines.linewidth": 1.2, "lines.markersize": 4,
-                      "axes.grid": True, "grid.linewidth": 0.5, "savefig.dpi": DPI,
-                      "figure.dpi": 100, "pdf.fonttype": 42, "ps.fonttype": 42,
-                      "svg.hashsalt": "giwt", "path.simplify": False,
-                  })
+    sns.set_theme(
+        context="paper",
+        style="whitegrid",
+        palette=list(PALETTE.values()),
+        font="serif",
+        rc={
+            "font.serif": ["DejaVu Serif"],
+            "mathtext.fontset": "dejavuserif",
+            "font.size": 8,
+            "axes.titlesize": 8,
+            "axes.labelsize": 8,
+            "xtick.labelsize": 7,
+            "ytick.labelsize": 7,
+            "legend.fontsize": 7,
+            "legend.frameon": False,
+            "lines.linewidth": 1.2,
+            "lines.markersize": 4,
+            "axes.grid": True,
+            "grid.linewidth": 0.5,
+            "savefig.dpi": DPI,
+            "figure.dpi": 100,
+            "pdf.fonttype": 42,
+            "ps.fonttype": 42,
+            "svg.hashsalt": "giwt",
+            "path.simplify": False,
+        },
+    )
 
 
 def figure_paths(stem: str | os.PathLike, formats: Sequence[str]) -> list[Path]:
@@ -96,8 +129,7 @@ def figure_paths(stem: str | os.PathLike, formats: Sequence[str]) -> list[Path]:
     return [Path(f"{os.fspath(stem)}.{fmt}") for fmt in formats]
 
 
-def save_figure(fig, stem: str | os.PathLike, formats: Sequence[str] | None = None
-                ) -> list[Path]:
+def save_figure(fig, stem: str | os.PathLike, formats: Sequence[str] | None = None) -> list[Path]:
     """Write ``fig`` as ``stem.<fmt>`` for each format, atomically, then close it.
 
     Creation dates and the producing software are left out of the files' metadata, so
@@ -113,15 +145,23 @@ def save_figure(fig, stem: str | os.PathLike, formats: Sequence[str] | None = No
     """
     if formats is None:
         raise ValueError("save_figure: no formats given; pass report.formats of the config")
-    metadata = {"pdf": {"CreationDate": None, "ModDate": None, "Producer": None,
-                        "Creator": None},
-                "png": {"Software": None}, "svg": {"Date": None, "Creator": None}}
+    metadata = {
+        "pdf": {"CreationDate": None, "ModDate": None, "Producer": None, "Creator": None},
+        "png": {"Software": None},
+        "svg": {"Date": None, "Creator": None},
+    }
     paths = figure_paths(stem, formats)
     try:
-        for fmt, path in zip(formats, paths):
+        for fmt, path in zip(formats, paths, strict=True):
             with atomic_path(path) as tmp:
-                fig.savefig(tmp, format=fmt, metadata=metadata.get(fmt), dpi=DPI,
-                            bbox_inches="tight", pad_inches=0.02)
+                fig.savefig(
+                    tmp,
+                    format=fmt,
+                    metadata=metadata.get(fmt),
+                    dpi=DPI,
+                    bbox_inches="tight",
+                    pad_inches=0.02,
+                )
     finally:
         plt.close(fig)
     return paths
@@ -143,8 +183,9 @@ def draw_scene(ax, scene: Scene, robots: bool = False) -> None:
     """
     for o in scene.obstacles:
         if isinstance(o, Box):
-            ax.add_patch(Polygon(box_corners(o), closed=True, fc=OBSTACLE_COLOUR, ec="none",
-                                 zorder=1))
+            ax.add_patch(
+                Polygon(box_corners(o), closed=True, fc=OBSTACLE_COLOUR, ec="none", zorder=1)
+            )
         else:
             ax.add_patch(Circle(o.center, o.radius, fc=OBSTACLE_COLOUR, ec="none", zorder=1))
     w, h = scene.size
@@ -152,11 +193,12 @@ def draw_scene(ax, scene: Scene, robots: bool = False) -> None:
     if robots and scene.robots:
         starts = np.array([r.start for r in scene.robots], dtype=float)
         goals = np.array([r.goal for r in scene.robots], dtype=float)
-        for (sx, sy), (gx, gy) in zip(starts, goals):
+        for (sx, sy), (gx, gy) in zip(starts, goals, strict=True):
             ax.plot([sx, gx], [sy, gy], ls=":", lw=0.5, color="0.4", zorder=2)
         ax.scatter(starts[:, 0], starts[:, 1], s=9, color=TEAM_COLOUR, zorder=3, label="start")
-        ax.scatter(goals[:, 0], goals[:, 1], s=22, marker="*", color="#d62728", zorder=3,
-                   label="goal")
+        ax.scatter(
+            goals[:, 0], goals[:, 1], s=22, marker="*", color="#d62728", zorder=3, label="goal"
+        )
     ax.set_xlim(0, w)
     ax.set_ylim(0, h)
     ax.set_aspect("equal")
@@ -165,8 +207,11 @@ def draw_scene(ax, scene: Scene, robots: bool = False) -> None:
     ax.grid(False)
 
 
-def plot_scene_gallery(scene_files: Mapping[str, str | os.PathLike], stem: str | os.PathLike,
-                       formats: Sequence[str] | None = None) -> dict:
+def plot_scene_gallery(
+    scene_files: Mapping[str, str | os.PathLike],
+    stem: str | os.PathLike,
+    formats: Sequence[str] | None = None,
+) -> dict:
     """One example map per type (A boxes, B cylinders, C mixed) with starts and goals.
 
     Args:
@@ -181,17 +226,20 @@ def plot_scene_gallery(scene_files: Mapping[str, str | os.PathLike], stem: str |
         raise ValueError("plot_scene_gallery: no scene files given")
     set_paper_style()
     types = sorted(scene_files)
-    fig, axes = plt.subplots(1, len(types), figsize=(TEXT_WIDTH, TEXT_WIDTH / len(types) + 0.4),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(types), figsize=(TEXT_WIDTH, TEXT_WIDTH / len(types) + 0.4), squeeze=False
+    )
     panels = []
-    for ax, t in zip(axes[0], types):
+    for ax, t in zip(axes[0], types, strict=True):
         scene = Scene.load(scene_files[t])
         draw_scene(ax, scene, robots=True)
-        ax.set_title(f"{t}: {MAP_TYPE_NAMES.get(t, t)}\n"
-                     f"task {scene.task}, {len(scene.obstacles)} obstacles")
+        ax.set_title(
+            f"{t}: {MAP_TYPE_NAMES.get(t, t)}\ntask {scene.task}, {len(scene.obstacles)} obstacles"
+        )
         ax.set_xlabel("x [m]")
-        panels.append({"map_type": t, "obstacles": len(scene.obstacles),
-                       "robots": len(scene.robots)})
+        panels.append(
+            {"map_type": t, "obstacles": len(scene.obstacles), "robots": len(scene.robots)}
+        )
     axes[0, 0].set_ylabel("y [m]")
     axes[0, 0].legend(loc="upper left", bbox_to_anchor=(0, -0.18), ncol=2)
     return {"panels": panels, "paths": save_figure(fig, stem, formats)}
@@ -209,8 +257,9 @@ def fov_summary(csv: str | os.PathLike) -> pd.DataFrame:
     return agg
 
 
-def plot_fov_sweep(csv: str | os.PathLike, stem: str | os.PathLike,
-                   formats: Sequence[str] | None = None) -> dict:
+def plot_fov_sweep(
+    csv: str | os.PathLike, stem: str | os.PathLike, formats: Sequence[str] | None = None
+) -> dict:
     """Test accuracy against perception radius, one line per model (paper Fig. 6).
 
     Each point is the mean over datasets and seeds; error bars are the sample std.
@@ -226,9 +275,17 @@ def plot_fov_sweep(csv: str | os.PathLike, stem: str | os.PathLike,
     lines = {}
     for m in order:
         g = agg[agg.model == m].sort_values("r_fov")
-        ax.errorbar(g.r_fov, g["mean"], yerr=g["std"], label=label_of(m), color=colour_of(m),
-                    marker="o", capsize=2, elinewidth=0.8)
-        lines[m] = list(zip(g.r_fov.tolist(), g["mean"].tolist(), g["std"].tolist()))
+        ax.errorbar(
+            g.r_fov,
+            g["mean"],
+            yerr=g["std"],
+            label=label_of(m),
+            color=colour_of(m),
+            marker="o",
+            capsize=2,
+            elinewidth=0.8,
+        )
+        lines[m] = list(zip(g.r_fov.tolist(), g["mean"].tolist(), g["std"].tolist(), strict=True))
     ax.set_xlabel(r"perception radius $R_{fov}$ [m]")
     ax.set_ylabel("test accuracy")
     ax.set_xticks(sorted(set(agg.r_fov)))
@@ -247,9 +304,14 @@ def paired_flowtime(df: pd.DataFrame, task: str, policies: Sequence[str]) -> pd.
     return wide.reindex(columns=list(policies)).dropna()
 
 
-def plot_ft_hist(episodes_csv: str | os.PathLike, stem: str | os.PathLike,
-                 policy: str = "giwt", baseline: str = "right", bins: int = 15,
-                 formats: Sequence[str] | None = None) -> dict:
+def plot_ft_hist(
+    episodes_csv: str | os.PathLike,
+    stem: str | os.PathLike,
+    policy: str = "giwt",
+    baseline: str = "right",
+    bins: int = 15,
+    formats: Sequence[str] | None = None,
+) -> dict:
     """Flowtime-increase histograms of ``policy`` against ``baseline``, one panel per task.
 
     FT = (l - l*) / l* (docs/design.md#planner-and-rollouts), taken from the rollout episode
@@ -268,18 +330,24 @@ def plot_ft_hist(episodes_csv: str | os.PathLike, stem: str | os.PathLike,
     if not tasks:
         raise ValueError(f"{episodes_csv}: no Task I or II episodes")
     set_paper_style()
-    fig, axes = plt.subplots(1, len(tasks), figsize=(TEXT_WIDTH * len(tasks) / 2, 2.3),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(tasks), figsize=(TEXT_WIDTH * len(tasks) / 2, 2.3), squeeze=False
+    )
     summary = {}
-    for ax, task in zip(axes[0], tasks):
+    for ax, task in zip(axes[0], tasks, strict=True):
         wide = paired_flowtime(df, task, (policy, baseline))
         top = float(np.nanmax(wide.to_numpy())) if len(wide) else 0.0
         edges = np.linspace(0.0, max(top, 0.05) * 1.0001, bins + 1)
         summary[task] = {"episodes": int(len(wide))}
         shown = (baseline, policy)
-        ax.hist([wide[p].to_numpy(dtype=float) for p in shown], bins=edges,
-                color=[colour_of(p) for p in shown], label=[label_of(p) for p in shown],
-                edgecolor="white", linewidth=0.3)
+        ax.hist(
+            [wide[p].to_numpy(dtype=float) for p in shown],
+            bins=edges,
+            color=[colour_of(p) for p in shown],
+            label=[label_of(p) for p in shown],
+            edgecolor="white",
+            linewidth=0.3,
+        )
         for p in shown:
             vals = wide[p].to_numpy(dtype=float)
             summary[task][p] = float(vals.mean()) if len(vals) else float("nan")
@@ -309,7 +377,8 @@ def load_trajectories(path: str | os.PathLike) -> list[dict]:
 
 def mode_runs(modes: str, dt: float) -> list[tuple[str, float, float]]:
     """Runs of equal letters as (letter, start time [s], duration [s]); tick k covers
-    [k dt, (k + 1) dt)."""
+    [k dt, (k + 1) dt).
+    """
     runs, k = [], 0
     while k < len(modes):
         j = k
@@ -320,8 +389,12 @@ def mode_runs(modes: str, dt: float) -> list[tuple[str, float, float]]:
     return runs
 
 
-def plot_mode_trace(traj_file: str | os.PathLike, stem: str | os.PathLike,
-                    entry: int | None = None, formats: Sequence[str] | None = None) -> dict:
+def plot_mode_trace(
+    traj_file: str | os.PathLike,
+    stem: str | os.PathLike,
+    entry: int | None = None,
+    formats: Sequence[str] | None = None,
+) -> dict:
     """The DHbug mode trace of one episode's observed robot (paper Fig. 2).
 
     A coloured band shows the mode over time and a step plot below gives the mode letter
@@ -342,8 +415,10 @@ def plot_mode_trace(traj_file: str | os.PathLike, stem: str | os.PathLike,
     if not entries:
         raise ValueError(f"{traj_file}: no episodes")
     if entry is None:
-        entry = next((k for k, e in enumerate(entries)
-                      if e["result"]["robots"][e["observed"]]["decisions"]), 0)
+        entry = next(
+            (k for k, e in enumerate(entries) if e["result"]["robots"][e["observed"]]["decisions"]),
+            0,
+        )
     e = entries[entry]
     robot = e["result"]["robots"][e["observed"]]
     dt = float(e["result"]["dt"])
@@ -352,14 +427,21 @@ def plot_mode_trace(traj_file: str | os.PathLike, stem: str | os.PathLike,
     used = [m for m in MODE_ORDER if m in set(modes)]
     level = {m: k for k, m in enumerate(used)}
     set_paper_style()
-    fig, (band, ax) = plt.subplots(2, 1, figsize=(TEXT_WIDTH, 2.6), sharex=True,
-                                   gridspec_kw={"height_ratios": [1, 4], "hspace": 0.08})
+    fig, (band, ax) = plt.subplots(
+        2,
+        1,
+        figsize=(TEXT_WIDTH, 2.6),
+        sharex=True,
+        gridspec_kw={"height_ratios": [1, 4], "hspace": 0.08},
+    )
     for letter, t0, length in runs:
         band.broken_barh([(t0, length)], (0, 1), color=MODE_COLOURS.get(letter, "#999999"))
     band.set_yticks([])
     band.grid(False)
-    band.set_title(f"policy {label_of(e['policy'])}, scene {e['scene']}, robot {e['observed']}"
-                   f" ({'reached' if robot['reached'] else 'not reached'})")
+    band.set_title(
+        f"policy {label_of(e['policy'])}, scene {e['scene']}, robot {e['observed']}"
+        f" ({'reached' if robot['reached'] else 'not reached'})"
+    )
     t = np.arange(len(modes) + 1) * dt
     y = [level[m] for m in modes]
     if y:
@@ -368,12 +450,22 @@ def plot_mode_trace(traj_file: str | os.PathLike, stem: str | os.PathLike,
     for d in robot["decisions"]:
         for a in (band, ax):
             a.axvline(float(d["time"]), color="k", ls=":", lw=0.8)
-        ax.annotate("L" if d["choice"] > 0 else "R", (float(d["time"]), len(used) - 0.5),
-                    fontsize=7, ha="center", va="bottom")
+        ax.annotate(
+            "L" if d["choice"] > 0 else "R",
+            (float(d["time"]), len(used) - 0.5),
+            fontsize=7,
+            ha="center",
+            va="bottom",
+        )
     ax.set_yticks(range(len(used)))
     ax.set_yticklabels([f"{m} {MODE_NAMES.get(m, '')}" for m in used])
     ax.set_ylim(-0.5, len(used) + 0.2)
     ax.set_xlim(0, max(t[-1], dt))
     ax.set_xlabel("time [s]")
-    return {"scene": e["scene"], "policy": e["policy"], "runs": runs, "decisions": decisions,
-            "paths": save_figure(fig, stem, formats)}
+    return {
+        "scene": e["scene"],
+        "policy": e["policy"],
+        "runs": runs,
+        "decisions": decisions,
+        "paths": save_figure(fig, stem, formats),
+    }

@@ -64,15 +64,23 @@ def cell_origin(cell: int, r_fov: float) -> tuple[float, float]:
 
 
 def _show_map(ax, image: np.ndarray, half: float, cmap, vmax: int) -> None:
-    ax.imshow(image, origin="lower", extent=(-half, half, -half, half), cmap=cmap, vmin=0,
-              vmax=vmax, interpolation="nearest")
+    ax.imshow(
+        image,
+        origin="lower",
+        extent=(-half, half, -half, half),
+        cmap=cmap,
+        vmin=0,
+        vmax=vmax,
+        interpolation="nearest",
+    )
     ax.set_xticks([])
     ax.set_yticks([])
     ax.grid(False)
 
 
-def plot_model_input(split: str | os.PathLike, stem: str | os.PathLike,
-                     formats: Sequence[str] | None = None) -> dict:
+def plot_model_input(
+    split: str | os.PathLike, stem: str | os.PathLike, formats: Sequence[str] | None = None
+) -> dict:
     """Draw one decision's goal-frame local maps with the 7 x 7 cell grid (paper Fig. 3b).
 
     Args:
@@ -91,7 +99,7 @@ def plot_model_input(split: str | os.PathLike, stem: str | os.PathLike,
     r_fov = float(store.attrs["r_fov"])
     res = float(store.attrs["resolution"])
     half = (maps.shape[-1] // 2 + 0.5) * res  # [m] the image's half width, pixel edges
-    robots = np.asarray(store.robot_ids[store.node_ptr[g]:store.node_ptr[g + 1]]).tolist()
+    robots = np.asarray(store.robot_ids[store.node_ptr[g] : store.node_ptr[g + 1]]).tolist()
     dist, bearing = data.dist.numpy().astype(float), data.bearing.numpy().astype(float)
     pos = np.stack([dist * np.cos(bearing), dist * np.sin(bearing)], axis=1)  # [m] goal frame
     cells = [int(c) for c in data.cell.numpy()[1:]]
@@ -105,33 +113,70 @@ def plot_model_input(split: str | os.PathLike, stem: str | os.PathLike,
     _show_map(ax, composite(maps[0]), half, MAP_COLOURS, 2)
     size = 2.0 * r_fov / GRID_CELLS
     for c in cells:
-        ax.add_patch(Rectangle(cell_origin(c, r_fov), size, size, fc=NEIGHBOUR_COLOUR,
-                               alpha=0.3, ec="none", zorder=2))
+        ax.add_patch(
+            Rectangle(
+                cell_origin(c, r_fov),
+                size,
+                size,
+                fc=NEIGHBOUR_COLOUR,
+                alpha=0.3,
+                ec="none",
+                zorder=2,
+            )
+        )
     for k in range(GRID_CELLS + 1):
         v = -r_fov + k * size
         ax.plot([v, v], [-r_fov, r_fov], color=GRID_COLOUR, lw=0.6, zorder=3)
         ax.plot([-r_fov, r_fov], [v, v], color=GRID_COLOUR, lw=0.6, zorder=3)
     for c in range(GRID_CELLS * GRID_CELLS):
         x0, y0 = cell_origin(c, r_fov)
-        ax.text(x0 + 0.06 * size, y0 + 0.06 * size, str(c), fontsize=4, color=GRID_COLOUR,
-                ha="left", va="bottom", zorder=4)
-    ax.scatter([0.0], [0.0], s=28, color="#d62728", edgecolor="k", lw=0.5, zorder=5,
-               label=f"robot {robots[0]} (node 0, cell 24)")
+        ax.text(
+            x0 + 0.06 * size,
+            y0 + 0.06 * size,
+            str(c),
+            fontsize=4,
+            color=GRID_COLOUR,
+            ha="left",
+            va="bottom",
+            zorder=4,
+        )
+    ax.scatter(
+        [0.0],
+        [0.0],
+        s=28,
+        color="#d62728",
+        edgecolor="k",
+        lw=0.5,
+        zorder=5,
+        label=f"robot {robots[0]} (node 0, cell 24)",
+    )
     if len(pos):
-        ax.scatter(pos[:, 0], pos[:, 1], s=22, color=NEIGHBOUR_COLOUR, edgecolor="k", lw=0.5,
-                   zorder=5, label="neighbours (cells shaded)")
+        ax.scatter(
+            pos[:, 0],
+            pos[:, 1],
+            s=22,
+            color=NEIGHBOUR_COLOUR,
+            edgecolor="k",
+            lw=0.5,
+            zorder=5,
+            label="neighbours (cells shaded)",
+        )
         for k, (x, y) in enumerate(pos):
-            ax.annotate(str(k + 1), (x, y), xytext=(3, 3), textcoords="offset points",
-                        fontsize=6, zorder=6)
-    ax.annotate("", xy=(0.9 * r_fov, 0.0), xytext=(0.25 * r_fov, 0.0), zorder=5,
-                arrowprops={"arrowstyle": "->", "color": "k", "lw": 0.8})
-    ax.text(0.45 * r_fov, -0.04 * r_fov, "to goal", fontsize=6, ha="center", va="top",
-            zorder=6)
+            ax.annotate(
+                str(k + 1), (x, y), xytext=(3, 3), textcoords="offset points", fontsize=6, zorder=6
+            )
+    ax.annotate(
+        "",
+        xy=(0.9 * r_fov, 0.0),
+        xytext=(0.25 * r_fov, 0.0),
+        zorder=5,
+        arrowprops={"arrowstyle": "->", "color": "k", "lw": 0.8},
+    )
+    ax.text(0.45 * r_fov, -0.04 * r_fov, "to goal", fontsize=6, ha="center", va="top", zorder=6)
     ax.set_xlim(-half, half)
     ax.set_ylim(-half, half)
     ax.set_aspect("equal")
-    ax.set_title(f"goal frame of node 0\n7 x 7 cells over $\\pm${r_fov:g} m, "
-                 f"expert: {label}")
+    ax.set_title(f"goal frame of node 0\n7 x 7 cells over $\\pm${r_fov:g} m, expert: {label}")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=1)
 
     inner = outer[1].subgridspec(2, n, wspace=0.05, hspace=0.08)
@@ -139,12 +184,21 @@ def plot_model_input(split: str | os.PathLike, stem: str | os.PathLike,
         for ch, cmap in enumerate(CHANNEL_MAPS):
             sub = fig.add_subplot(inner[ch, k])
             _show_map(sub, maps[k, ch], half, cmap, 1)
-            sub.add_patch(Rectangle((-half, -half), 2 * half, 2 * half, fill=False,
-                                    ec=OBSTACLE_COLOUR, lw=0.5))
+            sub.add_patch(
+                Rectangle(
+                    (-half, -half), 2 * half, 2 * half, fill=False, ec=OBSTACLE_COLOUR, lw=0.5
+                )
+            )
             if ch == 0:
                 cell = 24 if k == 0 else cells[k - 1]
                 sub.set_title(f"node {k}\nrobot {robots[k]}, cell {cell}", fontsize=6)
             if k == 0:
                 sub.set_ylabel(CHANNELS[ch], fontsize=6)
-    return {"graph": g, "robots": robots, "positions": pos, "cells": cells, "label": label,
-            "paths": save_figure(fig, stem, formats)}
+    return {
+        "graph": g,
+        "robots": robots,
+        "positions": pos,
+        "cells": cells,
+        "label": label,
+        "paths": save_figure(fig, stem, formats),
+    }

@@ -1,9 +1,9 @@
-"""The results document: a small LaTeX paper that inputs every table and figure.
+r"""The results document: a small LaTeX paper that inputs every table and figure.
 
 See docs/design.md#experiments-and-outputs.
 
-:func:`write_paper` writes ``main.tex`` with ``\\input`` of each booktabs table and an
-``\\includegraphics`` of each figure, all by paths relative to ``main.tex``; every
+:func:`write_paper` writes ``main.tex`` with ``\input`` of each booktabs table and an
+``\includegraphics`` of each figure, all by paths relative to ``main.tex``; every
 caption states the scale profile and its sizes. :func:`compile_paper` builds the PDF with
 latexmk. The preamble needs only the Debian packages ``latexmk`` and
 ``texlive-latex-recommended`` (booktabs, graphicx, float, geometry, caption, amsmath,
@@ -25,9 +25,18 @@ from giwt.utils import write_text
 log = logging.getLogger(__name__)
 
 INSTALL_HINT = "apt-get install latexmk texlive-latex-recommended"
-LATEX_SPECIALS = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#",
-                  "_": r"\_", "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}",
-                  "^": r"\textasciicircum{}"}
+LATEX_SPECIALS = {
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
+}
 
 PREAMBLE = r"""\documentclass[10pt]{article}
 \usepackage[margin=2cm]{geometry}
@@ -70,7 +79,8 @@ def latex_escape(text: str) -> str:
 
 def sizes_text(profile: str, sizes: Mapping[str, object]) -> str:
     """``profile quick; eval maps per task 30, ...`` (escaped), the note every caption ends
-    with."""
+    with.
+    """
     parts = [f"{latex_escape(k)} {latex_escape(v)}" for k, v in sizes.items()]
     return f"profile {latex_escape(profile)}" + (f"; {', '.join(parts)}" if parts else "")
 
@@ -82,16 +92,25 @@ def relative_path(target: str | os.PathLike, start: str | os.PathLike) -> str:
 
 def figure_block(path: str, caption: str, label: str, note: str) -> str:
     """A figure float of ``path`` (natural size, shrunk to fit) with ``caption`` and the
-    size note."""
+    size note.
+    """
     cap = caption.rstrip().rstrip(".")
-    return ("\\begin{figure}[!htbp]\n\\centering\n"
-            f"\\giwtgraphic{{{path}}}\n"
-            f"\\caption{{{cap} ({note}).}}\n\\label{{{label}}}\n\\end{{figure}}\n")
+    return (
+        "\\begin{figure}[!htbp]\n\\centering\n"
+        f"\\giwtgraphic{{{path}}}\n"
+        f"\\caption{{{cap} ({note}).}}\n\\label{{{label}}}\n\\end{{figure}}\n"
+    )
 
 
-def write_paper(out_tex: str | os.PathLike, tables: Sequence[str | os.PathLike],
-                figures: Sequence[tuple[str | os.PathLike, str]], title: str, profile: str,
-                sizes: Mapping[str, object], verdicts: Sequence[str] = ()) -> Path:
+def write_paper(
+    out_tex: str | os.PathLike,
+    tables: Sequence[str | os.PathLike],
+    figures: Sequence[tuple[str | os.PathLike, str]],
+    title: str,
+    profile: str,
+    sizes: Mapping[str, object],
+    verdicts: Sequence[str] = (),
+) -> Path:
     """Write the results document that inputs every table and includes every figure.
 
     Args:
@@ -120,11 +139,17 @@ def write_paper(out_tex: str | os.PathLike, tables: Sequence[str | os.PathLike],
         if not Path(f).exists():
             raise FileNotFoundError(f"write_paper: {f} does not exist")
     note = sizes_text(profile, sizes)
-    lines = [PREAMBLE, f"\\title{{{latex_escape(title)}}}",
-             f"\\author{{giwt reproduction pipeline, profile {latex_escape(profile)}}}",
-             "\\date{}", "\\begin{document}", "\\maketitle", "",
-             "\\section*{Setup}",
-             f"All results below come from one run of the pipeline at {note}."]
+    lines = [
+        PREAMBLE,
+        f"\\title{{{latex_escape(title)}}}",
+        f"\\author{{giwt reproduction pipeline, profile {latex_escape(profile)}}}",
+        "\\date{}",
+        "\\begin{document}",
+        "\\maketitle",
+        "",
+        "\\section*{Setup}",
+        f"All results below come from one run of the pipeline at {note}.",
+    ]
     if sizes:
         lines += ["\\begin{itemize}"]
         lines += [f"\\item {latex_escape(k)}: {latex_escape(v)}" for k, v in sizes.items()]
@@ -148,7 +173,8 @@ def write_paper(out_tex: str | os.PathLike, tables: Sequence[str | os.PathLike],
 
 def latexmk_path() -> str | None:
     """The latexmk executable: ``$GIWT_LATEXMK`` (a name or path) or ``latexmk`` on the
-    PATH; None when it cannot be found."""
+    PATH; None when it cannot be found.
+    """
     return shutil.which(os.environ.get("GIWT_LATEXMK", "latexmk"))
 
 
@@ -158,8 +184,12 @@ def latexmk_available() -> bool:
 
 
 @reads()
-def compile_paper(tex: str | os.PathLike, require: bool = False, timeout: float = 300.0,
-                  log_file: str | os.PathLike | None = None) -> Path | None:
+def compile_paper(
+    tex: str | os.PathLike,
+    require: bool = False,
+    timeout: float = 300.0,
+    log_file: str | os.PathLike | None = None,
+) -> Path | None:
     """Build the PDF of ``tex`` with ``latexmk -pdf`` in the file's directory.
 
     The output of latexmk goes to ``log_file`` (``<stem>.latexmk.log`` beside the tex
@@ -182,8 +212,10 @@ def compile_paper(tex: str | os.PathLike, require: bool = False, timeout: float 
     tex = Path(tex).resolve()
     exe = latexmk_path()
     if exe is None:
-        msg = (f"latexmk is not installed: cannot build {tex.name} into a PDF; "
-               f"install it with `{INSTALL_HINT}` (Debian/Ubuntu)")
+        msg = (
+            f"latexmk is not installed: cannot build {tex.name} into a PDF; "
+            f"install it with `{INSTALL_HINT}` (Debian/Ubuntu)"
+        )
         if require:
             raise RuntimeError(msg)
         log.warning("%s; skipping the PDF build", msg)
@@ -194,16 +226,25 @@ def compile_paper(tex: str | os.PathLike, require: bool = False, timeout: float 
     cmd = [exe, "-pdf", "-interaction=nonstopmode", "-halt-on-error", tex.name]
     with open(log_path, "w") as fh:
         try:
-            proc = subprocess.run(cmd, cwd=tex.parent, stdout=fh, stderr=subprocess.STDOUT,
-                                  stdin=subprocess.DEVNULL, env=env, timeout=timeout,
-                                  check=False)
+            proc = subprocess.run(
+                cmd,
+                cwd=tex.parent,
+                stdout=fh,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env=env,
+                timeout=timeout,
+                check=False,
+            )
         except subprocess.TimeoutExpired as err:
-            raise RuntimeError(f"latexmk on {tex} did not finish in {timeout} s "
-                               f"(log: {log_path})") from err
+            raise RuntimeError(
+                f"latexmk on {tex} did not finish in {timeout} s (log: {log_path})"
+            ) from err
     pdf = tex.with_suffix(".pdf")
     if proc.returncode != 0 or not pdf.exists():
         tail = "\n".join(log_path.read_text(errors="replace").splitlines()[-25:])
-        raise RuntimeError(f"latexmk failed on {tex} (exit {proc.returncode}; log: "
-                           f"{log_path}):\n{tail}")
+        raise RuntimeError(
+            f"latexmk failed on {tex} (exit {proc.returncode}; log: {log_path}):\n{tail}"
+        )
     log.info("built %s (log %s)", pdf, log_path)
     return pdf

@@ -4,7 +4,7 @@ See docs/design.md#planner-and-rollouts and docs/design.md#experiments-and-outpu
 
 Table II pairs every policy with turn-left on the same evaluation maps: the relative APL
 reduction and the share of the turn-left to A* gap closed come with paired bootstrap
-intervals over maps (:mod:`giwt.report.stats`). Beside the rollout key-point agreement it
+intervals over maps (:mod:`giwt.stats`). Beside the rollout key-point agreement it
 shows the offline test accuracy of the checkpoint that rolled out. Its CSV also pairs each
 graph model with the CNN trained on the same labels (the paper's claim in rollouts: does
 fusing the teammates' maps shorten paths against the robot's own view?).
@@ -23,9 +23,9 @@ from omegaconf import DictConfig
 from giwt.config import reads
 from giwt.registry import policy as registry_policy
 from giwt.registry import policy_names
-from giwt.report.stats import Interval, apl_reduction_interval, gap_closed_interval
 from giwt.report.tables import table2, table3
 from giwt.sim.evaluate import add_flowtime, policy_metrics, read_episodes
+from giwt.stats import Interval, apl_reduction_interval, gap_closed_interval
 from giwt.utils import write_text
 
 #: The reference policy of the paired APL statistics.
@@ -35,9 +35,21 @@ ORACLE = "astar"
 #: The own-view model: each graph model is paired with this model's policy on its labels.
 OWN_VIEW = "cnn"
 #: Columns of :func:`paired_apl_metrics`.
-PAIRED_COLUMNS = ("task", "policy", "paired_robots", "apl_red", "apl_red_lo", "apl_red_hi",
-                  "gap_closed", "gap_closed_lo", "gap_closed_hi", "own_view",
-                  "apl_red_vs_own", "apl_red_vs_own_lo", "apl_red_vs_own_hi")
+PAIRED_COLUMNS = (
+    "task",
+    "policy",
+    "paired_robots",
+    "apl_red",
+    "apl_red_lo",
+    "apl_red_hi",
+    "gap_closed",
+    "gap_closed_lo",
+    "gap_closed_hi",
+    "own_view",
+    "apl_red_vs_own",
+    "apl_red_vs_own_lo",
+    "apl_red_vs_own_hi",
+)
 
 
 def own_view_policy(name: str) -> str | None:
@@ -63,23 +75,31 @@ def _by_scene(g: pd.DataFrame, robots: int) -> tuple[np.ndarray, np.ndarray, np.
     sizes = np.zeros(len(g), dtype=int)
     for k, (length, reached) in enumerate(zip(g.moving_lengths, g.moving_reached, strict=True)):
         if len(length) != len(reached):
-            raise ValueError(f"scene {g.scene.iloc[k]}: moving_lengths and moving_reached "
-                             f"differ in length ({len(length)} vs {len(reached)})")
+            raise ValueError(
+                f"scene {g.scene.iloc[k]}: moving_lengths and moving_reached "
+                f"differ in length ({len(length)} vs {len(reached)})"
+            )
         sizes[k] = len(length)
-        lengths[k, :sizes[k]] = np.where(np.asarray(reached, dtype=bool), length, np.nan)
+        lengths[k, : sizes[k]] = np.where(np.asarray(reached, dtype=bool), length, np.nan)
     return g.scene.to_numpy(), sizes, lengths
 
 
-def _check_pairing(task: str, policy: str, mine: tuple, ref: tuple,
-                   ref_name: str = REFERENCE) -> None:
+def _check_pairing(
+    task: str, policy: str, mine: tuple, ref: tuple, ref_name: str = REFERENCE
+) -> None:
     """Refuse a policy whose maps (or robots per map) differ from its reference's."""
     if np.array_equal(mine[0], ref[0]) and np.array_equal(mine[1], ref[1]):
         return
     unshared = sorted(set(mine[0].tolist()) ^ set(ref[0].tolist()))
-    what = (f"scenes {unshared} are not shared with {ref_name}" if unshared else
-            f"a scene is repeated or has a different number of robots than with {ref_name}")
-    raise ValueError(f"paired_apl_metrics: task {task}, policy {policy}: {what}; every "
-                     "policy must roll out on the same maps")
+    what = (
+        f"scenes {unshared} are not shared with {ref_name}"
+        if unshared
+        else f"a scene is repeated or has a different number of robots than with {ref_name}"
+    )
+    raise ValueError(
+        f"paired_apl_metrics: task {task}, policy {policy}: {what}; every "
+        "policy must roll out on the same maps"
+    )
 
 
 def _columns(name: str, ci: Interval | None) -> dict[str, float]:
@@ -94,31 +114,39 @@ def _solved_by_all(*arrays: np.ndarray) -> np.ndarray:
     return np.logical_and.reduce([np.isfinite(a) for a in arrays])
 
 
-def _paired_row(task: str, per: Mapping[str, tuple], policy: str, n_boot: int,
-                seed: int) -> dict:
+def _paired_row(task: str, per: Mapping[str, tuple], policy: str, n_boot: int, seed: int) -> dict:
     """Paired APL reduction and gap closed of one policy in one task (NaN if undefined)."""
-    out = {"paired_robots": 0, **_columns("apl_red", None), **_columns("gap_closed", None),
-           **_own_view_columns(task, per, policy, n_boot, seed)}
+    out = {
+        "paired_robots": 0,
+        **_columns("apl_red", None),
+        **_columns("gap_closed", None),
+        **_own_view_columns(task, per, policy, n_boot, seed),
+    }
     if REFERENCE not in per:
         return out
     mine, left = per[policy][2], per[REFERENCE][2]
     common = _solved_by_all(mine, left)
     out["paired_robots"] = int(common.sum())
     if common.any():
-        out.update(_columns("apl_red", apl_reduction_interval(mine, left, n_boot=n_boot,
-                                                              seed=seed)))
+        out.update(
+            _columns("apl_red", apl_reduction_interval(mine, left, n_boot=n_boot, seed=seed))
+        )
     if ORACLE in per:
         astar = per[ORACLE][2]
         all3 = _solved_by_all(mine, left, astar)
         # no gap to close when turn-left already matches A* on the shared episodes
         if all3.any() and not np.isclose(left[all3].sum(), astar[all3].sum()):
-            out.update(_columns("gap_closed", gap_closed_interval(
-                mine, left, astar, n_boot=n_boot, seed=seed)))
+            out.update(
+                _columns(
+                    "gap_closed", gap_closed_interval(mine, left, astar, n_boot=n_boot, seed=seed)
+                )
+            )
     return out
 
 
-def _own_view_columns(task: str, per: Mapping[str, tuple], policy: str, n_boot: int,
-                      seed: int) -> dict:
+def _own_view_columns(
+    task: str, per: Mapping[str, tuple], policy: str, n_boot: int, seed: int
+) -> dict:
     """APL reduction of a graph model against the CNN on the same labels, paired by map.
 
     :func:`own_view_policy` names that CNN; NaN without it or a robot both brought home.
@@ -129,8 +157,11 @@ def _own_view_columns(task: str, per: Mapping[str, tuple], policy: str, n_boot: 
         _check_pairing(task, policy, per[policy], per[own], own)
         mine, base = per[policy][2], per[own][2]
         if _solved_by_all(mine, base).any():
-            out.update(_columns("apl_red_vs_own", apl_reduction_interval(
-                mine, base, n_boot=n_boot, seed=seed)))
+            out.update(
+                _columns(
+                    "apl_red_vs_own", apl_reduction_interval(mine, base, n_boot=n_boot, seed=seed)
+                )
+            )
     return out
 
 
@@ -161,33 +192,40 @@ def paired_apl_metrics(df: pd.DataFrame, n_boot: int, seed: int) -> pd.DataFrame
         per = {p: _by_scene(g, robots) for p, g in sub.groupby("policy", sort=False)}
         for policy in per if REFERENCE in per else ():
             _check_pairing(task, policy, per[policy], per[REFERENCE])
-        rows += [{"task": task, "policy": p, **_paired_row(task, per, p, n_boot, seed)}
-                 for p in per if p != REFERENCE]
+        rows += [
+            {"task": task, "policy": p, **_paired_row(task, per, p, n_boot, seed)}
+            for p in per
+            if p != REFERENCE
+        ]
     return pd.DataFrame(rows, columns=list(PAIRED_COLUMNS))
 
 
 def _test_acc(path: str | Path, policy: str) -> float:
     """The test accuracy in a checkpoint's metrics.json, checked to be that policy's model
-    (a planner-key-point or DAgger policy holds its base model, ``giwt.registry``)."""
+    (a planner-key-point or DAgger policy holds its base model, ``giwt.registry``).
+    """
     m = json.loads(Path(path).read_text())
     if not isinstance(m, dict) or "test_acc" not in m:
         raise ValueError(f"{path}: metrics.json has no test_acc (is it a training run's?)")
     want = registry_policy(policy).model if policy in policy_names() else policy
     if m.get("model", want) != want:
-        raise ValueError(f"{path}: metrics of model {m['model']!r}, given for policy {policy!r} "
-                         f"(model {want!r})")
+        raise ValueError(
+            f"{path}: metrics of model {m['model']!r}, given for policy {policy!r} (model {want!r})"
+        )
     return float(m["test_acc"])
 
 
 def offline_accuracy(offline: Mapping[tuple[str, str], str | Path]) -> pd.DataFrame:
     """(task, policy, offline_acc) from each checkpoint's metrics.json (JSON, no pickle)."""
-    rows = [{"task": t, "policy": p, "offline_acc": _test_acc(f, p)}
-            for (t, p), f in offline.items()]
+    rows = [
+        {"task": t, "policy": p, "offline_acc": _test_acc(f, p)} for (t, p), f in offline.items()
+    ]
     return pd.DataFrame(rows, columns=["task", "policy", "offline_acc"])
 
 
-def offline_inputs(keys: Sequence[str], paths: Sequence[str | Path]
-                   ) -> dict[tuple[str, str], str | Path]:
+def offline_inputs(
+    keys: Sequence[str], paths: Sequence[str | Path]
+) -> dict[tuple[str, str], str | Path]:
     """The ``offline`` mapping from the workflow's ``task:policy`` keys and their paths.
 
     Keys and paths come in the same order (``get_offline_metrics`` in
@@ -198,13 +236,16 @@ def offline_inputs(keys: Sequence[str], paths: Sequence[str | Path]
     """
     keys, paths = list(keys), list(paths)
     if len(keys) != len(paths) or any(k.count(":") != 1 for k in keys):
-        raise ValueError(f"offline_inputs: need one 'task:policy' key per path, got keys "
-                         f"{keys} for {len(paths)} paths")
+        raise ValueError(
+            f"offline_inputs: need one 'task:policy' key per path, got keys "
+            f"{keys} for {len(paths)} paths"
+        )
     return {tuple(k.split(":")): p for k, p in zip(keys, paths, strict=True)}
 
 
-def _with_offline(metrics: pd.DataFrame, offline: Mapping[tuple[str, str], str | Path]
-                  ) -> pd.DataFrame:
+def _with_offline(
+    metrics: pd.DataFrame, offline: Mapping[tuple[str, str], str | Path]
+) -> pd.DataFrame:
     """``metrics`` with column offline_acc (NaN for the policies without a checkpoint)."""
     rolled = set(zip(metrics.task, metrics.policy, strict=True))
     extra = sorted(set(offline) - rolled)
@@ -214,8 +255,12 @@ def _with_offline(metrics: pd.DataFrame, offline: Mapping[tuple[str, str], str |
 
 
 @reads("report.bootstrap", "report.table3_maps", "report.table3_policies", "seed", "profile")
-def write_rollout_tables(cfg: DictConfig, episode_files: Iterable[str | Path], output,
-                         offline: Mapping[tuple[str, str], str | Path] | None = None) -> dict:
+def write_rollout_tables(
+    cfg: DictConfig,
+    episode_files: Iterable[str | Path],
+    output,
+    offline: Mapping[tuple[str, str], str | Path] | None = None,
+) -> dict:
     """Write table2/table3 (``.tex`` and ``.csv``) and the flat episode CSV.
 
     ``output`` has attributes table2, table2_csv, table3, table3_csv, episodes (paths).
@@ -225,13 +270,15 @@ def write_rollout_tables(cfg: DictConfig, episode_files: Iterable[str | Path], o
     df = read_episodes(episode_files)
     n_boot, seed = int(cfg.report.bootstrap), int(cfg.seed)
     metrics = policy_metrics(df, n_boot=n_boot, seed=seed).merge(
-        paired_apl_metrics(df, n_boot=n_boot, seed=seed), on=["task", "policy"], how="left")
+        paired_apl_metrics(df, n_boot=n_boot, seed=seed), on=["task", "policy"], how="left"
+    )
     metrics = _with_offline(metrics, offline or {})
     per_task = int(df.groupby(["task", "policy"]).size().min())
     write_text(output.table2, table2(metrics, cfg.profile, per_task))
     write_text(output.table2_csv, metrics.to_csv(index=False))
-    means, tex3 = table3(df, int(cfg.report.table3_maps), list(cfg.report.table3_policies),
-                        cfg.profile)
+    means, tex3 = table3(
+        df, int(cfg.report.table3_maps), list(cfg.report.table3_policies), cfg.profile
+    )
     write_text(output.table3, tex3)
     write_text(output.table3_csv, means.to_csv())
     flat = add_flowtime(df).drop(columns=["decisions", "moving_reached", "moving_lengths"])

@@ -12,7 +12,6 @@ import math
 import os
 import platform
 import re
-import subprocess
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ import pandas as pd
 from omegaconf import DictConfig
 
 from giwt.config import BOOKKEEPING_SECTIONS, config_digest, reads
+from giwt.tracking import git_state
 from giwt.utils import write_json, write_text
 
 #: Packages whose versions the provenance records.
@@ -51,18 +51,21 @@ def format_cell(value: Any) -> str:
 def markdown_table(frame: pd.DataFrame) -> str:
     """A GitHub Markdown table of ``frame`` (its columns; numbers right-aligned, padded)."""
     names = ["" if str(c).startswith("Unnamed: ") else str(c) for c in frame.columns]
-    numeric = [pd.api.types.is_numeric_dtype(frame[c]) and not pd.api.types.is_bool_dtype(
-        frame[c]) for c in frame.columns]
+    numeric = [
+        pd.api.types.is_numeric_dtype(frame[c]) and not pd.api.types.is_bool_dtype(frame[c])
+        for c in frame.columns
+    ]
     rows = [[format_cell(v) for v in row] for row in frame.itertuples(index=False, name=None)]
     widths = [max([3, len(n)] + [len(r[k]) for r in rows]) for k, n in enumerate(names)]
 
     def line(cells: Sequence[str]) -> str:
-        padded = [c.rjust(w) if num else c.ljust(w)
-                  for c, w, num in zip(cells, widths, numeric, strict=True)]
+        padded = [
+            c.rjust(w) if num else c.ljust(w)
+            for c, w, num in zip(cells, widths, numeric, strict=True)
+        ]
         return "| " + " | ".join(padded) + " |"
 
-    rule = ["-" * (w - 1) + ":" if num else "-" * w for w, num in zip(widths, numeric,
-                                                                       strict=True)]
+    rule = ["-" * (w - 1) + ":" if num else "-" * w for w, num in zip(widths, numeric, strict=True)]
     return "\n".join([line(names), "| " + " | ".join(rule) + " |", *(line(r) for r in rows)])
 
 
@@ -73,8 +76,7 @@ def read_table(path: str | os.PathLike) -> pd.DataFrame:
         raise SummaryError(f"table CSV {path} is missing")
     try:
         frame = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
-            ValueError) as err:
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as err:
         raise SummaryError(f"table CSV {path} is malformed: {err}") from err
     if frame.columns.empty:
         raise SummaryError(f"table CSV {path} is malformed: no columns")
@@ -82,8 +84,7 @@ def read_table(path: str | os.PathLike) -> pd.DataFrame:
 
 
 # -------------------------------------------------------------------------- verdicts
-def markdown_verdicts(paired_csv: str | os.PathLike, table2_csv: str | os.PathLike
-                      ) -> list[str]:
+def markdown_verdicts(paired_csv: str | os.PathLike, table2_csv: str | os.PathLike) -> list[str]:
     """The paper's verdict paragraphs (giwt.report.verdicts), their LaTeX as Markdown."""
     from giwt.report.verdicts import verdict_paragraphs
 
@@ -95,7 +96,7 @@ def markdown_verdicts(paired_csv: str | os.PathLike, table2_csv: str | os.PathLi
 
 
 def latex_to_markdown(text: str) -> str:
-    """The little LaTeX the verdicts use (bold, ``\\%``, ``$-$``) as Markdown."""
+    r"""The little LaTeX the verdicts use (bold, ``\%``, ``$-$``) as Markdown."""
     text = re.sub(r"\\textbf\{([^{}]*)\}", r"**\1**", text)
     return text.replace("\\%", "%").replace("$-$", "-")
 
@@ -105,8 +106,7 @@ def benchmark_seconds(path: str | os.PathLike) -> float:
     """Wall seconds [s] of one job: the ``s`` column of its benchmark TSV, over repeats."""
     try:
         frame = pd.read_csv(path, sep="\t")
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
-            ValueError) as err:
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as err:
         raise SummaryError(f"benchmark file {path} is malformed: {err}") from err
     if "s" not in frame.columns or frame.empty:
         raise SummaryError(f"benchmark file {path} is malformed: no `s` column or no row")
@@ -124,13 +124,15 @@ def benchmark_regexes(rules: Iterable[Any]) -> dict[str, str]:
 def rule_of(path: str, patterns: Mapping[str, str]) -> str | None:
     """The rule whose benchmark regex matches ``path`` (fewest wildcards wins a tie)."""
     # ties: the fewest groups, then the longest pattern, then the rule name
-    hits = [(re.compile(p).groups, -len(p), rule) for rule, p in patterns.items()
-            if re.match(p, path)]
+    hits = [
+        (re.compile(p).groups, -len(p), rule) for rule, p in patterns.items() if re.match(p, path)
+    ]
     return min(hits)[2] if hits else None
 
 
-def job_times(bench_dir: str | os.PathLike, patterns: Mapping[str, str],
-              skip: Sequence[str] = ()) -> dict:
+def job_times(
+    bench_dir: str | os.PathLike, patterns: Mapping[str, str], skip: Sequence[str] = ()
+) -> dict:
     """Start, end and wall time of the run and job seconds per rule, from benchmark TSVs."""
     # A file's mtime is its job's end, and that minus its `s` the job's start; the run spans
     # the earliest start to the latest end. Each file counts under the rule whose benchmark
@@ -152,13 +154,19 @@ def job_times(bench_dir: str | os.PathLike, patterns: Mapping[str, str],
         ends.append(end)
         per_rule[rule] = per_rule.get(rule, 0.0) + seconds
         jobs[rule] = jobs.get(rule, 0) + 1
-    out: dict = {"jobs": sum(jobs.values()), "unmatched": unmatched,
-                 "rules": {r: {"jobs": jobs[r], "seconds": round(per_rule[r], 2)}
-                           for r in sorted(per_rule)}}
+    out: dict = {
+        "jobs": sum(jobs.values()),
+        "unmatched": unmatched,
+        "rules": {r: {"jobs": jobs[r], "seconds": round(per_rule[r], 2)} for r in sorted(per_rule)},
+    }
     if starts:
         start, end = min(starts), max(ends)
-        out.update(start=_iso(start), end=_iso(end), wall_s=round(end - start, 2),
-                   job_s=round(sum(per_rule.values()), 2))
+        out.update(
+            start=_iso(start),
+            end=_iso(end),
+            wall_s=round(end - start, 2),
+            job_s=round(sum(per_rule.values()), 2),
+        )
     else:
         out.update(start=None, end=None, wall_s=None, job_s=0.0)
     return out
@@ -167,24 +175,11 @@ def job_times(bench_dir: str | os.PathLike, patterns: Mapping[str, str],
 def _iso(timestamp: float) -> str:
     """A POSIX time [s] as ISO 8601 UTC to the second."""
     return datetime.datetime.fromtimestamp(timestamp, tz=datetime.timezone.utc).isoformat(
-        timespec="seconds")
+        timespec="seconds"
+    )
 
 
 # ------------------------------------------------------------------------ provenance
-def git_state(source_dir: str | os.PathLike) -> dict:
-    """Commit of ``source_dir`` and whether its tree is dirty, or ``unknown (no git)``."""
-    def git(*args: str) -> str:
-        return subprocess.run(["git", "-C", str(source_dir), *args], capture_output=True,
-                              text=True, check=True, timeout=60).stdout
-
-    try:
-        commit = git("rev-parse", "HEAD").strip()
-        dirty = bool(git("status", "--porcelain").strip())
-    except (OSError, subprocess.SubprocessError):
-        return {"commit": NO_GIT, "dirty": None}
-    return {"commit": commit, "dirty": dirty}
-
-
 def cpu_flags(cpuinfo: str) -> dict:
     """Model name, AVX-512 (avx512f) and AMX (amx_tile) of a /proc/cpuinfo text."""
     model, flags = None, set()
@@ -208,8 +203,13 @@ def machine(cpuinfo_path: str | os.PathLike = "/proc/cpuinfo") -> dict:
     import torch  # here, not at import: parsing the workflow never imports torch
 
     gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
-    return {"cpu": cpu["model"], "cores": os.cpu_count(), "avx512": cpu["avx512"],
-            "amx": cpu["amx"], "gpu": gpu}
+    return {
+        "cpu": cpu["model"],
+        "cores": os.cpu_count(),
+        "avx512": cpu["avx512"],
+        "amx": cpu["amx"],
+        "gpu": gpu,
+    }
 
 
 def versions(packages: Sequence[str] = PACKAGES) -> dict:
@@ -230,12 +230,23 @@ def full_config_digest(cfg: DictConfig) -> str:
     return config_digest(cfg, sorted(k for k in cfg if k not in BOOKKEEPING_SECTIONS))
 
 
-def provenance(cfg: DictConfig, source_dir: str | os.PathLike, bench_dir: str | os.PathLike,
-               patterns: Mapping[str, str], skip: Sequence[str] = ()) -> dict:
+def provenance(
+    cfg: DictConfig,
+    source_dir: str | os.PathLike,
+    bench_dir: str | os.PathLike,
+    patterns: Mapping[str, str],
+    skip: Sequence[str] = (),
+) -> dict:
     """Everything the provenance block records (see the module docstring)."""
-    return {"git": git_state(source_dir), "profile": str(cfg.profile),
-            "config_digest": full_config_digest(cfg), "machine": machine(),
-            "versions": versions(), "run": job_times(bench_dir, patterns, skip)}
+    git = git_state(source_dir)
+    return {
+        "git": {**git, "commit": git["commit"] or NO_GIT},
+        "profile": str(cfg.profile),
+        "config_digest": full_config_digest(cfg),
+        "machine": machine(),
+        "versions": versions(),
+        "run": job_times(bench_dir, patterns, skip),
+    }
 
 
 def provenance_markdown(prov: Mapping[str, Any]) -> str:
@@ -243,21 +254,29 @@ def provenance_markdown(prov: Mapping[str, Any]) -> str:
     git, box, run = prov["git"], prov["machine"], prov["run"]
     dirty = {True: " (dirty tree)", False: " (clean tree)", None: ""}[git["dirty"]]
     gpu = box["gpu"] or "none"
-    lines = [f"- commit: {git['commit']}{dirty}",
-             f"- profile: {prov['profile']}; config digest {prov['config_digest']}",
-             f"- machine: {box['cpu']}, {box['cores']} logical cores, AVX-512 "
-             f"{_yes(box['avx512'])}, AMX {_yes(box['amx'])}; GPU: {gpu}",
-             "- versions: " + ", ".join(f"{k} {v}" for k, v in prov["versions"].items())]
+    lines = [
+        f"- commit: {git['commit']}{dirty}",
+        f"- profile: {prov['profile']}; config digest {prov['config_digest']}",
+        f"- machine: {box['cpu']}, {box['cores']} logical cores, AVX-512 "
+        f"{_yes(box['avx512'])}, AMX {_yes(box['amx'])}; GPU: {gpu}",
+        "- versions: " + ", ".join(f"{k} {v}" for k, v in prov["versions"].items()),
+    ]
     if run["start"] is None:
         lines.append("- run: no benchmark files found")
     else:
-        lines.append(f"- run: {run['start']} to {run['end']}, wall {run['wall_s']:.2f} s, "
-                     f"{run['jobs']} jobs, {run['job_s']:.2f} job seconds")
+        lines.append(
+            f"- run: {run['start']} to {run['end']}, wall {run['wall_s']:.2f} s, "
+            f"{run['jobs']} jobs, {run['job_s']:.2f} job seconds"
+        )
     if run["unmatched"]:
-        lines.append(f"- not counted: {len(run['unmatched'])} benchmark file(s) of no "
-                     "current rule: " + ", ".join(f"`{p}`" for p in run["unmatched"]))
-    table = pd.DataFrame([(r, v["jobs"], float(v["seconds"])) for r, v in run["rules"].items()],
-                         columns=["rule", "jobs", "seconds"])
+        lines.append(
+            f"- not counted: {len(run['unmatched'])} benchmark file(s) of no "
+            "current rule: " + ", ".join(f"`{p}`" for p in run["unmatched"])
+        )
+    table = pd.DataFrame(
+        [(r, v["jobs"], float(v["seconds"])) for r, v in run["rules"].items()],
+        columns=["rule", "jobs", "seconds"],
+    )
     text = "\n".join(lines)
     if not table.empty:
         text += "\n\nJob seconds per rule (from the jobs' benchmark files):\n\n"
@@ -270,23 +289,34 @@ def _yes(flag: bool | None) -> str:
 
 
 # ------------------------------------------------------------------------- the entry
-def summary_markdown(tables: Mapping[str, pd.DataFrame], verdicts: Sequence[str],
-                     prov: Mapping[str, Any]) -> str:
+def summary_markdown(
+    tables: Mapping[str, pd.DataFrame], verdicts: Sequence[str], prov: Mapping[str, Any]
+) -> str:
     """Text of summary.md: the tables (CSV path -> frame), the verdicts, the provenance."""
     parts = [f"# Run summary ({prov['profile']} profile)", "## Tables"]
     for path, frame in tables.items():
-        parts += [f"### {Path(path).stem}", f"From `{Path(path).as_posix()}`.",
-                  markdown_table(frame)]
+        parts += [
+            f"### {Path(path).stem}",
+            f"From `{Path(path).as_posix()}`.",
+            markdown_table(frame),
+        ]
     parts += ["## Verdicts", *verdicts, "## Provenance", provenance_markdown(prov)]
     return "\n\n".join(parts) + "\n"
 
 
 @reads("profile")
-def write_summary(cfg: DictConfig, tables: Sequence[str | os.PathLike], *,
-                  verdict_csvs: tuple[str, str], out_md: str | os.PathLike,
-                  out_json: str | os.PathLike, source_dir: str | os.PathLike,
-                  bench_dir: str | os.PathLike, patterns: Mapping[str, str],
-                  skip: Sequence[str] = ()) -> dict:
+def write_summary(
+    cfg: DictConfig,
+    tables: Sequence[str | os.PathLike],
+    *,
+    verdict_csvs: tuple[str, str],
+    out_md: str | os.PathLike,
+    out_json: str | os.PathLike,
+    source_dir: str | os.PathLike,
+    bench_dir: str | os.PathLike,
+    patterns: Mapping[str, str],
+    skip: Sequence[str] = (),
+) -> dict:
     """Write summary.md (tables, verdicts, provenance) and provenance.json."""
     # verdict_csvs: the paired Table I and the Table II CSVs; patterns: rule -> regex of
     # its benchmark path, skip: rules left out of the times (job_times)

@@ -50,8 +50,9 @@ def pose_at(robot: dict, time: float, dt: float) -> np.ndarray:
     return np.asarray(traj[k], dtype=float)
 
 
-def index_episodes(traj_files: Mapping[str, Sequence[str | os.PathLike]]
-                   ) -> dict[tuple[str, int, int], dict[str, dict]]:
+def index_episodes(
+    traj_files: Mapping[str, Sequence[str | os.PathLike]],
+) -> dict[tuple[str, int, int], dict[str, dict]]:
     """Episodes keyed by (task, scene, observed robot), then by policy."""
     out: dict[tuple[str, int, int], dict[str, dict]] = {}
     for policy, files in traj_files.items():
@@ -59,19 +60,23 @@ def index_episodes(traj_files: Mapping[str, Sequence[str | os.PathLike]]
             for e in load_trajectories(f):
                 task = TASK_OF_MOVING.get(e["result"].get("moving"))
                 if task is None:
-                    raise ValueError(f"{f}: episode of scene {e['scene']} has no valid "
-                                     f"'moving' field ({e['result'].get('moving')!r})")
+                    raise ValueError(
+                        f"{f}: episode of scene {e['scene']} has no valid "
+                        f"'moving' field ({e['result'].get('moving')!r})"
+                    )
                 out.setdefault((task, int(e["scene"]), int(e["observed"])), {})[policy] = e
     return out
 
 
-def pick_examples(index: dict, task: str, policies: Sequence[str], count: int
-                  ) -> list[tuple[str, int, int]]:
+def pick_examples(
+    index: dict, task: str, policies: Sequence[str], count: int
+) -> list[tuple[str, int, int]]:
     """The ``count`` episodes of ``task`` that every policy ran, most telling first.
 
     Preferred: every policy's observed robot made a decision, then the policies turned
     differently at least once; ties go to the lower scene index.
     """
+
     def rank(key):
         runs = [index[key][p]["result"]["robots"][key[2]] for p in policies]
         all_decide = all(r["decisions"] for r in runs)
@@ -84,7 +89,8 @@ def pick_examples(index: dict, task: str, policies: Sequence[str], count: int
 
 def draw_episode(ax, entry: dict, policy: str, team: bool) -> dict:
     """One policy's run on an already drawn map: the observed robot's path, its decisions
-    and at each decision the neighbours in contact; teammates' paths when ``team``."""
+    and at each decision the neighbours in contact; teammates' paths when ``team``.
+    """
     result, obs = entry["result"], int(entry["observed"])
     dt = float(result["dt"])
     robots = result["robots"]
@@ -95,8 +101,7 @@ def draw_episode(ax, entry: dict, policy: str, team: bool) -> dict:
                 ax.plot(xy[:, 0], xy[:, 1], color=TEAM_COLOUR, lw=0.4, alpha=0.6, zorder=2)
     me = robots[obs]
     xy = np.asarray(me["trajectory"], dtype=float)
-    ax.plot(xy[:, 0], xy[:, 1], color=colour_of(policy), lw=1.3, zorder=4,
-            label=label_of(policy))
+    ax.plot(xy[:, 0], xy[:, 1], color=colour_of(policy), lw=1.3, zorder=4, label=label_of(policy))
     drawn = {"decisions": 0, "neighbour_links": 0, "decision_xy": [], "neighbour_xy": []}
     for d in me["decisions"]:
         x, y = float(d["pose"][0]), float(d["pose"][1])
@@ -106,9 +111,17 @@ def draw_episode(ax, entry: dict, policy: str, team: bool) -> dict:
             ax.scatter([nx], [ny], s=12, color=NEIGHBOUR_COLOUR, zorder=5, gid="neighbour")
             drawn["neighbour_links"] += 1
             drawn["neighbour_xy"].append([float(nx), float(ny)])
-        ax.scatter([x], [y], s=26, marker=DECISION_MARKERS[1 if d["choice"] > 0 else -1],
-                   color=colour_of(policy), edgecolor="k", linewidth=0.5, zorder=6,
-                   gid=f"decision-{policy}")
+        ax.scatter(
+            [x],
+            [y],
+            s=26,
+            marker=DECISION_MARKERS[1 if d["choice"] > 0 else -1],
+            color=colour_of(policy),
+            edgecolor="k",
+            linewidth=0.5,
+            zorder=6,
+            gid=f"decision-{policy}",
+        )
         drawn["decisions"] += 1
         drawn["decision_xy"].append([x, y])
     return drawn
@@ -118,29 +131,37 @@ def check_scene(scene: Scene, entry: dict, path: Path) -> None:
     """Refuse a trajectory whose observed robot did not start where the scene says."""
     obs = int(entry["observed"])
     if obs >= len(scene.robots) or not np.allclose(
-            scene.robots[obs].start, entry["result"]["robots"][obs]["start"], atol=1e-6):
-        raise ValueError(f"{path}: robot {obs} of this scene does not start where the "
-                         f"{entry['policy']} trajectory of scene {entry['scene']} starts")
+        scene.robots[obs].start, entry["result"]["robots"][obs]["start"], atol=1e-6
+    ):
+        raise ValueError(
+            f"{path}: robot {obs} of this scene does not start where the "
+            f"{entry['policy']} trajectory of scene {entry['scene']} starts"
+        )
 
 
 def legend_handles(policies: Sequence[str], team: bool) -> list[Line2D]:
     """Legend entries shared by every panel."""
     h = [Line2D([], [], color=colour_of(p), lw=1.3, label=label_of(p)) for p in policies]
-    h += [Line2D([], [], ls="", marker="o", color="#d62728", label="start"),
-          Line2D([], [], ls="", marker="*", ms=8, color="#d62728", label="goal"),
-          Line2D([], [], ls="", marker="^", mfc="w", mec="k", label="decision (left)"),
-          Line2D([], [], ls="", marker="v", mfc="w", mec="k", label="decision (right)"),
-          Line2D([], [], ls="--", marker="o", color=NEIGHBOUR_COLOUR,
-                 label="neighbour in contact")]
+    h += [
+        Line2D([], [], ls="", marker="o", color="#d62728", label="start"),
+        Line2D([], [], ls="", marker="*", ms=8, color="#d62728", label="goal"),
+        Line2D([], [], ls="", marker="^", mfc="w", mec="k", label="decision (left)"),
+        Line2D([], [], ls="", marker="v", mfc="w", mec="k", label="decision (right)"),
+        Line2D([], [], ls="--", marker="o", color=NEIGHBOUR_COLOUR, label="neighbour in contact"),
+    ]
     if team:
         h.append(Line2D([], [], color=TEAM_COLOUR, lw=0.6, label="teammates"))
     return h
 
 
-def plot_trajectories(traj_files: Mapping[str, Sequence[str | os.PathLike]],
-                      scenes_dirs: Mapping[str, str | os.PathLike], stem: str | os.PathLike,
-                      policies: Sequence[str] = ("right", "giwt"), per_task: int = 1,
-                      formats: Sequence[str] | None = None) -> dict:
+def plot_trajectories(
+    traj_files: Mapping[str, Sequence[str | os.PathLike]],
+    scenes_dirs: Mapping[str, str | os.PathLike],
+    stem: str | os.PathLike,
+    policies: Sequence[str] = ("right", "giwt"),
+    per_task: int = 1,
+    formats: Sequence[str] | None = None,
+) -> dict:
     """Example maps, one column per task, with the trajectories of two policies.
 
     Each panel shows the obstacles, the observed robot's start (red dot) and goal (red
@@ -175,12 +196,18 @@ def plot_trajectories(traj_files: Mapping[str, Sequence[str | os.PathLike]],
     chosen = {t: pick_examples(index, t, policies, per_task) for t in tasks}
     tasks = [t for t in tasks if chosen[t]]
     if not tasks:
-        raise ValueError(f"plot_trajectories: no scene that all of {list(policies)} ran "
-                         f"in tasks {sorted(scenes_dirs)}")
+        raise ValueError(
+            f"plot_trajectories: no scene that all of {list(policies)} ran "
+            f"in tasks {sorted(scenes_dirs)}"
+        )
     set_paper_style()
     rows = max(len(chosen[t]) for t in tasks)
-    fig, axes = plt.subplots(rows, len(tasks), squeeze=False,
-                             figsize=(COLUMN_WIDTH * len(tasks), COLUMN_WIDTH * rows + 0.5))
+    fig, axes = plt.subplots(
+        rows,
+        len(tasks),
+        squeeze=False,
+        figsize=(COLUMN_WIDTH * len(tasks), COLUMN_WIDTH * rows + 0.5),
+    )
     panels = []
     for col, task in enumerate(tasks):
         for row in range(rows):
@@ -212,7 +239,11 @@ def plot_trajectories(traj_files: Mapping[str, Sequence[str | os.PathLike]],
             gid = coll.get_gid()
             if gid:
                 markers[gid] = markers.get(gid, 0) + len(coll.get_offsets())
-    fig.legend(handles=legend_handles(policies, "II" in tasks), loc="lower center",
-               ncol=4, bbox_to_anchor=(0.5, -0.02))
+    fig.legend(
+        handles=legend_handles(policies, "II" in tasks),
+        loc="lower center",
+        ncol=4,
+        bbox_to_anchor=(0.5, -0.02),
+    )
     fig.subplots_adjust(bottom=0.16)
     return {"panels": panels, "markers": markers, "paths": save_figure(fig, stem, formats)}

@@ -32,8 +32,7 @@ from giwt.report.figures import (  # noqa: E402
 from giwt.utils import atomic_path  # noqa: E402
 
 #: The feature sets, in panel order, with their panel titles.
-STAGES = {"input": "input", "encoder": "encoder", "graph": "graph layer",
-          "final": "final layer"}
+STAGES = {"input": "input", "encoder": "encoder", "graph": "graph layer", "final": "final layer"}
 
 
 def sample_indices(n_graphs: int, n_samples: int, seed: int) -> np.ndarray:
@@ -45,8 +44,13 @@ def sample_indices(n_graphs: int, n_samples: int, seed: int) -> np.ndarray:
     return np.sort(rng.choice(n_graphs, size=k, replace=False))
 
 
-def tsne_features(checkpoint: str | os.PathLike, store_files: Sequence[str | os.PathLike],
-                  n_samples: int, seed: int, batch_size: int = 128) -> dict[str, np.ndarray]:
+def tsne_features(
+    checkpoint: str | os.PathLike,
+    store_files: Sequence[str | os.PathLike],
+    n_samples: int,
+    seed: int,
+    batch_size: int = 128,
+) -> dict[str, np.ndarray]:
     """Node-0 features of a trained model on a sample of test graphs.
 
     Args:
@@ -76,7 +80,7 @@ def tsne_features(checkpoint: str | os.PathLike, store_files: Sequence[str | os.
     parts: dict[str, list[np.ndarray]] = {k: [] for k in STAGES}
     with torch.no_grad():
         for a in range(0, len(idx), batch_size):
-            out = model.forward_features(store.batch(idx[a:a + batch_size]))
+            out = model.forward_features(store.batch(idx[a : a + batch_size]))
             for k in STAGES:
                 parts[k].append(out[k].detach().cpu().numpy().astype(np.float32))
     feats = {k: np.concatenate(v) for k, v in parts.items()}
@@ -102,8 +106,9 @@ def load_features(npz: str | os.PathLike) -> dict[str, np.ndarray]:
         return {k: z[k] for k in z.files}
 
 
-def embed(x: np.ndarray, perplexity: float, seed: int, max_iter: int = 1000
-          ) -> tuple[np.ndarray, float]:
+def embed(
+    x: np.ndarray, perplexity: float, seed: int, max_iter: int = 1000
+) -> tuple[np.ndarray, float]:
     """2-D t-SNE of ``x`` (PCA init); returns the embedding and the perplexity used.
 
     scikit-learn requires perplexity < n_samples, so it is clipped to n - 1 (and at
@@ -116,14 +121,21 @@ def embed(x: np.ndarray, perplexity: float, seed: int, max_iter: int = 1000
         raise ValueError(f"t-SNE needs at least 3 samples, got {n}")
     used = float(min(perplexity, n - 1))
     used = max(used, 1.0)
-    tsne = TSNE(n_components=2, perplexity=used, init="pca", random_state=seed,
-                learning_rate="auto", max_iter=int(max_iter))
+    tsne = TSNE(
+        n_components=2,
+        perplexity=used,
+        init="pca",
+        random_state=seed,
+        learning_rate="auto",
+        max_iter=int(max_iter),
+    )
     return tsne.fit_transform(np.asarray(x, dtype=np.float64)), used
 
 
 def knn_agreement(points: np.ndarray, labels: np.ndarray, k: int = 5) -> float:
     """Share of points whose label is the majority label of their k nearest neighbours
-    (leave-one-out, ties count as disagreement): how well the classes separate."""
+    (leave-one-out, ties count as disagreement): how well the classes separate.
+    """
     d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
     np.fill_diagonal(d, np.inf)
     k = min(k, len(points) - 1)
@@ -132,8 +144,14 @@ def knn_agreement(points: np.ndarray, labels: np.ndarray, k: int = 5) -> float:
     return float(np.mean(same * 2 > k))
 
 
-def plot_tsne(features_npz: str | os.PathLike, stem: str | os.PathLike, perplexity: float,
-              seed: int, max_iter: int = 1000, formats: Sequence[str] | None = None) -> dict:
+def plot_tsne(
+    features_npz: str | os.PathLike,
+    stem: str | os.PathLike,
+    perplexity: float,
+    seed: int,
+    max_iter: int = 1000,
+    formats: Sequence[str] | None = None,
+) -> dict:
     """Four t-SNE panels (input, encoder, graph layer, final layer) coloured by label.
 
     Each panel title gives the 5-NN label agreement in the embedding, a number for how
@@ -156,17 +174,28 @@ def plot_tsne(features_npz: str | os.PathLike, stem: str | os.PathLike, perplexi
     set_paper_style()
     fig, axes = plt.subplots(1, len(STAGES), figsize=(TEXT_WIDTH, TEXT_WIDTH / 4 + 0.5))
     embeddings, knn, used = {}, {}, float(perplexity)
-    for ax, (key, title) in zip(axes, STAGES.items()):
+    for ax, (key, title) in zip(axes, STAGES.items(), strict=True):
         pts, used = embed(feats[key], perplexity, seed, max_iter)
         embeddings[key] = pts
         knn[key] = knn_agreement(pts, labels)
         for lab in (0, 1):
             m = labels == lab
-            ax.scatter(pts[m, 0], pts[m, 1], s=4, color=LABEL_COLOURS[lab], alpha=0.8,
-                       linewidths=0, label=LABEL_NAMES[lab])
+            ax.scatter(
+                pts[m, 0],
+                pts[m, 1],
+                s=4,
+                color=LABEL_COLOURS[lab],
+                alpha=0.8,
+                linewidths=0,
+                label=LABEL_NAMES[lab],
+            )
         ax.set_title(f"{title} (5-NN {knn[key]:.2f})")
         ax.set_xticks([])
         ax.set_yticks([])
     axes[0].legend(loc="upper left", bbox_to_anchor=(0, -0.02), ncol=2, markerscale=2)
-    return {"embeddings": embeddings, "perplexity": used, "knn": knn,
-            "paths": save_figure(fig, stem, formats)}
+    return {
+        "embeddings": embeddings,
+        "perplexity": used,
+        "knn": knn,
+        "paths": save_figure(fig, stem, formats),
+    }

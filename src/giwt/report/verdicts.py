@@ -64,22 +64,25 @@ def fusion_verdict(paired: pd.DataFrame, table2: pd.DataFrame | None = None) -> 
         cells = []
         for r in rows.itertuples():
             counts[_sign(r.ci_lo, r.ci_hi)] += 1
-            cells.append(f"{r.dataset.removeprefix('ds')}: "
-                         f"{_num(r.diff_mean, '+.3f')} [{_num(r.ci_lo, '+.3f')}, "
-                         f"{_num(r.ci_hi, '+.3f')}]")
+            cells.append(
+                f"{r.dataset.removeprefix('ds')}: "
+                f"{_num(r.diff_mean, '+.3f')} [{_num(r.ci_lo, '+.3f')}, "
+                f"{_num(r.ci_hi, '+.3f')}]"
+            )
         n = len(rows)
         parts.append(
             f"{label[model]} minus CNN (test accuracy, paired on seeds and test graphs): "
             f"{'; '.join(cells)}. It beats CNN on {counts['better']} of {n} datasets, is worse "
             f"on {counts['worse']}, and the data cannot tell the two apart on "
-            f"{counts['indistinguishable']}.")
+            f"{counts['indistinguishable']}."
+        )
     if not parts:
         return "No GIWT row was paired with CNN."
     best = paired[paired.model.isin(FUSION_MODELS)]
     shown = bool((best.ci_lo > 0).any())
-    head = ("\\textbf{Does fusing teammates' perception beat the robot's own view?} " +
-            ("On some datasets, yes. " if shown else
-             "Not on any dataset at this profile's power. "))
+    head = "\\textbf{Does fusing teammates' perception beat the robot's own view?} " + (
+        "On some datasets, yes. " if shown else "Not on any dataset at this profile's power. "
+    )
     rollouts = fusion_rollout_sentence(table2) if table2 is not None else ""
     return head + " ".join(parts) + (f" {rollouts}" if rollouts else "")
 
@@ -93,21 +96,27 @@ def fusion_rollout_sentence(table2: pd.DataFrame) -> str:
     if "apl_red_vs_own" not in table2:
         return ""
     label = labels()
-    rows = table2[table2.policy.map(lambda p: p in label and policy(p).model in FUSION_MODELS)
-                  & table2.apl_red_vs_own.notna()]
+    rows = table2[
+        table2.policy.map(lambda p: p in label and policy(p).model in FUSION_MODELS)
+        & table2.apl_red_vs_own.notna()
+    ]
     parts = []
     for task in ("I", "II"):
-        cells = [f"{label[r.policy]} against {label[r.own_view]} "
-                 f"{_interval(r._asdict(), *_OWN_VIEW_COLUMNS, '+.1%')}"
-                 f" ({_sign(r.apl_red_vs_own_lo, r.apl_red_vs_own_hi)})"
-                 for r in rows[rows.task == task].itertuples()]
+        cells = [
+            f"{label[r.policy]} against {label[r.own_view]} "
+            f"{_interval(r._asdict(), *_OWN_VIEW_COLUMNS, '+.1%')}"
+            f" ({_sign(r.apl_red_vs_own_lo, r.apl_red_vs_own_hi)})"
+            for r in rows[rows.task == task].itertuples()
+        ]
         if cells:
             parts.append(f"Task {task}: " + "; ".join(cells) + ".")
     if not parts:
         return ""
-    return ("In rollouts, the relative APL reduction of each GIWT policy against the CNN "
-            "trained on the same labels, paired by map (positive: fusion shortens the "
-            "paths): " + " ".join(parts)).replace("%", "\\%")
+    return (
+        "In rollouts, the relative APL reduction of each GIWT policy against the CNN "
+        "trained on the same labels, paired by map (positive: fusion shortens the "
+        "paths): " + " ".join(parts)
+    ).replace("%", "\\%")
 
 
 def agreement_verdict(table2: pd.DataFrame) -> str:
@@ -123,8 +132,10 @@ def agreement_verdict(table2: pd.DataFrame) -> str:
         cells = []
         for r in rows[rows.task == task].itertuples():
             gap = r.offline_acc - r.acc
-            cells.append(f"{label[r.policy]} {_num(r.offline_acc, '.3f')} offline against "
-                         f"{_num(r.acc, '.3f')} in rollouts (gap {_num(gap, '+.3f')})")
+            cells.append(
+                f"{label[r.policy]} {_num(r.offline_acc, '.3f')} offline against "
+                f"{_num(r.acc, '.3f')} in rollouts (gap {_num(gap, '+.3f')})"
+            )
         if cells:
             parts.append(f"Task {task}: " + "; ".join(cells) + ".")
     gaps = rows.offline_acc - rows.acc  # NaN where a task had no key-point decision
@@ -132,14 +143,24 @@ def agreement_verdict(table2: pd.DataFrame) -> str:
     for r, g in zip(rows.itertuples(), gaps, strict=True):
         if not math.isnan(g):
             by_source.setdefault(policy(r.policy).source, []).append(abs(g))
-    summary = "; ".join(f"{source} data: mean |gap| {_num(sum(v) / len(v), '.3f')}"
-                        for source, v in by_source.items()) or "no gap measured"
-    closed = [label[r.policy] + f" (Task {r.task})" for r, g in
-              zip(rows.itertuples(), gaps, strict=True) if abs(g) <= AGREEMENT_TOLERANCE]
-    return ("\\textbf{Do planner key points and DAgger close the gap between offline accuracy "
-            "and rollout agreement?} " + " ".join(parts) + f" By label source, {summary}. "
-            f"Within {AGREEMENT_TOLERANCE:.2f} of offline accuracy: "
-            f"{', '.join(closed) if closed else 'none'}.")
+    summary = (
+        "; ".join(
+            f"{source} data: mean |gap| {_num(sum(v) / len(v), '.3f')}"
+            for source, v in by_source.items()
+        )
+        or "no gap measured"
+    )
+    closed = [
+        label[r.policy] + f" (Task {r.task})"
+        for r, g in zip(rows.itertuples(), gaps, strict=True)
+        if abs(g) <= AGREEMENT_TOLERANCE
+    ]
+    return (
+        "\\textbf{Do planner key points and DAgger close the gap between offline accuracy "
+        "and rollout agreement?} " + " ".join(parts) + f" By label source, {summary}. "
+        f"Within {AGREEMENT_TOLERANCE:.2f} of offline accuracy: "
+        f"{', '.join(closed) if closed else 'none'}."
+    )
 
 
 def gap_verdict(table2: pd.DataFrame, designated: str = "giwt_best") -> str:
@@ -150,34 +171,39 @@ def gap_verdict(table2: pd.DataFrame, designated: str = "giwt_best") -> str:
     label = labels()
     parts = []
     for task in ("I", "II"):
-        rows = table2[(table2.task == task) & table2.policy.isin(model_policies())
-                      & table2.gap_closed.notna()]
+        rows = table2[
+            (table2.task == task) & table2.policy.isin(model_policies()) & table2.gap_closed.notna()
+        ]
         if rows.empty:
             continue
         text = f"Task {task}:"
         own = rows[rows.policy == designated]
         if not own.empty:
             r = own.iloc[0]
-            text += (f" {label[designated]} closes "
-                     f"{_interval(r, 'gap_closed', 'gap_closed_lo', 'gap_closed_hi', '.0%')} "
-                     f"of the gap (APL reduction against turn-left "
-                     f"{_interval(r, 'apl_red', 'apl_red_lo', 'apl_red_hi', '.1%')});")
+            text += (
+                f" {label[designated]} closes "
+                f"{_interval(r, 'gap_closed', 'gap_closed_lo', 'gap_closed_hi', '.0%')} "
+                f"of the gap (APL reduction against turn-left "
+                f"{_interval(r, 'apl_red', 'apl_red_lo', 'apl_red_hi', '.1%')});"
+            )
         top = rows.loc[rows.gap_closed.idxmax()]
-        text += (f" the most any learned policy closes is "
-                 f"{_interval(top, 'gap_closed', 'gap_closed_lo', 'gap_closed_hi', '.0%')} "
-                 f"({label[top.policy]}, picked on these maps). The target is "
-                 f"{GAP_TARGET:.0%}; the paper's GIWT closes {PAPER_GAP[task]:.0%}.")
+        text += (
+            f" the most any learned policy closes is "
+            f"{_interval(top, 'gap_closed', 'gap_closed_lo', 'gap_closed_hi', '.0%')} "
+            f"({label[top.policy]}, picked on these maps). The target is "
+            f"{GAP_TARGET:.0%}; the paper's GIWT closes {PAPER_GAP[task]:.0%}."
+        )
         parts.append(text.replace("%", "\\%"))
     if not parts:
         return "No policy has a paired gap (turn-left and A* must both be rolled out)."
-    return ("\\textbf{How much of the turn-left to A* path-length gap does the best policy "
-            "close?} Paired on the same maps, 95\\% bootstrap over maps. " + " ".join(parts))
+    return (
+        "\\textbf{How much of the turn-left to A* path-length gap does the best policy "
+        "close?} Paired on the same maps, 95\\% bootstrap over maps. " + " ".join(parts)
+    )
 
 
-def verdict_paragraphs(paired_csv: str | os.PathLike, table2_csv: str | os.PathLike
-                       ) -> list[str]:
+def verdict_paragraphs(paired_csv: str | os.PathLike, table2_csv: str | os.PathLike) -> list[str]:
     """The three verdicts as LaTeX paragraphs, from the two tables' CSVs."""
     paired = pd.read_csv(Path(paired_csv))
     table2 = pd.read_csv(Path(table2_csv))
     return [fusion_verdict(paired, table2), agreement_verdict(table2), gap_verdict(table2)]
-

@@ -16,5 +16,13 @@ Nothing here imports rospy at import time.
 from giwt.ros.convert import TEAM_LAYOUT, TeamState, pack_team, unpack_team
 from giwt.ros.env import RosUnavailable, import_ros, ros_available, write_pth
 
-__all__ = ["TEAM_LAYOUT", "RosUnavailable", "TeamState", "import_ros", "pack_team",
-           "ros_available", "unpack_team", "write_pth"]
+__all__ = [
+    "TEAM_LAYOUT",
+    "RosUnavailable",
+    "TeamState",
+    "import_ros",
+    "pack_team",
+    "ros_available",
+    "unpack_team",
+    "write_pth",
+]

@@ -26,22 +26,38 @@ def parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     pl = sub.add_parser("planner", help="run one DHbug planner node")
     pl.add_argument("--ns", required=True, help="robot namespace, e.g. robot0")
-    pl.add_argument("--index", type=int, default=None,
-                    help="robot index = priority (default: the digits ending --ns)")
+    pl.add_argument(
+        "--index",
+        type=int,
+        default=None,
+        help="robot index = priority (default: the digits ending --ns)",
+    )
     pl.add_argument("--policy", default=None, help="left, right, random or astar")
     pl.add_argument("--checkpoint", default=None, help="a trained model checkpoint")
     pl.add_argument("--scene", default=None, help="the map (needed by --policy astar)")
     pl.add_argument("--seed", type=int, default=0, help="seed of --policy random")
-    pl.add_argument("--lockstep", action="store_true",
-                    help="run on /clock in lock-step with `giwt.ros sim` (deterministic)")
-    pl.add_argument("--team-size", type=int, default=1,
-                    help="robots on the team topic (--lockstep waits for all of them)")
+    pl.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="run on /clock in lock-step with `giwt.ros sim` (deterministic)",
+    )
+    pl.add_argument(
+        "--team-size",
+        type=int,
+        default=1,
+        help="robots on the team topic (--lockstep waits for all of them)",
+    )
     pl.add_argument("--record", default=None, help="write decisions and ticks here on exit")
     pl.add_argument("overrides", nargs="*", help="Hydra overrides, key=value")
     sm = sub.add_parser("sim", help="run the simulator as a ROS world")
     sm.add_argument("--scene", required=True, help="scene JSON file")
-    sm.add_argument("--robots", type=int, nargs="*", default=None,
-                    help="robots driven by planner nodes (default: all)")
+    sm.add_argument(
+        "--robots",
+        type=int,
+        nargs="*",
+        default=None,
+        help="robots driven by planner nodes (default: all)",
+    )
     sm.add_argument("--max-time", type=float, default=None, help="[s] (default: sim.max_time)")
     sm.add_argument("--record", default=None, help="write trajectories and timings here")
     sm.add_argument("overrides", nargs="*", help="Hydra overrides, key=value")
@@ -76,8 +92,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.index is None:
             m = re.search(r"(\d+)$", args.ns)
             if m is None:
-                print(f"error: --ns {args.ns!r} ends in no robot index: give --index",
-                      file=sys.stderr)
+                print(
+                    f"error: --ns {args.ns!r} ends in no robot index: give --index", file=sys.stderr
+                )
                 return 2
             args.index = int(m.group(1))
         from giwt.ros.node import run_planner
@@ -96,8 +113,11 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         from giwt.ros.launch import run_team
 
-        turn = (["--checkpoint", args.checkpoint] if args.checkpoint
-                else ["--policy", args.policy or ""])
+        turn = (
+            ["--checkpoint", args.checkpoint]
+            if args.checkpoint
+            else ["--policy", args.policy or ""]
+        )
         rec = run_team(args.scene, args.out, turn, args.max_time, overrides=args.overrides)
         print(json.dumps({k: rec[k] for k in ("sim_time", "collisions", "rtf")}))
         return 0

@@ -21,9 +21,14 @@ import numpy as np
 def summary(record: dict) -> dict:
     """Latency percentiles [ms] (ticks after the first, which waits for start-up)."""
     lat = np.asarray([x for tick in record["latency_s"][1:] for x in tick]) * 1e3
-    return {"ticks": record["ticks"], "rtf": record["rtf"], "collisions": record["collisions"],
-            "latency_ms_median": float(np.median(lat)), "latency_ms_p95":
-            float(np.percentile(lat, 95)), "latency_ms_max": float(lat.max())}
+    return {
+        "ticks": record["ticks"],
+        "rtf": record["rtf"],
+        "collisions": record["collisions"],
+        "latency_ms_median": float(np.median(lat)),
+        "latency_ms_p95": float(np.percentile(lat, 95)),
+        "latency_ms_max": float(lat.max()),
+    }
 
 
 def benchmark_ros(out, sim_seconds: float = 20.0) -> dict:
@@ -39,8 +44,11 @@ def benchmark_ros(out, sim_seconds: float = 20.0) -> dict:
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    one = Scene(size=(8.0, 8.0), obstacles=[Box((4.0, 4.0), (0.4, 3.0), 0.0)],
-                robots=[Robot(np.array([1.0, 4.0]), 0.0, np.array([7.0, 4.2]))])
+    one = Scene(
+        size=(8.0, 8.0),
+        obstacles=[Box((4.0, 4.0), (0.4, 3.0), 0.0)],
+        robots=[Robot(np.array([1.0, 4.0]), 0.0, np.array([7.0, 4.2]))],
+    )
     one.save(out / "one.json")
     mc = OmegaConf.to_container(compose_cfg([]).model, resolve=True)
     torch.manual_seed(0)
@@ -48,14 +56,22 @@ def benchmark_ros(out, sim_seconds: float = 20.0) -> dict:
     team = generate_scene("C", "II", 0, compose_cfg([]))
     team.save(out / "team15.json")
     res = {
-        "one_robot_policy_right": summary(run_team(out / "one.json", out / "right",
-                                                   ["--policy", "right"], sim_seconds)),
-        "one_robot_model": summary(run_team(out / "one.json", out / "model",
-                                            ["--checkpoint", str(out / "model.pt")],
-                                            sim_seconds)),
-        "team15_policy_right": summary(run_team(out / "team15.json", out / "team15",
-                                                ["--policy", "right"], sim_seconds)),
-        "model": mc["name"], "sim_seconds": sim_seconds,
+        "one_robot_policy_right": summary(
+            run_team(out / "one.json", out / "right", ["--policy", "right"], sim_seconds)
+        ),
+        "one_robot_model": summary(
+            run_team(
+                out / "one.json",
+                out / "model",
+                ["--checkpoint", str(out / "model.pt")],
+                sim_seconds,
+            )
+        ),
+        "team15_policy_right": summary(
+            run_team(out / "team15.json", out / "team15", ["--policy", "right"], sim_seconds)
+        ),
+        "model": mc["name"],
+        "sim_seconds": sim_seconds,
     }
     (out / "bench.json").write_text(json.dumps(res, indent=1))
     return res

@@ -105,8 +105,9 @@ class SimBridge:
             self.odom_pub[i] = rospy.Publisher(f"{ns}/odom", Odometry, queue_size=10)
             if i in self.driven:
                 self.goal_pub[i] = rospy.Publisher(f"{ns}/goal", PoseStamped, **latch)
-                rospy.Subscriber(f"{ns}/cmd_vel", Twist, self._on_cmd, callback_args=i,
-                                 queue_size=100)
+                rospy.Subscriber(
+                    f"{ns}/cmd_vel", Twist, self._on_cmd, callback_args=i, queue_size=100
+                )
         rospy.Subscriber(cfg.ros.team_topic, Float64MultiArray, self._on_team, queue_size=1000)
         self.publish_goals = publish_goals
         self.record: dict = {}
@@ -144,21 +145,28 @@ class SimBridge:
         """Block until every driven robot's node subscribes to its scan, odometry and goal."""
         t0 = time.monotonic()
         while True:
-            missing = [i for i in self.driven if self.scan_pub[i].get_num_connections() < 1
-                       or self.odom_pub[i].get_num_connections() < 1
-                       or (self.publish_goals and self.goal_pub[i].get_num_connections() < 1)
-                       or self.clock.get_num_connections() < 1]
+            missing = [
+                i
+                for i in self.driven
+                if self.scan_pub[i].get_num_connections() < 1
+                or self.odom_pub[i].get_num_connections() < 1
+                or (self.publish_goals and self.goal_pub[i].get_num_connections() < 1)
+                or self.clock.get_num_connections() < 1
+            ]
             if not missing:
                 return
             if time.monotonic() - t0 > self.timeout:
-                raise TimeoutError(f"no planner node subscribed for robots {missing} within "
-                                   f"ros.lockstep_timeout={self.timeout} s")
+                raise TimeoutError(
+                    f"no planner node subscribed for robots {missing} within "
+                    f"ros.lockstep_timeout={self.timeout} s"
+                )
             time.sleep(0.05)
 
     def publish_static(self, stamp) -> None:
         """The map and the goals (latched)."""
-        self.map_pub.publish(map_msg(self.scene, float(self.cfg.world.resolution), self.frame,
-                                     stamp))
+        self.map_pub.publish(
+            map_msg(self.scene, float(self.cfg.world.resolution), self.frame, stamp)
+        )
         if self.publish_goals:
             for i in self.driven:
                 self.goal_pub[i].publish(goal_to_msg(self.sim.goals[i], stamp, self.frame))
@@ -186,23 +194,36 @@ class SimBridge:
             self.clock.publish(Clock(clock=stamp))
             scans = sim.scan()
             for i in range(self.n):
-                self.odom_pub[i].publish(odom_to_msg(sim.poses[i], sim.speeds[i],
-                                                     sim.turn_rates[i], stamp, self.frame,
-                                                     f"robot{i}/base_link"))
+                self.odom_pub[i].publish(
+                    odom_to_msg(
+                        sim.poses[i],
+                        sim.speeds[i],
+                        sim.turn_rates[i],
+                        stamp,
+                        self.frame,
+                        f"robot{i}/base_link",
+                    )
+                )
             sent = {}
             for i in range(self.n):
-                self.scan_pub[i].publish(scan_to_msg(scans[i], sim.lidar, stamp,
-                                                     f"robot{i}/base_link"))
+                self.scan_pub[i].publish(
+                    scan_to_msg(scans[i], sim.lidar, stamp, f"robot{i}/base_link")
+                )
                 sent[i] = time.perf_counter()
             with self.cond:  # every node's cmd_vel and team message of this tick
-                ok = self.cond.wait_for(lambda: not any(self._missing(t_now)),
-                                        timeout=self.timeout)
+                ok = self.cond.wait_for(
+                    lambda t_now=t_now: not any(self._missing(t_now)), timeout=self.timeout
+                )
                 if not ok:
                     no_cmd, no_team = self._missing(t_now)
-                    what = (f"no cmd_vel from robots {no_cmd}" if no_cmd
-                            else f"no team message of this tick from robots {no_team}")
-                    raise TimeoutError(f"t={t_now:.1f} s: {what} within "
-                                       f"ros.lockstep_timeout={self.timeout} s")
+                    what = (
+                        f"no cmd_vel from robots {no_cmd}"
+                        if no_cmd
+                        else f"no team message of this tick from robots {no_team}"
+                    )
+                    raise TimeoutError(
+                        f"t={t_now:.1f} s: {what} within ros.lockstep_timeout={self.timeout} s"
+                    )
                 cmds, got = dict(self.cmds), dict(self.cmd_time)
                 states = dict(self.states)
             latency.append([got[i] - sent[i] for i in self.driven])
@@ -226,17 +247,27 @@ class SimBridge:
         robots = []
         for i in range(self.n):
             end = finish.get(i, last)
-            robots.append({
-                "index": i, "driven": i in self.driven, "reached": i in finish,
-                "finish_time": round(finish[i] * tick_dt, 6) if i in finish else None,
-                "path_length": float(odometer[last][i]),
-                "trajectory": np.stack(traj[:last + 1])[:, i].round(6).tolist(),
-                "end_tick": end})
-        self.record = {"robots": robots, "collisions": int(sim.collisions),
-                       "collision_events": [list(e) for e in sim.events],
-                       "sim_time": round(last * tick_dt, 6), "ticks": tick,
-                       "wall_s": wall, "rtf": (tick * tick_dt) / wall if wall > 0 else None,
-                       "latency_s": latency}
+            robots.append(
+                {
+                    "index": i,
+                    "driven": i in self.driven,
+                    "reached": i in finish,
+                    "finish_time": round(finish[i] * tick_dt, 6) if i in finish else None,
+                    "path_length": float(odometer[last][i]),
+                    "trajectory": np.stack(traj[: last + 1])[:, i].round(6).tolist(),
+                    "end_tick": end,
+                }
+            )
+        self.record = {
+            "robots": robots,
+            "collisions": int(sim.collisions),
+            "collision_events": [list(e) for e in sim.events],
+            "sim_time": round(last * tick_dt, 6),
+            "ticks": tick,
+            "wall_s": wall,
+            "rtf": (tick * tick_dt) / wall if wall > 0 else None,
+            "latency_s": latency,
+        }
         return self.record
 
 
@@ -273,8 +304,10 @@ def run_sim(args) -> int:
         record, code = bridge.record, 1
     else:
         code = 0
-        rospy.loginfo(f"giwt sim: done at t={record['sim_time']} s, "
-                      f"{record['collisions']} collisions, rtf {record['rtf']:.2f}")
+        rospy.loginfo(
+            f"giwt sim: done at t={record['sim_time']} s, "
+            f"{record['collisions']} collisions, rtf {record['rtf']:.2f}"
+        )
     if args.record is not None:
         from giwt.utils import atomic_path
 

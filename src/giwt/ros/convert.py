@@ -57,8 +57,11 @@ def stamp_of(msg) -> float:
 
 def yaw_of(q) -> float:
     """Heading [rad] of a planar quaternion (rotation about z)."""
-    return 2.0 * math.atan2(q.z, q.w) if (q.x == 0.0 and q.y == 0.0) else math.atan2(
-        2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return (
+        2.0 * math.atan2(q.z, q.w)
+        if (q.x == 0.0 and q.y == 0.0)
+        else math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    )
 
 
 def wrap(a: float) -> float:
@@ -77,15 +80,19 @@ def check_scan(msg, beams: int, r_fov: float, tol: float = 1e-5) -> None:
     """
     inc = 2.0 * math.pi / beams
     n = len(msg.ranges)
-    ok = (n == beams and abs(msg.angle_min + math.pi) <= tol
-          and abs(msg.angle_increment - inc) <= tol / beams * 10)
+    ok = (
+        n == beams
+        and abs(msg.angle_min + math.pi) <= tol
+        and abs(msg.angle_increment - inc) <= tol / beams * 10
+    )
     if not ok:
         span = math.degrees(msg.angle_increment * n)
         raise ScanMismatch(
             f"scan has {n} beams from angle_min={msg.angle_min:.6f} rad by "
             f"angle_increment={msg.angle_increment:.6f} rad ({span:.2f} deg), but the "
             f"configured lidar (sensor.beams={beams}) has {beams} beams from "
-            f"{-math.pi:.6f} rad by {inc:.6f} rad (360 deg); refusing to drive")
+            f"{-math.pi:.6f} rad by {inc:.6f} rad (360 deg); refusing to drive"
+        )
 
 
 def scan_from_msg(msg, beams: int, r_fov: float) -> LaserScan:
@@ -119,8 +126,12 @@ def scan_to_msg(ranges: np.ndarray, lidar, stamp, frame_id: str):
 def odom_from_msg(msg) -> Odometry:
     """The planner's Odometry (pose in the message's frame, forward speed)."""
     p = msg.pose.pose
-    return Odometry(float(p.position.x), float(p.position.y), yaw_of(p.orientation),
-                    float(msg.twist.twist.linear.x))
+    return Odometry(
+        float(p.position.x),
+        float(p.position.y),
+        yaw_of(p.orientation),
+        float(msg.twist.twist.linear.x),
+    )
 
 
 def odom_to_msg(pose, v: float, w: float, stamp, frame_id: str, child: str):
@@ -172,23 +183,36 @@ def twist_from_msg(msg) -> tuple[float, float]:
 def pack_team(s: TeamState) -> list[float]:
     """The ``data`` of a team message (layout in the module docstring)."""
     feat = [] if s.feature is None else np.asarray(s.feature, dtype=np.float64).tolist()
-    return [float(s.index), float(s.stamp), float(s.x), float(s.y), float(s.yaw), float(s.v),
-            float(s.state), float(len(feat)), *feat]
+    return [
+        float(s.index),
+        float(s.stamp),
+        float(s.x),
+        float(s.y),
+        float(s.yaw),
+        float(s.v),
+        float(s.state),
+        float(len(feat)),
+        *feat,
+    ]
 
 
 def unpack_team(data) -> TeamState:
     """Decode a team message's ``data``; a malformed one raises ValueError."""
     d = np.asarray(data, dtype=np.float64)
     if d.size < TEAM_HEADER or not np.isfinite(d[:TEAM_HEADER]).all():
-        raise ValueError(f"team message: {d.size} values, need at least {TEAM_HEADER} finite "
-                         "header values")
+        raise ValueError(
+            f"team message: {d.size} values, need at least {TEAM_HEADER} finite header values"
+        )
     n_feat = int(d[7])
     if n_feat < 0 or d.size != TEAM_HEADER + n_feat or int(d[6]) not in (0, 1, 2):
-        raise ValueError(f"team message: {d.size} values with F={n_feat} and "
-                         f"state={d[6]}: layout {TEAM_LAYOUT} expects 8 + F values, state 0-2")
+        raise ValueError(
+            f"team message: {d.size} values with F={n_feat} and "
+            f"state={d[6]}: layout {TEAM_LAYOUT} expects 8 + F values, state 0-2"
+        )
     feat = d[TEAM_HEADER:].astype(np.float32) if n_feat else None
-    return TeamState(int(d[0]), float(d[1]), float(d[2]), float(d[3]), float(d[4]),
-                     float(d[5]), int(d[6]), feat)
+    return TeamState(
+        int(d[0]), float(d[1]), float(d[2]), float(d[3]), float(d[4]), float(d[5]), int(d[6]), feat
+    )
 
 
 def team_to_msg(s: TeamState):
@@ -206,6 +230,5 @@ def team_from_msg(msg) -> TeamState:
     """Decode a team message; one of another layout raises ValueError."""
     dims = msg.layout.dim
     if not dims or dims[0].label != TEAM_LAYOUT:
-        raise ValueError(f"team message layout {[d.label for d in dims]}: expected "
-                         f"{TEAM_LAYOUT!r}")
+        raise ValueError(f"team message layout {[d.label for d in dims]}: expected {TEAM_LAYOUT!r}")
     return unpack_team(msg.data)

@@ -62,8 +62,9 @@ def build_turn(cfg, policy: str | None, checkpoint=None, scene=None, seed: int =
 
         model = SharedFeatureModel(checkpoint, cfg)
         if policy is not None and policy != model.name:
-            raise PolicyError(f"--policy {policy!r} but checkpoint {checkpoint} holds model "
-                              f"{model.name!r}")
+            raise PolicyError(
+                f"--policy {policy!r} but checkpoint {checkpoint} holds model {model.name!r}"
+            )
         return None, model
     if policy is None:
         raise PolicyError("give --policy NAME or --checkpoint PATH")
@@ -88,8 +89,9 @@ class NodeCore:
         team_size: robots on the team topic (lockstep waits for all of them).
     """
 
-    def __init__(self, index: int, cfg, policy=None, model=None, lockstep: bool = False,
-                 team_size: int = 1) -> None:
+    def __init__(
+        self, index: int, cfg, policy=None, model=None, lockstep: bool = False, team_size: int = 1
+    ) -> None:
         self.index, self.cfg = int(index), cfg
         self.policy, self.model = policy, model
         self.lockstep, self.team_size = bool(lockstep), int(team_size)
@@ -184,9 +186,11 @@ class NodeCore:
                 if occ[i, j] and math.hypot(j + 0.5 - g[0], i + 0.5 - g[1]) * res < self.radius:
                     inside = True
         if inside:
-            self.goal_error = (f"goal ({self.goal[0]:.3f}, {self.goal[1]:.3f}) lies inside an "
-                               f"obstacle or off the map (clearance < robot.radius="
-                               f"{self.radius} m): holding still")
+            self.goal_error = (
+                f"goal ({self.goal[0]:.3f}, {self.goal[1]:.3f}) lies inside an "
+                f"obstacle or off the map (clearance < robot.radius="
+                f"{self.radius} m): holding still"
+            )
 
     # ------------------------------------------------------------------ gating
     def blocked(self, now: float) -> str | None:
@@ -194,8 +198,9 @@ class NodeCore:
         if self.scan_error is not None:
             return "scan"
         if self.goal is None:
-            self.say(logging.WARNING, "goal", "no goal yet (waiting on the goal topic): "
-                     "holding still")
+            self.say(
+                logging.WARNING, "goal", "no goal yet (waiting on the goal topic): holding still"
+            )
             return "goal"
         if self.goal_error is not None:
             self.say(logging.ERROR, "goal", self.goal_error)
@@ -203,8 +208,11 @@ class NodeCore:
         for name, stamp in (("scan", self.scan_stamp), ("odometry", self.odom_stamp)):
             if stamp is None or now - stamp > self.stale_after:
                 age = "none received" if stamp is None else f"{now - stamp:.2f} s old"
-                self.say(logging.WARNING, f"stale {name}", f"{name} stale ({age} > ros.stale_after="
-                         f"{self.stale_after} s): holding still")
+                self.say(
+                    logging.WARNING,
+                    f"stale {name}",
+                    f"{name} stale ({age} > ros.stale_after={self.stale_after} s): holding still",
+                )
                 return "stale"
         self.clear("stale scan")
         self.clear("stale odometry")
@@ -217,13 +225,17 @@ class NodeCore:
         if self.scan_stamp <= self.last_plan:
             return False
         t = self.scan_stamp
-        return all(j in self.team and self.team[j].stamp >= t for j in range(self.team_size)
-                   if j != self.index)
+        return all(
+            j in self.team and self.team[j].stamp >= t
+            for j in range(self.team_size)
+            if j != self.index
+        )
 
     def due(self) -> bool:
         """Free-running: a new scan at least about one planner period after the last tick."""
-        return self.scan_stamp is not None and (self.scan_stamp - self.last_plan
-                                                >= 0.75 * self.period)
+        return self.scan_stamp is not None and (
+            self.scan_stamp - self.last_plan >= 0.75 * self.period
+        )
 
     # ------------------------------------------------------------------ team topic
     def team_state(self) -> TeamState | None:
@@ -236,8 +248,7 @@ class NodeCore:
         state = int(self.node.planner.broadcast_states(speeds=np.array([o.v]))[0])
         self.feature = None
         if self.model is not None and self.goal is not None:
-            self.feature = self.model.encode(self.scan.clean_ranges(), (o.x, o.y, o.yaw),
-                                             self.goal)
+            self.feature = self.model.encode(self.scan.clean_ranges(), (o.x, o.y, o.yaw), self.goal)
         self.team_sent = self.scan_stamp
         return TeamState(self.index, self.scan_stamp, o.x, o.y, o.yaw, o.v, state, self.feature)
 
@@ -265,13 +276,23 @@ class NodeCore:
                 continue
             rx, ry = s.x - o.x, s.y - o.y
             d = math.hypot(rx, ry)
-            if not (d < self.r_fov and self.visible(ranges, wrap(math.atan2(ry, rx) - o.yaw),
-                                                    d, self.body)):
+            if not (
+                d < self.r_fov
+                and self.visible(ranges, wrap(math.atan2(ry, rx) - o.yaw), d, self.body)
+            ):
                 continue
             wx, wy = s.v * math.cos(s.yaw), s.v * math.sin(s.yaw)
-            mates.append(TeammateMessage(j, ci * rx + si * ry, -si * rx + ci * ry,
-                                         ci * wx + si * wy, -si * wx + ci * wy,
-                                         STATE_NAMES[s.state], s.feature))
+            mates.append(
+                TeammateMessage(
+                    j,
+                    ci * rx + si * ry,
+                    -si * rx + ci * ry,
+                    ci * wx + si * wy,
+                    -si * wx + ci * wy,
+                    STATE_NAMES[s.state],
+                    s.feature,
+                )
+            )
         return goal, mates
 
     def plan(self, now: float) -> tuple[Twist, str | None]:
@@ -288,14 +309,21 @@ class NodeCore:
         self._tick = (stamp, ranges, goal, mates)
         was_done = self.node.reached or self.node.unreachable
         twist = self.node.step(self.scan, goal, self.odom, mates)
-        self.records.append({"stamp": round(stamp, 6), "mode": self.node.mode,
-                             "pose": [self.odom.x, self.odom.y, self.odom.yaw],
-                             "v": twist.v, "w": twist.w})
+        self.records.append(
+            {
+                "stamp": round(stamp, 6),
+                "mode": self.node.mode,
+                "pose": [self.odom.x, self.odom.y, self.odom.yaw],
+                "v": twist.v,
+                "w": twist.w,
+            }
+        )
         if not was_done and self.node.reached:
             log.info("robot %d: goal reached at t=%.2f s", self.index, stamp)
         if not was_done and self.node.unreachable:
-            log.warning("robot %d: goal unreachable (went all the way round): holding still",
-                        self.index)
+            log.warning(
+                "robot %d: goal unreachable (went all the way round): holding still", self.index
+            )
         return twist, None
 
     def _decide(self, ctx) -> int:
@@ -304,22 +332,44 @@ class NodeCore:
         o = self.odom
         pose = (o.x, o.y, o.yaw)
         if self.model is not None:
-            feats = [(self.team[m.index].x, self.team[m.index].y, self.team[m.index].yaw,
-                      m.feature) for m in mates
-                     if m.feature is not None and math.hypot(m.x, m.y) < self.r_com]
-            own = self.feature if self.feature is not None else self.model.encode(
-                ranges, pose, self.goal)
+            feats = [
+                (self.team[m.index].x, self.team[m.index].y, self.team[m.index].yaw, m.feature)
+                for m in mates
+                if m.feature is not None and math.hypot(m.x, m.y) < self.r_com
+            ]
+            own = (
+                self.feature
+                if self.feature is not None
+                else self.model.encode(ranges, pose, self.goal)
+            )
             choice = self.model.decide(ranges, pose, self.goal, own, feats)
         else:
             choice = int(self.policy(dataclasses.replace(ctx, goal_xy=self.goal)))
-        self.decisions.append({"stamp": round(stamp, 6), "pose": list(pose), "choice": choice,
-                               "neighbours": [m.index for m in mates]})
-        log.info("robot %d: key point at t=%.2f s pose (%.3f, %.3f, %.3f): turn %s",
-                 self.index, stamp, o.x, o.y, o.yaw, "left" if choice > 0 else "right")
+        self.decisions.append(
+            {
+                "stamp": round(stamp, 6),
+                "pose": list(pose),
+                "choice": choice,
+                "neighbours": [m.index for m in mates],
+            }
+        )
+        log.info(
+            "robot %d: key point at t=%.2f s pose (%.3f, %.3f, %.3f): turn %s",
+            self.index,
+            stamp,
+            o.x,
+            o.y,
+            o.yaw,
+            "left" if choice > 0 else "right",
+        )
         return choice
 
     def record(self) -> dict:
         """JSON-safe record of the run: the decisions and the per-tick trace (ROS stamps)."""
-        return {"index": self.index, "reached": self.node.reached,
-                "unreachable": self.node.unreachable, "decisions": self.decisions,
-                "ticks": self.records}
+        return {
+            "index": self.index,
+            "reached": self.node.reached,
+            "unreachable": self.node.unreachable,
+            "decisions": self.decisions,
+            "ticks": self.records,
+        }

@@ -20,9 +20,23 @@ from pathlib import Path
 #: Where Debian installs Python packages for its system interpreter.
 DEBIAN_DIST = Path("/usr/lib/python3/dist-packages")
 #: The Debian packages rospy and the nodes import (found by tracing the imports).
-ROS_PACKAGES = ("rospy", "rosgraph", "roslib", "rospkg", "genpy", "genmsg", "catkin",
-                "catkin_pkg", "roscpp", "rosgraph_msgs", "std_msgs", "sensor_msgs",
-                "geometry_msgs", "nav_msgs", "actionlib_msgs")
+ROS_PACKAGES = (
+    "rospy",
+    "rosgraph",
+    "roslib",
+    "rospkg",
+    "genpy",
+    "genmsg",
+    "catkin",
+    "catkin_pkg",
+    "roscpp",
+    "rosgraph_msgs",
+    "std_msgs",
+    "sensor_msgs",
+    "geometry_msgs",
+    "nav_msgs",
+    "actionlib_msgs",
+)
 #: Pure-Python dependencies of those (PyYAML, catkin_pkg's pyparsing). The folder comes
 #: after site-packages on sys.path, so this Python's own copies win where installed.
 FALLBACKS = ("yaml", "pyparsing")
@@ -57,7 +71,8 @@ def import_ros():
             f"ROS 1 is not importable from {sys.executable} ({err}). Install it with "
             "`apt-get install ros-core python3-rospy python3-sensor-msgs "
             "python3-geometry-msgs python3-nav-msgs`, then run `python -m giwt.ros setup` "
-            "to make Debian's rospy visible to this Python.") from err
+            "to make Debian's rospy visible to this Python."
+        ) from err
     return rospy
 
 
@@ -74,9 +89,11 @@ def write_pth(site: str | os.PathLike | None = None, dist: Path = DEBIAN_DIST) -
     site = Path(site or sysconfig.get_paths()["purelib"])
     missing = [p for p in ROS_PACKAGES if not (dist / p).is_dir()]
     if missing:
-        raise RosUnavailable(f"{dist}: missing Debian ROS packages {missing}; install "
-                             "ros-core python3-rospy python3-sensor-msgs python3-geometry-msgs "
-                             "python3-nav-msgs with apt first")
+        raise RosUnavailable(
+            f"{dist}: missing Debian ROS packages {missing}; install "
+            "ros-core python3-rospy python3-sensor-msgs python3-geometry-msgs "
+            "python3-nav-msgs with apt first"
+        )
     farm = site / PTH_NAME
     farm.mkdir(parents=True, exist_ok=True)
     for name in ROS_PACKAGES + tuple(p for p in FALLBACKS if (dist / p).is_dir()):

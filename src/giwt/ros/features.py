@@ -43,9 +43,11 @@ class SharedFeatureModel:
         for key in ("r_fov", "map_size"):
             want, have = self.model_cfg.get(key), cfg.sensor[key]
             if want is not None and float(want) != float(have):
-                raise PolicyError(f"checkpoint {checkpoint} was trained with {key}={want} but "
-                                  f"the lidar has sensor.{key}={have} (sensor.r_fov sets the "
-                                  "local-map size)")
+                raise PolicyError(
+                    f"checkpoint {checkpoint} was trained with {key}={want} but "
+                    f"the lidar has sensor.{key}={have} (sensor.r_fov sets the "
+                    "local-map size)"
+                )
         self.name = str(self.model_cfg.get("name"))
         self.cfg = cfg
         self.feature_dim = int(self.model.feature_dim)

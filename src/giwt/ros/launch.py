@@ -42,9 +42,13 @@ class RosWorld:
         self.logdir = Path(logdir)
         self.logdir.mkdir(parents=True, exist_ok=True)
         self.uri = f"http://127.0.0.1:{free_port()}"
-        self.env = dict(os.environ, ROS_MASTER_URI=self.uri, ROS_HOSTNAME="127.0.0.1",
-                        ROS_HOME=str(self.logdir / "ros"),
-                        PYTHONPATH=os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]))
+        self.env = dict(
+            os.environ,
+            ROS_MASTER_URI=self.uri,
+            ROS_HOSTNAME="127.0.0.1",
+            ROS_HOME=str(self.logdir / "ros"),
+            PYTHONPATH=os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]),
+        )
         self.procs: list[tuple[str, subprocess.Popen]] = []
         self.start("roscore", ["roscore", "-p", self.uri.rsplit(":", 1)[1]])
         self.master = rosgraph.Master("/giwt_launch", master_uri=self.uri)
@@ -58,8 +62,14 @@ class RosWorld:
     def start(self, name: str, argv: list[str]) -> subprocess.Popen:
         """Start a child with this world's ROS environment."""
         log = open(self.logdir / f"{name}.log", "w")
-        p = subprocess.Popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                             start_new_session=True, preexec_fn=default_sigint)
+        p = subprocess.Popen(
+            argv,
+            env=self.env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            preexec_fn=default_sigint,
+        )
         self.procs.append((name, p))
         return p
 
@@ -94,8 +104,14 @@ class RosWorld:
         self.close()
 
 
-def run_team(scene_path, outdir, turn: list[str], max_time: float,
-             robots: int | None = None, overrides: tuple[str, ...] = ()) -> dict:
+def run_team(
+    scene_path,
+    outdir,
+    turn: list[str],
+    max_time: float,
+    robots: int | None = None,
+    overrides: tuple[str, ...] = (),
+) -> dict:
     """Roscore + the bridge + one lock-stepped node per robot; returns the bridge's record.
 
     Args:
@@ -112,12 +128,35 @@ def run_team(scene_path, outdir, turn: list[str], max_time: float,
     outdir = Path(outdir)
     n = len(Scene.load(scene_path).robots) if robots is None else int(robots)
     with RosWorld(outdir) as world:
-        nodes = [world.giwt(f"node{i}", "planner", "--ns", f"robot{i}", *turn, "--lockstep",
-                            "--team-size", str(n), "--record", str(outdir / f"node{i}.json"),
-                            *overrides) for i in range(n)]
-        sim = world.giwt("sim", "sim", "--scene", str(scene_path), "--max-time", str(max_time),
-                         "--robots", *[str(i) for i in range(n)], "--record",
-                         str(outdir / "sim.json"), *overrides)
+        nodes = [
+            world.giwt(
+                f"node{i}",
+                "planner",
+                "--ns",
+                f"robot{i}",
+                *turn,
+                "--lockstep",
+                "--team-size",
+                str(n),
+                "--record",
+                str(outdir / f"node{i}.json"),
+                *overrides,
+            )
+            for i in range(n)
+        ]
+        sim = world.giwt(
+            "sim",
+            "sim",
+            "--scene",
+            str(scene_path),
+            "--max-time",
+            str(max_time),
+            "--robots",
+            *[str(i) for i in range(n)],
+            "--record",
+            str(outdir / "sim.json"),
+            *overrides,
+        )
         code = sim.wait()
         for p in nodes:
             world.interrupt(p)

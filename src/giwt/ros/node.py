@@ -48,9 +48,12 @@ class RosLogHandler(logging.Handler):
         """Send one record to the rospy logger of its level."""
         import rospy
 
-        fn = {logging.DEBUG: rospy.logdebug, logging.INFO: rospy.loginfo,
-              logging.WARNING: rospy.logwarn, logging.ERROR: rospy.logerr}.get(
-                  record.levelno, rospy.logfatal)
+        fn = {
+            logging.DEBUG: rospy.logdebug,
+            logging.INFO: rospy.loginfo,
+            logging.WARNING: rospy.logwarn,
+            logging.ERROR: rospy.logerr,
+        }.get(record.levelno, rospy.logfatal)
         fn(self.format(record))
 
 
@@ -69,8 +72,10 @@ def run_planner(args) -> int:
     from giwt.ros.params import to_overrides
 
     if args.policy is not None and args.policy not in POLICIES:  # refuse before ROS
-        print(f"error: unknown policy {args.policy!r}: choose one of {', '.join(POLICIES)}",
-              file=sys.stderr)
+        print(
+            f"error: unknown policy {args.policy!r}: choose one of {', '.join(POLICIES)}",
+            file=sys.stderr,
+        )
         return 2
     if args.checkpoint is not None and not Path(args.checkpoint).is_file():
         print(f"error: checkpoint {args.checkpoint}: no such file", file=sys.stderr)
@@ -179,8 +184,10 @@ def run_planner(args) -> int:
 
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
-    rospy.loginfo(f"giwt planner {ns}: robot {index}, policy "
-                  f"{model.name if model else args.policy}, lockstep={args.lockstep}")
+    rospy.loginfo(
+        f"giwt planner {ns}: robot {index}, policy "
+        f"{model.name if model else args.policy}, lockstep={args.lockstep}"
+    )
     try:
         while not rospy.is_shutdown():
             time.sleep(0.05)

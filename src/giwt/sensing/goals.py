@@ -16,8 +16,9 @@ from numba import njit
 from giwt.sensing.raycast import cast_one, prepared_geometry
 
 
-def goals_in_view(positions: np.ndarray, goals: np.ndarray, geometry, r_fov: float
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def goals_in_view(
+    positions: np.ndarray, goals: np.ndarray, geometry, r_fov: float
+) -> tuple[np.ndarray, np.ndarray]:
     """World-frame goal bearings [rad] and the distances [m] of the goals in view.
 
     Args:
@@ -42,18 +43,23 @@ def goals_in_view(positions: np.ndarray, goals: np.ndarray, geometry, r_fov: flo
 @njit(cache=True)
 def _seen_kernel(positions, world, dist, boxes, circles, r_fov, seen):  # pragma: no cover
     """seen[i] = dist[i] when the goal is within r_fov and the ray toward it reaches it
-    (the cast of :func:`giwt.sensing.cast_rays`), else NaN."""
+    (the cast of :func:`giwt.sensing.cast_rays`), else NaN.
+    """
     bl = np.empty((boxes.shape[0], 6))
     cl = np.empty((circles.shape[0], 3))
     for i in range(positions.shape[0]):
         seen[i] = np.nan
-        if dist[i] <= r_fov and cast_one(positions[i, 0], positions[i, 1], world[i], boxes,
-                                         circles, r_fov, bl, cl) >= dist[i]:
+        if (
+            dist[i] <= r_fov
+            and cast_one(positions[i, 0], positions[i, 1], world[i], boxes, circles, r_fov, bl, cl)
+            >= dist[i]
+        ):
             seen[i] = dist[i]
 
 
-def observe_goals(poses: np.ndarray, goals: np.ndarray, geometry, r_fov: float
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def observe_goals(
+    poses: np.ndarray, goals: np.ndarray, geometry, r_fov: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Goal bearings in each robot's body frame [rad] and distances [m] (NaN when not in view).
 
     Args:
@@ -80,7 +86,10 @@ def goal_observation(pos, goal, geometry, r_fov: float) -> tuple[float, float | 
         (bearing [rad] in the world frame, always known; distance [m] when the goal is
         within r_fov and in line of sight, else None).
     """
-    world, seen = goals_in_view(np.asarray(pos, dtype=np.float64).reshape(1, 2),
-                                np.asarray(goal, dtype=np.float64).reshape(1, 2), geometry,
-                                r_fov)
+    world, seen = goals_in_view(
+        np.asarray(pos, dtype=np.float64).reshape(1, 2),
+        np.asarray(goal, dtype=np.float64).reshape(1, 2),
+        geometry,
+        r_fov,
+    )
     return float(world[0]), None if np.isnan(seen[0]) else float(seen[0])

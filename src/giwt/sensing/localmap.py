@@ -82,8 +82,9 @@ def _map_params(r_fov, size, resolution):
     return float(r_fov), int(size), float(resolution)
 
 
-def local_map(ranges: np.ndarray, yaw: float, frame_yaw: float, r_fov: float, size: int,
-              resolution: float) -> np.ndarray:
+def local_map(
+    ranges: np.ndarray, yaw: float, frame_yaw: float, r_fov: float, size: int, resolution: float
+) -> np.ndarray:
     """Rasterise one scan into the (occupied, free) local map (see the module docstring).
 
     Args:
@@ -104,8 +105,9 @@ def local_map(ranges: np.ndarray, yaw: float, frame_yaw: float, r_fov: float, si
     return out
 
 
-def local_maps(ranges: np.ndarray, yaws: np.ndarray, frame_yaw, r_fov: float, size: int,
-               resolution: float) -> np.ndarray:
+def local_maps(
+    ranges: np.ndarray, yaws: np.ndarray, frame_yaw, r_fov: float, size: int, resolution: float
+) -> np.ndarray:
     """Batched :func:`local_map`: every scan in the same frame orientation (docs/design.md#sensing).
 
     Args:

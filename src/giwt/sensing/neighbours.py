@@ -13,15 +13,16 @@ import math
 import numpy as np
 from numba import njit
 
-from giwt.sensing.raycast import _blocked, prepared_geometry
+from giwt.sensing.raycast import prepared_geometry, segment_blocked
 
 #: Cells per side of the neighbour position grid over [-r_fov, r_fov]^2
 #: (docs/design.md#expert-datasets).
 GRID_CELLS = 7
 
 
-def comm_neighbours(positions: np.ndarray, geometry, r_com: float,
-                    require_los: bool = True) -> np.ndarray:
+def comm_neighbours(
+    positions: np.ndarray, geometry, r_com: float, require_los: bool = True
+) -> np.ndarray:
     """Communication graph (docs/design.md#communication-graph).
 
     Args:
@@ -59,9 +60,19 @@ def _comm_kernel(positions, boxes, circles, r_com, require_los, out):  # pragma:
             s = dx * dx + dy * dy
             if not math.sqrt(s) < r_com:
                 continue
-            if require_los and (s > r2 or _blocked(positions[i, 0], positions[i, 1],
-                                                   positions[j, 0], positions[j, 1], boxes,
-                                                   circles, bl, cl)):
+            if require_los and (
+                s > r2
+                or segment_blocked(
+                    positions[i, 0],
+                    positions[i, 1],
+                    positions[j, 0],
+                    positions[j, 1],
+                    boxes,
+                    circles,
+                    bl,
+                    cl,
+                )
+            ):
                 continue
             out[i, j] = True
             out[j, i] = True
@@ -80,8 +91,9 @@ def to_frame(points: np.ndarray, origin, frame_yaw: float) -> np.ndarray:
     """
     rel = np.asarray(points, dtype=np.float64) - np.asarray(origin, dtype=np.float64)
     c, s = math.cos(frame_yaw), math.sin(frame_yaw)
-    return np.stack([c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1]],
-                    axis=-1)
+    return np.stack(
+        [c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1]], axis=-1
+    )
 
 
 def cell_index(rel_xy: np.ndarray, r_fov: float) -> np.ndarray:

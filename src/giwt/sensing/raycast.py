@@ -88,7 +88,8 @@ def cull_shapes(x, y, boxes, circles, max_range, bl, cl):  # pragma: no cover - 
 @njit(cache=True)
 def first_hit(dx, dy, bl, m, cl, k, max_range):  # pragma: no cover - compiled
     """Distance along the unit direction (dx, dy) to the first culled shape, inf if none
-    within ``max_range``."""
+    within ``max_range``.
+    """
     best = max_range
     hit = False
     for j in range(m):
@@ -152,7 +153,8 @@ def first_hit(dx, dy, bl, m, cl, k, max_range):  # pragma: no cover - compiled
 @njit(cache=True)
 def cast_one(x, y, angle, boxes, circles, max_range, bl, cl):  # pragma: no cover - compiled
     """Distance from (x, y) along ``angle`` to the first hit (+inf for none within
-    max_range); ``bl`` and ``cl`` are the scratch rows of :func:`cull_shapes`."""
+    max_range); ``bl`` and ``cl`` are the scratch rows of :func:`cull_shapes`.
+    """
     m, k = cull_shapes(x, y, boxes, circles, max_range, bl, cl)
     return first_hit(math.cos(angle), math.sin(angle), bl, m, cl, k, max_range)
 
@@ -163,14 +165,23 @@ def _cast_kernel(origins, angles, boxes, circles, max_range, out):  # pragma: no
     bl = np.empty((boxes.shape[0], 6))
     cl = np.empty((circles.shape[0], 3))
     for i in range(origins.shape[0]):
-        out[i] = cast_one(origins[i, 0], origins[i, 1], angles[i], boxes, circles, max_range,
-                          bl, cl)
+        out[i] = cast_one(
+            origins[i, 0], origins[i, 1], angles[i], boxes, circles, max_range, bl, cl
+        )
 
 
 @njit(cache=True)
-def _blocked(px, py, qx, qy, boxes, circles, bl, cl):  # pragma: no cover - compiled
-    """True when a shape cuts the segment p -> q, tested from both ends so that an end
-    point inside a shape counts as blocked."""
+def segment_blocked(  # pragma: no cover - compiled
+    px: float,
+    py: float,
+    qx: float,
+    qy: float,
+    boxes: np.ndarray,
+    circles: np.ndarray,
+    bl: np.ndarray,
+    cl: np.ndarray,
+) -> bool:
+    """Whether a shape cuts segment p -> q, tested from both ends (an end inside one blocks)."""
     dx = qx - px
     dy = qy - py
     length = math.sqrt(dx * dx + dy * dy)
@@ -199,8 +210,16 @@ def _los_kernel(positions, boxes, circles, max_range, out):  # pragma: no cover 
             dy = positions[j, 1] - positions[i, 1]
             if dx * dx + dy * dy > r2:
                 continue
-            ok = not _blocked(positions[i, 0], positions[i, 1], positions[j, 0],
-                              positions[j, 1], boxes, circles, bl, cl)
+            ok = not segment_blocked(
+                positions[i, 0],
+                positions[i, 1],
+                positions[j, 0],
+                positions[j, 1],
+                boxes,
+                circles,
+                bl,
+                cl,
+            )
             out[i, j] = ok
             out[j, i] = ok
 
@@ -220,6 +239,7 @@ class StaticGeometry(tuple):
     """
 
     def __new__(cls, boxes: np.ndarray, circles: np.ndarray) -> StaticGeometry:
+        """Freeze ``(boxes, circles)`` as read-only arrays and attach their kernel form."""
         boxes = np.array(boxes, dtype=np.float64).reshape(-1, 5)
         circles = np.array(circles, dtype=np.float64).reshape(-1, 3)
         for a in (boxes, circles):
@@ -233,14 +253,16 @@ class StaticGeometry(tuple):
 
 def prepared_geometry(geometry) -> tuple[np.ndarray, np.ndarray]:
     """(boxes, circles) -> (prepared boxes (B, 6), contiguous circles (C, 3)) for the kernels
-    (computed once for a :class:`StaticGeometry`)."""
+    (computed once for a :class:`StaticGeometry`).
+    """
     if isinstance(geometry, StaticGeometry):
         return geometry.prepared
     return _prepare(geometry)
 
 
-def cast_rays(geometry, origins: np.ndarray, angles: np.ndarray,
-              max_range: float = np.inf) -> np.ndarray:
+def cast_rays(
+    geometry, origins: np.ndarray, angles: np.ndarray, max_range: float = np.inf
+) -> np.ndarray:
     """Exact 2D ray casting, one ray per origin.
 
     Args:
@@ -271,8 +293,9 @@ def line_of_sight(geometry, p, q) -> bool:
     boxes, circles = prepared_geometry(geometry)
     bl = np.empty((boxes.shape[0], 6))
     cl = np.empty((circles.shape[0], 3))
-    return not _blocked(float(p[0]), float(p[1]), float(q[0]), float(q[1]), boxes, circles,
-                        bl, cl)
+    return not segment_blocked(
+        float(p[0]), float(p[1]), float(q[0]), float(q[1]), boxes, circles, bl, cl
+    )
 
 
 def los_matrix(geometry, positions: np.ndarray, max_range: float | None = None) -> np.ndarray:
@@ -290,7 +313,5 @@ def los_matrix(geometry, positions: np.ndarray, max_range: float | None = None) 
     boxes, circles = prepared_geometry(geometry)
     positions = np.ascontiguousarray(np.asarray(positions, dtype=np.float64).reshape(-1, 2))
     out = np.zeros((positions.shape[0], positions.shape[0]), dtype=np.bool_)
-    _los_kernel(positions, boxes, circles, np.inf if max_range is None else float(max_range),
-                out)
+    _los_kernel(positions, boxes, circles, np.inf if max_range is None else float(max_range), out)
     return out
-

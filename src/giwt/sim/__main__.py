@@ -22,11 +22,12 @@ import sys
 from giwt.config import ConfigError, compose_cfg
 from giwt.utils import write_json
 
-USAGE = ("usage: python -m giwt.sim scene=PATH [policy=NAME] [checkpoint=PATH] "
-         "[moving=observed|all] [observed=I] [max_time=S] [seed=N] [traces=true|false] "
-         "[out=PATH] [group.key=value ...]")
-_KEYS = ("scene", "policy", "checkpoint", "moving", "observed", "max_time", "seed", "traces",
-         "out")
+USAGE = (
+    "usage: python -m giwt.sim scene=PATH [policy=NAME] [checkpoint=PATH] "
+    "[moving=observed|all] [observed=I] [max_time=S] [seed=N] [traces=true|false] "
+    "[out=PATH] [group.key=value ...]"
+)
+_KEYS = ("scene", "policy", "checkpoint", "moving", "observed", "max_time", "seed", "traces", "out")
 
 
 def parse_args(argv: list[str]) -> tuple[dict[str, str], list[str]]:
@@ -46,8 +47,10 @@ def parse_args(argv: list[str]) -> tuple[dict[str, str], list[str]]:
         elif "." in key.lstrip("+~"):
             overrides.append(arg)
         else:
-            raise ValueError(f"unknown argument {key!r}: expected one of {', '.join(_KEYS)} "
-                             f"or a config override group.key=value\n{USAGE}")
+            raise ValueError(
+                f"unknown argument {key!r}: expected one of {', '.join(_KEYS)} "
+                f"or a config override group.key=value\n{USAGE}"
+            )
     if "scene" not in opts:
         raise ValueError(f"scene=PATH is required\n{USAGE}")
     return opts, overrides
@@ -70,10 +73,15 @@ def main(argv: list[str] | None = None) -> dict:
     cfg = compose_cfg(overrides)
     scene = Scene.load(opts["scene"])
     result = run_episode(
-        scene, policy=opts.get("policy", "right"), moving=opts.get("moving", "observed"),
+        scene,
+        policy=opts.get("policy", "right"),
+        moving=opts.get("moving", "observed"),
         observed=int(opts.get("observed", 0)),
         max_time=float(opts["max_time"]) if "max_time" in opts else None,
-        seed=int(opts.get("seed", 0)), checkpoint=opts.get("checkpoint"), cfg=cfg)
+        seed=int(opts.get("seed", 0)),
+        checkpoint=opts.get("checkpoint"),
+        cfg=cfg,
+    )
     out = result.to_dict(traces=_bool(opts.get("traces", "true")))
     if "out" in opts:
         write_json(opts["out"], out)

@@ -20,6 +20,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from giwt.config import reads
+from giwt.tracking import tracked_call
 from giwt.utils import atomic_dir
 from giwt.world import generate_scene
 
@@ -59,8 +60,13 @@ def generate_arena_scenes(cfg: DictConfig, out_dir: str | Path) -> list[Path]:
         path = out_dir / f"scene_{k:05d}.json"
         scene.save(path)
         paths.append(path)
-    log.info("arena: %d scenes of %s m with %d robots in %s", len(paths),
-             list(acfg.world.size), int(acfg.robot.count), out_dir)
+    log.info(
+        "arena: %d scenes of %s m with %d robots in %s",
+        len(paths),
+        list(acfg.world.size),
+        int(acfg.robot.count),
+        out_dir,
+    )
     return paths
 
 
@@ -72,8 +78,13 @@ def generate_arena_scenes_atomic(cfg: DictConfig, out_dir: str | Path) -> int:
     return n
 
 
-def run_arena(cfg: DictConfig, policy: str, scenes_dir: str | Path,
-              checkpoint: str | None = None, trajectories: int = 0) -> dict:
+def run_arena(
+    cfg: DictConfig,
+    policy: str,
+    scenes_dir: str | Path,
+    checkpoint: str | None = None,
+    trajectories: int = 0,
+) -> dict:
     """Roll ``policy`` out on every arena map, all robots moving (Task II).
 
     Returns:
@@ -87,30 +98,71 @@ def run_arena(cfg: DictConfig, policy: str, scenes_dir: str | Path,
     return run_shard(arena_cfg(cfg), TASK, policy, 0, scenes_dir, checkpoint, trajectories)
 
 
-@reads("planner", "sim", "sensor", "comm", "robot", "world", "expert", "task",
-       "arena.scene", "eval.trajectories", "trainer.device", "trainer.threads")
-def run_arena_tracked(cfg: DictConfig, policy: str, scenes_dir: str | Path,
-                      episodes_path: str | Path, trajectories_path: str | Path,
-                      checkpoint: str | None = None) -> dict:
+def _arena_metrics(result: dict) -> dict[str, float]:
+    """The metrics of an arena run: maps, the robots' arrival share, their mean path length
+    over arrivals and seconds; none without episodes.
+    """
+    if not result["episodes"]:
+        return {}
+    reached = [r for e in result["episodes"] for r in e["moving_reached"]]
+    lengths = [
+        length
+        for e in result["episodes"]
+        for length, r in zip(e["moving_lengths"], e["moving_reached"], strict=True)
+        if r
+    ]
+    return {
+        "maps": len(result["episodes"]),
+        "arrived": sum(reached) / len(reached),
+        "apl_robots": sum(lengths) / len(lengths) if lengths else 0.0,
+        "seconds": result["seconds"],
+    }
+
+
+@reads(
+    "planner",
+    "sim",
+    "sensor",
+    "comm",
+    "robot",
+    "world",
+    "expert",
+    "task",
+    "arena.scene",
+    "eval.trajectories",
+    "trainer.device",
+    "trainer.threads",
+)
+def run_arena_tracked(
+    cfg: DictConfig,
+    policy: str,
+    scenes_dir: str | Path,
+    episodes_path: str | Path,
+    trajectories_path: str | Path,
+    checkpoint: str | None = None,
+) -> dict:
     """:func:`run_arena` as an MLflow run of the eval experiment; writes both outputs."""
     from giwt.sim.evaluate import MODEL_POLICIES, write_shard
-    from giwt.tracking import mlflow_run
 
-    params: Mapping = {"policy": policy, "checkpoint": checkpoint or "",
-                       "arena": OmegaConf.to_container(cfg.arena, resolve=True),
-                       "sim": dict(cfg.sim), "planner": dict(cfg.planner)}
-    tags = {"arena": "true", "task": TASK, "policy": policy,
-            "model": policy if policy in MODEL_POLICIES else "none"}
-    with mlflow_run(cfg, "eval", f"arena-{policy}", params, tags) as mlflow:
-        result = run_arena(cfg, policy, scenes_dir, checkpoint,
-                           trajectories=int(cfg.eval.trajectories))
+    params: Mapping = {
+        "policy": policy,
+        "checkpoint": checkpoint or "",
+        "arena": OmegaConf.to_container(cfg.arena, resolve=True),
+        "sim": dict(cfg.sim),
+        "planner": dict(cfg.planner),
+    }
+    tags = {
+        "arena": "true",
+        "task": TASK,
+        "policy": policy,
+        "model": policy if policy in MODEL_POLICIES else "none",
+    }
+
+    def call() -> dict:
+        result = run_arena(
+            cfg, policy, scenes_dir, checkpoint, trajectories=int(cfg.eval.trajectories)
+        )
         write_shard(result, episodes_path, trajectories_path)
-        if mlflow is not None and result["episodes"]:
-            reached = [r for e in result["episodes"] for r in e["moving_reached"]]
-            lengths = [length for e in result["episodes"] for length, r
-                       in zip(e["moving_lengths"], e["moving_reached"], strict=True) if r]
-            mlflow.log_metrics({"maps": len(result["episodes"]),
-                                "arrived": sum(reached) / len(reached),
-                                "apl_robots": sum(lengths) / len(lengths) if lengths else 0.0,
-                                "seconds": result["seconds"]})
-    return result
+        return result
+
+    return tracked_call(cfg, "eval", f"arena-{policy}", params, tags, call, _arena_metrics)

@@ -78,10 +78,17 @@ class RobotResult:
 
     def to_dict(self, traces: bool = True) -> dict[str, Any]:
         """JSON-safe dict (trajectory and modes only when ``traces``)."""
-        d = {"index": self.index, "moving": self.moving, "reached": self.reached,
-             "unreachable": self.unreachable, "path_length": self.path_length,
-             "time": self.time, "decisions": self.decisions,
-             "start": [float(v) for v in self.start], "goal": [float(v) for v in self.goal]}
+        d = {
+            "index": self.index,
+            "moving": self.moving,
+            "reached": self.reached,
+            "unreachable": self.unreachable,
+            "path_length": self.path_length,
+            "time": self.time,
+            "decisions": self.decisions,
+            "start": [float(v) for v in self.start],
+            "goal": [float(v) for v in self.goal],
+        }
         if traces:
             d["trajectory"] = np.round(self.trajectory, 4).tolist()
             d["modes"] = self.modes
@@ -113,11 +120,18 @@ class EpisodeResult:
 
     def to_dict(self, traces: bool = True) -> dict[str, Any]:
         """JSON-safe dict of the whole episode."""
-        return {"policy": self.policy, "moving": self.moving, "observed": self.observed,
-                "seed": self.seed, "dt": self.dt, "sim_time": self.sim_time,
-                "wall_time": self.wall_time, "collisions": self.collisions,
-                "collision_events": [list(e) for e in self.collision_events],
-                "robots": [r.to_dict(traces) for r in self.robots]}
+        return {
+            "policy": self.policy,
+            "moving": self.moving,
+            "observed": self.observed,
+            "seed": self.seed,
+            "dt": self.dt,
+            "sim_time": self.sim_time,
+            "wall_time": self.wall_time,
+            "collisions": self.collisions,
+            "collision_events": [list(e) for e in self.collision_events],
+            "robots": [r.to_dict(traces) for r in self.robots],
+        }
 
 
 # --------------------------------------------------------------------------- inputs
@@ -145,8 +159,10 @@ def check_episode_inputs(scene, moving: str, observed: int, max_time: float, cfg
     clear = scene.clearance(starts[:, 0], starts[:, 1])
     for i, rb in enumerate(scene.robots):
         if clear[i] < radius:
-            raise ValueError(f"robot {i}: start {tuple(map(float, rb.start))} lies inside an "
-                             f"obstacle (clearance {clear[i]:.3f} m < robot.radius {radius} m)")
+            raise ValueError(
+                f"robot {i}: start {tuple(map(float, rb.start))} lies inside an "
+                f"obstacle (clearance {clear[i]:.3f} m < robot.radius {radius} m)"
+            )
         gx, gy = float(rb.goal[0]), float(rb.goal[1])
         if not (0.0 <= gx <= w and 0.0 <= gy <= h):
             raise ValueError(f"robot {i}: goal {(gx, gy)} lies outside the {w} x {h} m map")
@@ -154,8 +170,10 @@ def check_episode_inputs(scene, moving: str, observed: int, max_time: float, cfg
     np.fill_diagonal(d, np.inf)
     i, j = np.unravel_index(np.argmin(d), d.shape)
     if d[i, j] < 2 * radius:
-        raise ValueError(f"robots {min(i, j)} and {max(i, j)} start overlapping "
-                         f"(centre distance {d[i, j]:.3f} m < 2 robot.radius)")
+        raise ValueError(
+            f"robots {min(i, j)} and {max(i, j)} start overlapping "
+            f"(centre distance {d[i, j]:.3f} m < 2 robot.radius)"
+        )
 
 
 def ticks_per_plan(cfg) -> int:
@@ -185,12 +203,14 @@ def team_kernel(poses, speeds, detect, states, x, y, vx, vy, prio, static):  # p
             static[i, j] = states[j] != 0
 
 
-def team_view(poses: np.ndarray, speeds: np.ndarray, detect: np.ndarray,
-              states: np.ndarray) -> TeamArrays:
+def team_view(
+    poses: np.ndarray, speeds: np.ndarray, detect: np.ndarray, states: np.ndarray
+) -> TeamArrays:
     """Every robot's detected teammates in its own body frame (dense N x N).
 
     Args:
-        poses: (N, 3) [x, y, yaw]. speeds: (N,) [m/s].
+        poses: (N, 3) [x, y, yaw].
+        speeds: (N,) [m/s].
         detect: (N, N) bool, j detected by i (within r_fov, in line of sight).
         states: (N,) broadcast states (0 moving, 1 waiting, 2 static).
     """
@@ -198,16 +218,33 @@ def team_view(poses: np.ndarray, speeds: np.ndarray, detect: np.ndarray,
     x, y, vx, vy = (np.empty((n, n)) for _ in range(4))
     prio = np.empty((n, n), dtype=np.int64)
     static = np.empty((n, n), dtype=np.bool_)
-    team_kernel(np.ascontiguousarray(poses, dtype=np.float64),
-                np.ascontiguousarray(speeds, dtype=np.float64), detect,
-                np.ascontiguousarray(states, dtype=np.int64), x, y, vx, vy, prio, static)
+    team_kernel(
+        np.ascontiguousarray(poses, dtype=np.float64),
+        np.ascontiguousarray(speeds, dtype=np.float64),
+        detect,
+        np.ascontiguousarray(states, dtype=np.int64),
+        x,
+        y,
+        vx,
+        vy,
+        prio,
+        static,
+    )
     return TeamArrays(np.ascontiguousarray(detect, dtype=np.bool_), x, y, vx, vy, prio, static)
 
 
 # --------------------------------------------------------------------------- episode
-def run_episode(scene, policy: str | TurnPolicy = "right", moving: str = "observed",
-                observed: int = 0, max_time: float | None = None, seed: int = 0,
-                checkpoint=None, *, cfg) -> EpisodeResult:
+def run_episode(
+    scene,
+    policy: str | TurnPolicy = "right",
+    moving: str = "observed",
+    observed: int = 0,
+    max_time: float | None = None,
+    seed: int = 0,
+    checkpoint=None,
+    *,
+    cfg,
+) -> EpisodeResult:
     """Roll out the DHbug team on a scene.
 
     Args:
@@ -265,30 +302,56 @@ def run_episode(scene, policy: str | TurnPolicy = "right", moving: str = "observ
         team = team_view(poses, sim.speeds, detect, states)
         bearing, dist = observe_goals(poses, sim.goals, sim.geometry, r_fov)
 
-        def decide(idx, poses=poses, scans=scans, detect=detect, t_now=t_now):
+        def decide(
+            idx, poses=poses, scans=scans, detect=detect, t_now=t_now, bearing=bearing, dist=dist
+        ):
             if r_com == r_fov and need_los:
                 adjacency = detect
             else:
                 adjacency = comm_neighbours(poses[:, :2], sim.geometry, r_com, need_los)
-            world = WorldSnapshot(poses[:, :2].copy(), poses[:, 2].copy(), scans.copy(),
-                                  adjacency, sim.goals)
-            contexts = [DecisionContext(
-                index=int(i), time=t_now, pose=poses[i].copy(), ranges=scans[i].copy(),
-                goal_bearing=float(bearing[i]),
-                goal_distance=None if np.isnan(dist[i]) else float(dist[i]),
-                neighbours=tuple(int(j) for j in np.flatnonzero(adjacency[i])),
-                goal_xy=sim.goals[i], world=world) for i in idx]
+            world = WorldSnapshot(
+                poses[:, :2].copy(), poses[:, 2].copy(), scans.copy(), adjacency, sim.goals
+            )
+            contexts = [
+                DecisionContext(
+                    index=int(i),
+                    time=t_now,
+                    pose=poses[i].copy(),
+                    ranges=scans[i].copy(),
+                    goal_bearing=float(bearing[i]),
+                    goal_distance=None if np.isnan(dist[i]) else float(dist[i]),
+                    neighbours=tuple(int(j) for j in np.flatnonzero(adjacency[i])),
+                    goal_xy=sim.goals[i],
+                    world=world,
+                )
+                for i in idx
+            ]
             choices = turn.decide_many(contexts)
-            for ctx, choice in zip(contexts, choices):
+            for ctx, choice in zip(contexts, choices, strict=False):
                 expert = oracle.label(ctx.pose[:2], ctx.goal_xy) if expert_labels else 0
-                decisions[ctx.index].append({
-                    "time": round(float(t_now), 6), "pose": [float(v) for v in ctx.pose],
-                    "choice": int(choice), "expert": int(expert),
-                    "neighbours": list(ctx.neighbours)})
+                decisions[ctx.index].append(
+                    {
+                        "time": round(float(t_now), 6),
+                        "pose": [float(v) for v in ctx.pose],
+                        "choice": int(choice),
+                        "expert": int(expert),
+                        "neighbours": list(ctx.neighbours),
+                    }
+                )
             return choices
 
-        v, w = planner.step(scans, lidar.angle_min, lidar.angle_increment, bearing, dist,
-                            poses, sim.speeds, team, active, decide)
+        v, w = planner.step(
+            scans,
+            lidar.angle_min,
+            lidar.angle_increment,
+            bearing,
+            dist,
+            poses,
+            sim.speeds,
+            team,
+            active,
+            decide,
+        )
         done = planner.finished
         trace.append(_trace_codes(planner, active, done))
         finish_time[done & np.isnan(finish_time)] = t_now
@@ -308,22 +371,39 @@ def run_episode(scene, policy: str | TurnPolicy = "right", moving: str = "observ
     robots = []
     for i in range(n):
         mode = planner.state.mode[i]
-        robots.append(RobotResult(
-            index=i, moving=bool(active[i]), reached=bool(mode == REACHED),
-            unreachable=bool(mode == UNREACHABLE), path_length=float(sim.odometer[i]),
-            time=float(finish_time[i]) if not np.isnan(finish_time[i]) else float(sim.time),
-            decisions=decisions[i], trajectory=traj_arr[i],
-            modes="".join(TRACE_LETTERS[c] for c in codes[i]),
-            start=np.asarray(scene.robots[i].start, dtype=float),
-            goal=np.asarray(scene.robots[i].goal, dtype=float)))
-    return EpisodeResult(robots=robots, collisions=int(sim.collisions), sim_time=float(sim.time),
-                         policy=policy, moving=moving, observed=int(observed), seed=int(seed),
-                         dt=tick_dt, wall_time=wall, collision_events=list(sim.events))
+        robots.append(
+            RobotResult(
+                index=i,
+                moving=bool(active[i]),
+                reached=bool(mode == REACHED),
+                unreachable=bool(mode == UNREACHABLE),
+                path_length=float(sim.odometer[i]),
+                time=float(finish_time[i]) if not np.isnan(finish_time[i]) else float(sim.time),
+                decisions=decisions[i],
+                trajectory=traj_arr[i],
+                modes="".join(TRACE_LETTERS[c] for c in codes[i]),
+                start=np.asarray(scene.robots[i].start, dtype=float),
+                goal=np.asarray(scene.robots[i].goal, dtype=float),
+            )
+        )
+    return EpisodeResult(
+        robots=robots,
+        collisions=int(sim.collisions),
+        sim_time=float(sim.time),
+        policy=policy,
+        moving=moving,
+        observed=int(observed),
+        seed=int(seed),
+        dt=tick_dt,
+        wall_time=wall,
+        collision_events=list(sim.events),
+    )
 
 
 def _trace_codes(planner: DHBugPlanner, active: np.ndarray, done: np.ndarray) -> np.ndarray:
     """(N,) trace codes: the mode, 9 (W) while waiting, 10 (I) for a robot standing still
-    (``done``: ``planner.finished``)."""
+    (``done``: ``planner.finished``).
+    """
     st = planner.state
     code = st.mode.copy()
     code[st.waiting & ~done] = 9
@@ -336,11 +416,19 @@ def main() -> EpisodeResult:
     from giwt.config import compose_cfg
     from giwt.world import Box, Robot, Scene
 
-    scene = Scene(size=(8.0, 8.0), obstacles=[Box((4.0, 4.0), (0.4, 4.0), 0.0)],
-                  robots=[Robot(np.array([1.5, 4.0]), 0.0, np.array([6.5, 4.2]))])
+    scene = Scene(
+        size=(8.0, 8.0),
+        obstacles=[Box((4.0, 4.0), (0.4, 4.0), 0.0)],
+        robots=[Robot(np.array([1.5, 4.0]), 0.0, np.array([6.5, 4.2]))],
+    )
     cfg = compose_cfg([])  # the repository's config: a demo runs outside any pipeline
     result = run_episode(scene, "left", max_time=60.0, cfg=cfg)
     r = result.robots[0]
-    log.info("reached=%s length=%.2f m time=%.1f s decisions=%d", r.reached, r.path_length,
-             r.time, len(r.decisions))
+    log.info(
+        "reached=%s length=%.2f m time=%.1f s decisions=%d",
+        r.reached,
+        r.path_length,
+        r.time,
+        len(r.decisions),
+    )
     return result

@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from giwt.config import eval_maps, reads
 from giwt.registry import model_policies
+from giwt.tracking import tracked_call
 from giwt.utils import atomic_dir, write_text
 from giwt.world import Scene, generate_scene
 
@@ -67,44 +68,71 @@ def observed_robot(index: int, count: int) -> int:
     return index % count
 
 
-def run_shard(cfg: DictConfig, task: str, policy: str, shard: int, scenes_dir: str | Path,
-              checkpoint: str | None = None, trajectories: int = 0) -> dict:
+def run_shard(
+    cfg: DictConfig,
+    task: str,
+    policy: str,
+    shard: int,
+    scenes_dir: str | Path,
+    checkpoint: str | None = None,
+    trajectories: int = 0,
+) -> dict:
     """Run one policy on the shard's evaluation maps; returns episodes and a few trajectories."""
     from giwt.sim import run_episode
 
     files = sorted(Path(scenes_dir).glob("scene_*.json"))
-    mine = files[shard::int(cfg.eval.shards)]
+    mine = files[shard :: int(cfg.eval.shards)]
     episodes, kept = [], []
     t0 = time.perf_counter()
     for path in tqdm(mine, desc=f"rollouts {task} {policy} {shard}", mininterval=2):
         index = int(path.stem.split("_")[1])
         scene = Scene.load(path)
         obs = observed_robot(index, len(scene.robots))
-        result = run_episode(scene, policy=policy, moving="observed" if task == "I" else "all",
-                             observed=obs, max_time=float(cfg.sim.max_time), seed=index,
-                             checkpoint=checkpoint, cfg=cfg)
+        result = run_episode(
+            scene,
+            policy=policy,
+            moving="observed" if task == "I" else "all",
+            observed=obs,
+            max_time=float(cfg.sim.max_time),
+            seed=index,
+            checkpoint=checkpoint,
+            cfg=cfg,
+        )
         robot = result.robots[obs]
-        decisions = [{"choice": int(d["choice"]), "expert": int(d["expert"])}
-                     for d in robot.decisions]
-        episodes.append({
-            "task": task, "policy": policy, "scene": index, "map_type": scene.map_type,
-            "seed": scene.seed, "observed": obs, "reached": bool(robot.reached),
-            "unreachable": bool(robot.unreachable), "path_length": float(robot.path_length),
-            "time": float(robot.time), "collisions": int(result.collisions),
-            "sim_time": float(result.sim_time), "decisions": decisions,
-            "moving_reached": [bool(r.reached) for r in result.robots],
-            "moving_lengths": [float(r.path_length) for r in result.robots],
-        })
+        decisions = [
+            {"choice": int(d["choice"]), "expert": int(d["expert"])} for d in robot.decisions
+        ]
+        episodes.append(
+            {
+                "task": task,
+                "policy": policy,
+                "scene": index,
+                "map_type": scene.map_type,
+                "seed": scene.seed,
+                "observed": obs,
+                "reached": bool(robot.reached),
+                "unreachable": bool(robot.unreachable),
+                "path_length": float(robot.path_length),
+                "time": float(robot.time),
+                "collisions": int(result.collisions),
+                "sim_time": float(result.sim_time),
+                "decisions": decisions,
+                "moving_reached": [bool(r.reached) for r in result.robots],
+                "moving_lengths": [float(r.path_length) for r in result.robots],
+            }
+        )
         if len(kept) < trajectories:
-            kept.append({"scene": index, "observed": obs, "policy": policy,
-                         "result": result.to_dict()})
+            kept.append(
+                {"scene": index, "observed": obs, "policy": policy, "result": result.to_dict()}
+            )
     return {"episodes": episodes, "trajectories": kept, "seconds": time.perf_counter() - t0}
 
 
 def write_shard(result: dict, episodes_path: str | Path, trajectories_path: str | Path) -> None:
     """Episodes as JSON lines and the kept trajectories as JSON, atomically."""
-    write_text(episodes_path, "".join(json.dumps(e, sort_keys=True) + "\n"
-                                      for e in result["episodes"]))
+    write_text(
+        episodes_path, "".join(json.dumps(e, sort_keys=True) + "\n" for e in result["episodes"])
+    )
     write_text(trajectories_path, json.dumps(result["trajectories"]))
 
 
@@ -130,8 +158,11 @@ def add_flowtime(df: pd.DataFrame) -> pd.DataFrame:
 
 def _episode_counts(g: pd.DataFrame) -> dict:
     """The counts beside a group's metrics: decisions, episodes and collisions."""
-    return {"decisions": float(sum(len(ds) for ds in g.decisions)), "episodes": float(len(g)),
-            "collisions": float(g.collisions.sum())}
+    return {
+        "decisions": float(sum(len(ds) for ds in g.decisions)),
+        "episodes": float(len(g)),
+        "collisions": float(g.collisions.sum()),
+    }
 
 
 #: the interval columns of :func:`policy_metrics`, in order
@@ -143,14 +174,20 @@ def _episode_sums(g: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
 
     Each metric is the ratio of their sums over any set of episodes.
     """
-    scored = [[d["choice"] == d["expert"] for d in ds if d["expert"] != 0]
-              for ds in g.decisions]
+    scored = [[d["choice"] == d["expert"] for d in ds if d["expert"] != 0] for ds in g.decisions]
     reached = g.reached.to_numpy(dtype=bool)
     common = g.solved_by_all.to_numpy(dtype=bool)
     length = g.path_length.to_numpy(dtype=np.float64)
     ft = g.ft.to_numpy(dtype=np.float64)
-    num = np.stack([[sum(s) for s in scored], np.where(reached, length, 0.0),
-                    np.where(common, length, 0.0), reached, np.where(reached, ft, 0.0)])
+    num = np.stack(
+        [
+            [sum(s) for s in scored],
+            np.where(reached, length, 0.0),
+            np.where(common, length, 0.0),
+            reached,
+            np.where(reached, ft, 0.0),
+        ]
+    )
     den = np.stack([[len(s) for s in scored], reached, common, np.ones(len(g)), reached])
     return num.astype(np.float64), den.astype(np.float64)
 
@@ -162,9 +199,9 @@ def policy_metrics(df: pd.DataFrame, n_boot: int = 1000, seed: int = 0) -> pd.Da
     Every (task, policy) group draws from a generator of its own, seeded by ``seed`` alone,
     over its episodes in scene order: policies on the same maps resample the same maps, and
     no row's interval depends on which or how many other rows there are. One draw serves
-    all five metrics (:func:`giwt.report.stats.ratio_intervals`).
+    all five metrics (:func:`giwt.stats.ratio_intervals`).
     """
-    from giwt.report.stats import ratio_intervals
+    from giwt.stats import ratio_intervals
 
     df = add_flowtime(df)
     rows = []
@@ -172,8 +209,12 @@ def policy_metrics(df: pd.DataFrame, n_boot: int = 1000, seed: int = 0) -> pd.Da
         g = g.sort_values("scene", kind="stable").reset_index(drop=True)
         intervals = ratio_intervals(*_episode_sums(g), n_boot=n_boot, seed=seed)
         row = {"task": task, "policy": policy}
-        row.update({key: interval.estimate
-                    for key, interval in zip(_INTERVAL_METRICS, intervals, strict=True)})
+        row.update(
+            {
+                key: interval.estimate
+                for key, interval in zip(_INTERVAL_METRICS, intervals, strict=True)
+            }
+        )
         row.update(_episode_counts(g))
         for key, interval in zip(_INTERVAL_METRICS, intervals, strict=True):
             row[f"{key}_lo"], row[f"{key}_hi"] = interval.lo, interval.hi
@@ -181,31 +222,84 @@ def policy_metrics(df: pd.DataFrame, n_boot: int = 1000, seed: int = 0) -> pd.Da
     return pd.DataFrame(rows)
 
 
+def _shard_metrics(result: dict) -> dict[str, float]:
+    """The metrics of a rollout run: episodes, SR, APL, decision accuracy, collisions and
+    seconds; none for a shard without episodes.
+    """
+    if not result["episodes"]:
+        return {}
+    df = pd.DataFrame(result["episodes"])
+    choices = [d for ds in df.decisions for d in ds]
+    return {
+        "episodes": len(df),
+        "sr": float(df.reached.mean()),
+        "apl": float(df[df.reached].path_length.mean()) if df.reached.any() else 0.0,
+        "acc": float(np.mean([d["choice"] == d["expert"] for d in choices])) if choices else 0.0,
+        "collisions": float(df.collisions.sum()),
+        "seconds": result["seconds"],
+    }
+
+
 # every decision is labelled through the expert (expert.label_dist, world.resolution);
 # policies, bootstrap and table sizes are not read by an episode
-@reads("planner", "sim", "sensor", "comm", "robot", "world", "expert", "trainer.device",
-       "trainer.threads", "eval.shards", "eval.trajectories")
-def run_shard_tracked(cfg: DictConfig, task: str, policy: str, shard: int,
-                      scenes_dir: str | Path, episodes_path: str | Path,
-                      trajectories_path: str | Path, checkpoint: str | None = None) -> dict:
+@reads(
+    "planner",
+    "sim",
+    "sensor",
+    "comm",
+    "robot",
+    "world",
+    "expert",
+    "trainer.device",
+    "trainer.threads",
+    "eval.shards",
+    "eval.trajectories",
+)
+def run_shard_tracked(
+    cfg: DictConfig,
+    task: str,
+    policy: str,
+    shard: int,
+    scenes_dir: str | Path,
+    episodes_path: str | Path,
+    trajectories_path: str | Path,
+    checkpoint: str | None = None,
+) -> dict:
     """:func:`run_shard` as an MLflow run of the eval experiment; writes both outputs."""
-    from giwt.tracking import mlflow_run
+    params = {
+        "task": task,
+        "policy": policy,
+        "shard": shard,
+        "checkpoint": checkpoint or "",
+        "sim": dict(cfg.sim),
+        "planner": dict(cfg.planner),
+        "eval": dict(cfg.eval),
+    }
 
-    params = {"task": task, "policy": policy, "shard": shard, "checkpoint": checkpoint or "",
-              "sim": dict(cfg.sim), "planner": dict(cfg.planner), "eval": dict(cfg.eval)}
-    with mlflow_run(cfg, "eval", f"rollout-{task}-{policy}-{shard}", params,
-                    {"task": task, "policy": policy, "shard": shard,
-                     "model": policy if policy in MODEL_POLICIES else "none"}) as mlflow:
-        result = run_shard(cfg, task, policy, shard, scenes_dir, checkpoint,
-                           trajectories=int(cfg.eval.trajectories) if shard == 0 else 0)
+    def call() -> dict:
+        result = run_shard(
+            cfg,
+            task,
+            policy,
+            shard,
+            scenes_dir,
+            checkpoint,
+            trajectories=int(cfg.eval.trajectories) if shard == 0 else 0,
+        )
         write_shard(result, episodes_path, trajectories_path)
-        if mlflow is not None and result["episodes"]:
-            df = pd.DataFrame(result["episodes"])
-            choices = [d for ds in df.decisions for d in ds]
-            mlflow.log_metrics({
-                "episodes": len(df), "sr": float(df.reached.mean()),
-                "apl": float(df[df.reached].path_length.mean()) if df.reached.any() else 0.0,
-                "acc": float(np.mean([d["choice"] == d["expert"] for d in choices]))
-                if choices else 0.0,
-                "collisions": float(df.collisions.sum()), "seconds": result["seconds"]})
-    return result
+        return result
+
+    return tracked_call(
+        cfg,
+        "eval",
+        f"rollout-{task}-{policy}-{shard}",
+        params,
+        {
+            "task": task,
+            "policy": policy,
+            "shard": shard,
+            "model": policy if policy in MODEL_POLICIES else "none",
+        },
+        call,
+        metrics=_shard_metrics,
+    )

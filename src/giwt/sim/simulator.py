@@ -69,7 +69,8 @@ def integrate_unicycle(poses, v, w, dt):  # pragma: no cover - compiled
 @njit(cache=True)
 def stale_rows(scanned, poses, stale):  # pragma: no cover - compiled
     """Mark the rows of ``poses`` that differ from ``scanned`` (NaN never matches) and
-    return their count."""
+    return their count.
+    """
     count = 0
     for i in range(poses.shape[0]):
         stale[i] = False
@@ -91,10 +92,12 @@ def _clip(x, lo, hi):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def limit_commands(speeds, v_cmd, w_cmd, a_max, v_max, w_max, dt, v,
-                   w):  # pragma: no cover - compiled
+def limit_commands(
+    speeds, v_cmd, w_cmd, a_max, v_max, w_max, dt, v, w
+):  # pragma: no cover - compiled
     """Fill (v, w) with the commands under the limits: |v - speed| <= a_max dt, then
-    0 <= v <= v_max, and |w| <= w_max (each an ``np.clip``)."""
+    0 <= v <= v_max, and |w| <= w_max (each an ``np.clip``).
+    """
     dv = a_max * dt
     for i in range(speeds.shape[0]):
         v[i] = _clip(_clip(v_cmd[i], speeds[i] - dv, speeds[i] + dv), 0.0, v_max)
@@ -102,10 +105,12 @@ def limit_commands(speeds, v_cmd, w_cmd, a_max, v_max, w_max, dt, v,
 
 
 @njit(cache=True)
-def advance(poses, speeds, v_cmd, w_cmd, a_max, v_max, w_max, dt, v, w,
-            odometer):  # pragma: no cover - compiled
+def advance(
+    poses, speeds, v_cmd, w_cmd, a_max, v_max, w_max, dt, v, w, odometer
+):  # pragma: no cover - compiled
     """One step of :meth:`MultiRobotSim.step` before the collision check: the limits into
-    (v, w), the exact arcs into ``poses`` and the path lengths into ``odometer``."""
+    (v, w), the exact arcs into ``poses`` and the path lengths into ``odometer``.
+    """
     limit_commands(speeds, v_cmd, w_cmd, a_max, v_max, w_max, dt, v, w)
     integrate_unicycle(poses, v, w, dt)
     for i in range(poses.shape[0]):
@@ -113,8 +118,9 @@ def advance(poses, speeds, v_cmd, w_cmd, a_max, v_max, w_max, dt, v, w,
 
 
 @njit(cache=True)
-def contact_events(poses, radius, boxes, circles, pair_contact, wall_contact,
-                   events):  # pragma: no cover - compiled
+def contact_events(
+    poses, radius, boxes, circles, pair_contact, wall_contact, events
+):  # pragma: no cover - compiled
     """Update the contact state and list the contacts that start now.
 
     A pair (i < j) is in contact when its centre distance < 2 radius, a robot when its
@@ -164,11 +170,13 @@ class MultiRobotSim:
         self.radius = float(r.radius)  # [m]
         self.v_max, self.w_max, self.a_max = float(r.v_max), float(r.w_max), float(r.a_max)
         self.dt = float(cfg.sim.dt)  # [s]
-        self.geometry = StaticGeometry(*scene.geometry(
-            wall_thickness=float(cfg.world.wall_thickness)))
+        self.geometry = StaticGeometry(
+            *scene.geometry(wall_thickness=float(cfg.world.wall_thickness))
+        )
         self.lidar = lidar if lidar is not None else lidar_from_cfg(scene, cfg)
-        self.poses = np.array([[*rb.start, rb.yaw] for rb in scene.robots],
-                              dtype=np.float64).reshape(self.n, 3)
+        self.poses = np.array(
+            [[*rb.start, rb.yaw] for rb in scene.robots], dtype=np.float64
+        ).reshape(self.n, 3)
         self.goals = np.array([rb.goal for rb in scene.robots], dtype=np.float64).reshape(self.n, 2)
         self.speeds = np.zeros(self.n)
         self.turn_rates = np.zeros(self.n)
@@ -200,17 +208,36 @@ class MultiRobotSim:
     def apply_limits(self, v_cmd: np.ndarray, w_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Commands clipped to the robot limits: v in [0, v_max], |dv| <= a_max dt, |w| <= w_max."""
         v, w = np.empty(self.n), np.empty(self.n)
-        limit_commands(np.ascontiguousarray(self.speeds, dtype=np.float64),
-                       self._per_robot(v_cmd), self._per_robot(w_cmd), self.a_max, self.v_max,
-                       self.w_max, self.dt, v, w)
+        limit_commands(
+            np.ascontiguousarray(self.speeds, dtype=np.float64),
+            self._per_robot(v_cmd),
+            self._per_robot(w_cmd),
+            self.a_max,
+            self.v_max,
+            self.w_max,
+            self.dt,
+            v,
+            w,
+        )
         return v, w
 
     def step(self, v_cmd: np.ndarray, w_cmd: np.ndarray) -> int:
         """Advance dt under the commands; returns the number of new collision events."""
         v_cmd, w_cmd = self._per_robot(v_cmd), self._per_robot(w_cmd)
         v, w = np.empty(self.n), np.empty(self.n)  # new arrays: callers may hold the old
-        advance(self.poses, np.ascontiguousarray(self.speeds, dtype=np.float64), v_cmd, w_cmd,
-                self.a_max, self.v_max, self.w_max, self.dt, v, w, self.odometer)
+        advance(
+            self.poses,
+            np.ascontiguousarray(self.speeds, dtype=np.float64),
+            v_cmd,
+            w_cmd,
+            self.a_max,
+            self.v_max,
+            self.w_max,
+            self.dt,
+            v,
+            w,
+            self.odometer,
+        )
         self.speeds, self.turn_rates = v, w
         self.time += self.dt
         return self.check_collisions()
@@ -230,12 +257,21 @@ class MultiRobotSim:
 
     def check_collisions(self) -> int:
         """Count new overlaps (centre distance < 2 radius) and obstacle contacts
-        (clearance < radius); returns how many started at this step."""
+        (clearance < radius); returns how many started at this step.
+        """
         boxes, circles = self.geometry
-        new = contact_events(self.poses, self.radius, boxes, circles, self._pair_contact,
-                             self._wall_contact, self._events_buf)
+        new = contact_events(
+            self.poses,
+            self.radius,
+            boxes,
+            circles,
+            self._pair_contact,
+            self._wall_contact,
+            self._events_buf,
+        )
         for i, j in self._events_buf[:new]:
-            self.events.append((round(self.time, 6), "robot" if j >= 0 else "obstacle",
-                                int(i), int(j)))
+            self.events.append(
+                (round(self.time, 6), "robot" if j >= 0 else "obstacle", int(i), int(j))
+            )
         self.collisions += int(new)
         return int(new)

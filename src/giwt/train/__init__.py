@@ -4,5 +4,13 @@ from giwt.train.checkpoint import CheckpointError, load_checkpoint, save_checkpo
 from giwt.train.loop import evaluate, train
 from giwt.train.runtime import pick_device, resolve_device, resolve_runtime
 
-__all__ = ["CheckpointError", "evaluate", "load_checkpoint", "pick_device", "resolve_device",
-           "resolve_runtime", "save_checkpoint", "train"]
+__all__ = [
+    "CheckpointError",
+    "evaluate",
+    "load_checkpoint",
+    "pick_device",
+    "resolve_device",
+    "resolve_runtime",
+    "save_checkpoint",
+    "train",
+]

@@ -18,7 +18,8 @@ log = logging.getLogger("giwt.train")
 
 def run_app(cfg: DictConfig, job: Callable[[DictConfig, str, str | None], float]) -> float:
     """Validate ``cfg``, then run ``job(cfg, run_dir, group)``; bad input exits 2 with the
-    message, not a traceback."""
+    message, not a traceback.
+    """
     OmegaConf.resolve(cfg)
     try:
         validate_cfg(cfg)

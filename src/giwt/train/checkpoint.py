@@ -26,21 +26,41 @@ from giwt.utils import atomic_path
 
 FORMAT = "giwt-checkpoint/1"
 #: Model-config keys that must agree between a checkpoint and the config that loads it.
-ARCH_KEYS = ("name", "in_channels", "map_size", "r_fov", "encoder_channels", "feature_dim",
-             "mapper_hidden", "beta", "pos_embedding", "act", "heads", "aggr")
+ARCH_KEYS = (
+    "name",
+    "in_channels",
+    "map_size",
+    "r_fov",
+    "encoder_channels",
+    "feature_dim",
+    "mapper_hidden",
+    "beta",
+    "pos_embedding",
+    "act",
+    "heads",
+    "aggr",
+)
 
 
 class CheckpointError(ValueError):
     """The file is not a giwt checkpoint, or it does not match the requested model."""
 
 
-def save_checkpoint(path: str | os.PathLike, model: torch.nn.Module, model_cfg: dict,
-                    meta: dict | None = None) -> None:
+def save_checkpoint(
+    path: str | os.PathLike, model: torch.nn.Module, model_cfg: dict, meta: dict | None = None
+) -> None:
     """Write a checkpoint atomically."""
     state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
     with atomic_path(path) as tmp:
-        torch.save({"format": FORMAT, "model_cfg": plain(dict(model_cfg)), "state_dict": state,
-                    "meta": plain(dict(meta or {}))}, tmp)
+        torch.save(
+            {
+                "format": FORMAT,
+                "model_cfg": plain(dict(model_cfg)),
+                "state_dict": state,
+                "meta": plain(dict(meta or {})),
+            },
+            tmp,
+        )
 
 
 def plain(value: Any) -> Any:
@@ -57,8 +77,10 @@ def plain(value: Any) -> Any:
         return value.item()
     if value is None or isinstance(value, (bool, int, float, str, torch.Tensor)):
         return value
-    raise CheckpointError(f"checkpoint value {value!r} of type {type(value).__name__} is not "
-                          "a tensor, number, string or plain container")
+    raise CheckpointError(
+        f"checkpoint value {value!r} of type {type(value).__name__} is not "
+        "a tensor, number, string or plain container"
+    )
 
 
 def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
@@ -71,7 +93,8 @@ def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     except pickle.UnpicklingError as err:
         raise CheckpointError(
             f"{path}: refused: the file needs code to load (only tensors and plain "
-            f"containers are allowed in a checkpoint): {_reason(err)}") from err
+            f"containers are allowed in a checkpoint): {_reason(err)}"
+        ) from err
     except Exception as err:  # noqa: BLE001 - any other read failure means "not a checkpoint"
         raise CheckpointError(f"{path}: not a readable checkpoint ({err})") from err
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
@@ -88,23 +111,30 @@ def _reason(err: Exception) -> str:
 
 def check_model_cfg(path, have: dict, want: dict) -> None:
     """Refuse a checkpoint whose architecture keys differ from the requested config."""
-    diff = {k: (have.get(k), want.get(k)) for k in ARCH_KEYS
-            if k in want and _norm(have.get(k)) != _norm(want.get(k))}
+    diff = {
+        k: (have.get(k), want.get(k))
+        for k in ARCH_KEYS
+        if k in want and _norm(have.get(k)) != _norm(want.get(k))
+    }
     if diff:
         raise CheckpointError(
             f"{path}: checkpoint model config does not match the requested one; "
             f"differing keys {sorted(diff)}; checkpoint config: "
             f"{ {k: have.get(k) for k in ARCH_KEYS} }; requested config: "
-            f"{ {k: want.get(k) for k in ARCH_KEYS if k in want} }")
+            f"{ {k: want.get(k) for k in ARCH_KEYS if k in want} }"
+        )
 
 
 def _norm(v):
     return list(v) if isinstance(v, (list, tuple)) or type(v).__name__ == "ListConfig" else v
 
 
-def load_checkpoint(path: str | os.PathLike, expected_model: str | None = None,
-                    model_cfg: dict | None = None, device: str = "cpu"
-                    ) -> tuple[torch.nn.Module, dict]:
+def load_checkpoint(
+    path: str | os.PathLike,
+    expected_model: str | None = None,
+    model_cfg: dict | None = None,
+    device: str = "cpu",
+) -> tuple[torch.nn.Module, dict]:
     """Rebuild the model of a checkpoint in eval mode; returns (model, model_cfg).
 
     Args:
@@ -121,7 +151,8 @@ def load_checkpoint(path: str | os.PathLike, expected_model: str | None = None,
     if expected_model is not None and have.get("name") != expected_model:
         raise CheckpointError(
             f"{path}: checkpoint holds model {have.get('name')!r}, but {expected_model!r} was "
-            f"requested (checkpoint config: {have})")
+            f"requested (checkpoint config: {have})"
+        )
     if model_cfg is not None:
         check_model_cfg(path, have, dict(model_cfg))
     model = build_model_from_cfg(have)

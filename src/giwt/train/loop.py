@@ -1,5 +1,6 @@
 """Training of one model on one (pooled) dataset: cross-entropy, Adam, early stopping on
-validation accuracy, the best checkpoint kept, test accuracy reported (docs/design.md#models)."""
+validation accuracy, the best checkpoint kept, test accuracy reported (docs/design.md#models).
+"""
 
 from __future__ import annotations
 
@@ -17,12 +18,13 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from giwt.config import reads, seed_everything
 from giwt.data.dataset import DatasetMismatchError, GraphBatcher, load_split
 from giwt.data.store import GraphStore
-from giwt.tracking import cell_tags, log_split_inputs, mlflow_run, run_reference
+from giwt.tracking import mlflow_run
 from giwt.train.allocator import release_cpu_memory, tune_cpu_allocator
 from giwt.train.checkpoint import save_checkpoint
 from giwt.train.predictions import FILE_NAME as PREDICTIONS_FILE
 from giwt.train.predictions import test_predictions, write_predictions
 from giwt.train.runtime import Runtime, resolve_runtime
+from giwt.train.tracking import cell_tags, log_split_inputs, run_reference
 from giwt.utils import atomic_path, write_json, write_text
 
 log = logging.getLogger(__name__)
@@ -30,7 +32,8 @@ log = logging.getLogger(__name__)
 
 def batch_bounds(n: int, batch_size: int, merge_short: bool = False) -> list[tuple[int, int]]:
     """(start, stop) of each batch of ``n`` items; with ``merge_short``, a last batch of fewer
-    than half ``batch_size`` items joins the one before it (a step on a few graphs is noise)."""
+    than half ``batch_size`` items joins the one before it (a step on a few graphs is noise).
+    """
     bounds = [(start, min(start + batch_size, n)) for start in range(0, n, batch_size)]
     if merge_short and len(bounds) > 1 and bounds[-1][1] - bounds[-1][0] < batch_size / 2:
         bounds[-2:] = [(bounds[-2][0], n)]
@@ -39,13 +42,18 @@ def batch_bounds(n: int, batch_size: int, merge_short: bool = False) -> list[tup
 
 def node_target(sizes: np.ndarray, batch_size: int) -> int:
     """Nodes a batch of :func:`node_batches` holds: ``batch_size`` times the mean nodes per
-    graph, at least the largest graph."""
+    graph, at least the largest graph.
+    """
     sizes = np.asarray(sizes)
     return max(int(round(batch_size * float(sizes.mean()))), int(sizes.max())) if len(sizes) else 1
 
 
-def node_batches(sizes: np.ndarray, batch_size: int, rng: np.random.Generator | None = None,
-                 target: int | None = None) -> list[np.ndarray]:
+def node_batches(
+    sizes: np.ndarray,
+    batch_size: int,
+    rng: np.random.Generator | None = None,
+    target: int | None = None,
+) -> list[np.ndarray]:
     """Graph indices of one epoch in batches of a fixed node count.
 
     The target is :func:`node_target` unless given (evaluation passes use the training
@@ -107,21 +115,32 @@ def _halves(graphs: list[int], sizes: np.ndarray) -> list[list[int]]:
     return [graphs[:cut], graphs[cut:]] if cut < len(graphs) else [graphs]
 
 
-def batch_indices(batcher: GraphBatcher, batch_size: int, rng: np.random.Generator | None = None,
-                  batching: str = "graphs", target: int | None = None) -> list[np.ndarray]:
+def batch_indices(
+    batcher: GraphBatcher,
+    batch_size: int,
+    rng: np.random.Generator | None = None,
+    batching: str = "graphs",
+    target: int | None = None,
+) -> list[np.ndarray]:
     """Graph indices of each batch of one pass: shuffled when ``rng`` is given (training),
     else in store order; a short last batch is merged (graphs, training only) or halved with
     the one before (nodes, every pass). ``batching="nodes"`` gives
     batches of a fixed node count (:func:`node_batches`, ``target`` nodes when given),
-    ``"graphs"`` batches of ``batch_size`` graphs."""
+    ``"graphs"`` batches of ``batch_size`` graphs.
+    """
     if batching == "nodes":
         return node_batches(np.diff(batcher.store.node_ptr), batch_size, rng, target)
     order = rng.permutation(len(batcher)) if rng is not None else np.arange(len(batcher))
     return [order[a:b] for a, b in batch_bounds(len(order), batch_size, rng is not None)]
 
 
-def iterate(batcher: GraphBatcher, batch_size: int, rng: np.random.Generator | None = None,
-            batching: str = "graphs", target: int | None = None):
+def iterate(
+    batcher: GraphBatcher,
+    batch_size: int,
+    rng: np.random.Generator | None = None,
+    batching: str = "graphs",
+    target: int | None = None,
+):
     """Yield the batches of :func:`batch_indices`."""
     for graphs in batch_indices(batcher, batch_size, rng, batching, target):
         yield batcher.batch(graphs)
@@ -134,11 +153,17 @@ def _as_batcher(store: GraphStore | GraphBatcher, device: torch.device) -> Graph
 
 
 @torch.no_grad()
-def evaluate(model: torch.nn.Module, store: GraphStore | GraphBatcher, batch_size: int,
-             device: torch.device, batching: str = "graphs", target: int | None = None
-             ) -> dict[str, Any]:
+def evaluate(
+    model: torch.nn.Module,
+    store: GraphStore | GraphBatcher,
+    batch_size: int,
+    device: torch.device,
+    batching: str = "graphs",
+    target: int | None = None,
+) -> dict[str, Any]:
     """Loss, accuracy, the 2 x 2 confusion matrix (rows true, cols predicted) and every
-    graph's predicted label in store order, in fp32 (batches as :func:`batch_indices`)."""
+    graph's predicted label in store order, in fp32 (batches as :func:`batch_indices`).
+    """
     model.eval()
     batcher = _as_batcher(store, device)
     loss, correct, cm = 0.0, 0, np.zeros((2, 2), dtype=np.int64)
@@ -153,14 +178,15 @@ def evaluate(model: torch.nn.Module, store: GraphStore | GraphBatcher, batch_siz
             np.add.at(cm, (batch.y.cpu().numpy(), pred.cpu().numpy()), 1)
             predicted[graphs] = pred.cpu().numpy()
     n = max(len(batcher), 1)
-    return {"loss": loss / n, "acc": correct / n, "confusion": cm.tolist(),
-            "predicted": predicted}
+    return {"loss": loss / n, "acc": correct / n, "confusion": cm.tolist(), "predicted": predicted}
 
 
-def train_step(model: torch.nn.Module, opt: torch.optim.Optimizer, batch, rt: Runtime
-               ) -> tuple[torch.Tensor, torch.Tensor]:
+def train_step(
+    model: torch.nn.Module, opt: torch.optim.Optimizer, batch, rt: Runtime
+) -> tuple[torch.Tensor, torch.Tensor]:
     """One forward (autocast in ``rt.precision``), fp32 loss, backward and Adam step;
-    returns the detached loss and logits."""
+    returns the detached loss and logits.
+    """
     opt.zero_grad(set_to_none=True)
     with rt.autocast():
         logits = model(batch)
@@ -170,8 +196,17 @@ def train_step(model: torch.nn.Module, opt: torch.optim.Optimizer, batch, rt: Ru
     return loss.detach(), logits.detach()
 
 
-def _train_epoch(model, batcher, opt, batch_size, rt: Runtime, rng, batching: str = "graphs",
-                 target: int | None = None) -> dict[str, float]:
+def train_epoch(
+    model: torch.nn.Module,
+    batcher: GraphBatcher,
+    opt: torch.optim.Optimizer,
+    batch_size: int,
+    rt: Runtime,
+    rng: np.random.Generator | None,
+    batching: str = "graphs",
+    target: int | None = None,
+) -> dict[str, float]:
+    """One training pass over ``batcher``, a step a batch; the epoch's mean loss and accuracy."""
     model.train()
     loss_sum = torch.zeros((), dtype=torch.float64, device=rt.device)
     correct = torch.zeros((), dtype=torch.int64, device=rt.device)
@@ -193,14 +228,17 @@ def _check_test_split(cfg: DictConfig, expected: dict) -> dict[str, tuple[int, i
     return _file_stamps(load_split(cfg, "test", expected).files)
 
 
-def _reload_test_split(cfg: DictConfig, expected: dict, stamps: dict[str, tuple[int, int]],
-                       pin_memory: bool) -> GraphBatcher:
+def _reload_test_split(
+    cfg: DictConfig, expected: dict, stamps: dict[str, tuple[int, int]], pin_memory: bool
+) -> GraphBatcher:
     """The test split, read again for the test pass; it must be the one checked at start-up."""
     split = load_split(cfg, "test", expected)
     changed = [f for f, stamp in _file_stamps(split.files).items() if stamps.get(f) != stamp]
     if changed:
-        raise DatasetMismatchError(f"{', '.join(changed)}: the test split changed during "
-                                   "training (size or modification time), refused")
+        raise DatasetMismatchError(
+            f"{', '.join(changed)}: the test split changed during "
+            "training (size or modification time), refused"
+        )
     return GraphBatcher(split.store, pin_memory)
 
 
@@ -214,7 +252,8 @@ def batch_size_for(cfg: DictConfig, device: torch.device) -> int:
 
 def _confusion_figure(cm, path: Path, title: str) -> None:
     """The 2 x 2 confusion matrix as a small PNG (rows expert, columns predicted), drawn
-    with Pillow: matplotlib's import alone would cost a training job about 2.5 s."""
+    with Pillow: matplotlib's import alone would cost a training job about 2.5 s.
+    """
     from PIL import Image, ImageDraw, ImageFont
 
     cm = np.asarray(cm, dtype=np.int64)
@@ -230,26 +269,50 @@ def _confusion_figure(cm, path: Path, title: str) -> None:
         colour = tuple(int(c) for c in np.round(light + share * (dark - light)))
         x0, y0 = left + j * cell, top + i * cell
         draw.rectangle([x0, y0, x0 + cell - 1, y0 + cell - 1], fill=colour, outline="grey")
-        draw.text((x0 + cell / 2, y0 + cell / 2), str(int(v)), font=font, anchor="mm",
-                  fill="white" if share > 0.5 else "black")
+        draw.text(
+            (x0 + cell / 2, y0 + cell / 2),
+            str(int(v)),
+            font=font,
+            anchor="mm",
+            fill="white" if share > 0.5 else "black",
+        )
     for k, name in enumerate(("left", "right")):
-        draw.text((left + k * cell + cell / 2, top + 2 * cell + 14), name, fill="black",
-                  font=small, anchor="mm")
-        draw.text((left - 8, top + k * cell + cell / 2), name, fill="black", font=small,
-                  anchor="rm")
-    draw.text((left + cell, top + 2 * cell + 40), "predicted", fill="black", font=small,
-              anchor="mm")
+        draw.text(
+            (left + k * cell + cell / 2, top + 2 * cell + 14),
+            name,
+            fill="black",
+            font=small,
+            anchor="mm",
+        )
+        draw.text(
+            (left - 8, top + k * cell + cell / 2), name, fill="black", font=small, anchor="rm"
+        )
+    draw.text(
+        (left + cell, top + 2 * cell + 40), "predicted", fill="black", font=small, anchor="mm"
+    )
     draw.text((10, top - 20), "expert", fill="black", font=small, anchor="lm")
     with atomic_path(path) as tmp:
         img.save(tmp, format="PNG")
 
 
 # the model, the optimiser, the loader batch size and the runtime (precision, layout, device)
-@reads("model", "trainer.max_epochs", "trainer.patience", "trainer.lr", "trainer.weight_decay",
-       "trainer.precision", "trainer.channels_last", "trainer.cuda_batch_size",
-       "trainer.device", "trainer.threads", "trainer.batching", "data.batch_size")
-def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
-          ) -> tuple[dict[str, Any], dict[str, Any]]:
+@reads(
+    "model",
+    "trainer.max_epochs",
+    "trainer.patience",
+    "trainer.lr",
+    "trainer.weight_decay",
+    "trainer.precision",
+    "trainer.channels_last",
+    "trainer.cuda_batch_size",
+    "trainer.device",
+    "trainer.threads",
+    "trainer.batching",
+    "data.batch_size",
+)
+def train(
+    cfg: DictConfig, run_dir: str | Path, group: str | None = None
+) -> tuple[dict[str, Any], dict[str, Any]]:
     """Train ``cfg.model`` on ``cfg.data.datasets``; returns (metrics, objects).
 
     Writes ``checkpoint.pt``, ``metrics.json``, ``config.yaml`` and ``confusion.png``
@@ -272,20 +335,27 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
     # match the model config. The test split is checked here and read again after training,
     # so that its maps are not resident beside the training activations (the training memory
     # bound)
-    splits = {name: GraphBatcher(load_split(cfg, name, expected).store, rt.pin_memory)
-              for name in ("train", "val")}
+    splits = {
+        name: GraphBatcher(load_split(cfg, name, expected).store, rt.pin_memory)
+        for name in ("train", "val")
+    }
     test_stamps = _check_test_split(cfg, expected)
     if device.type == "cpu":  # after the data, which keep their own mappings outside the heap
         tune_cpu_allocator()
     model = rt.prepare(build_model_from_cfg(model_cfg))
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.trainer.lr,
-                           weight_decay=cfg.trainer.weight_decay)
+    opt = torch.optim.Adam(
+        model.parameters(), lr=cfg.trainer.lr, weight_decay=cfg.trainer.weight_decay
+    )
     rng = np.random.default_rng(int(cfg.seed))
     bs = batch_size_for(cfg, device)
     batching = str(cfg.trainer.batching)  # nodes: every pass at the training split's node count
     target = node_target(np.diff(splits["train"].store.node_ptr), bs)
-    tags = {"dataset": cfg.data.name, "model": cfg.model.name, "seed": int(cfg.seed),
-            "group": group or "single"}
+    tags = {
+        "dataset": cfg.data.name,
+        "model": cfg.model.name,
+        "seed": int(cfg.seed),
+        "group": group or "single",
+    }
     run_name = f"{cfg.data.name}-{cfg.model.name}-seed{cfg.seed}"
     history, best, best_state, best_epoch, stale = [], -1.0, None, -1, 0
     stage = str(cfg.trainer.experiment)
@@ -295,12 +365,17 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
         if mlflow is not None:
             log_split_inputs(mlflow, cfg)
         for epoch in range(int(cfg.trainer.max_epochs)):
-            tr = _train_epoch(model, splits["train"], opt, bs, rt, rng, batching, target)
+            tr = train_epoch(model, splits["train"], opt, bs, rt, rng, batching, target)
             va = evaluate(model, splits["val"], bs, device, batching, target)
             if device.type == "cpu":  # pages the pass touched beside training's buffers
                 release_cpu_memory()
-            row = {"epoch": epoch, "train_loss": tr["loss"], "train_acc": tr["acc"],
-                   "val_loss": va["loss"], "val_acc": va["acc"]}
+            row = {
+                "epoch": epoch,
+                "train_loss": tr["loss"],
+                "train_acc": tr["acc"],
+                "val_loss": va["loss"],
+                "val_acc": va["acc"],
+            }
             history.append(row)
             log.info("%s epoch %d: %s", run_name, epoch, row)
             if mlflow is not None:
@@ -320,26 +395,46 @@ def train(cfg: DictConfig, run_dir: str | Path, group: str | None = None
             release_cpu_memory()  # the kept activation buffers would only add to peak RSS
         test = _reload_test_split(cfg, expected, test_stamps, rt.pin_memory)
         te = evaluate(model, test, bs, device, batching, target)
-        metrics = {"test_acc": te["acc"], "test_loss": te["loss"], "val_acc": best,
-                   "best_epoch": best_epoch, "epochs": len(history),
-                   **split_graphs, "test_graphs": len(test), "confusion": te["confusion"],
-                   "dataset": cfg.data.name, "model": cfg.model.name, "seed": int(cfg.seed),
-                   "variant": {k: model_cfg[k] for k in VARIANT_KEYS if k in model_cfg},
-                   "r_fov": float(cfg.sensor.r_fov),
-                   "seconds": time.perf_counter() - t0, **rt.describe(), "batch_size": bs,
-                   "history": history}
+        metrics = {
+            "test_acc": te["acc"],
+            "test_loss": te["loss"],
+            "val_acc": best,
+            "best_epoch": best_epoch,
+            "epochs": len(history),
+            **split_graphs,
+            "test_graphs": len(test),
+            "confusion": te["confusion"],
+            "dataset": cfg.data.name,
+            "model": cfg.model.name,
+            "seed": int(cfg.seed),
+            "variant": {k: model_cfg[k] for k in VARIANT_KEYS if k in model_cfg},
+            "r_fov": float(cfg.sensor.r_fov),
+            "seconds": time.perf_counter() - t0,
+            **rt.describe(),
+            "batch_size": bs,
+            "history": history,
+        }
         meta = {k: metrics[k] for k in ("dataset", "seed", "test_acc", "val_acc", "best_epoch")}
         meta["data_attrs"] = data_attrs
         run_dir.mkdir(parents=True, exist_ok=True)
         save_checkpoint(run_dir / "checkpoint.pt", model, model_cfg, meta)
-        write_predictions(run_dir / PREDICTIONS_FILE,  # per-graph, for the bootstraps
-                          test_predictions(te["predicted"], test.store))
+        write_predictions(
+            run_dir / PREDICTIONS_FILE,  # per-graph, for the bootstraps
+            test_predictions(te["predicted"], test.store),
+        )
         write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-        _confusion_figure(te["confusion"], run_dir / "confusion.png",
-                          f"{run_name} test acc {te['acc']:.3f}")
+        _confusion_figure(
+            te["confusion"], run_dir / "confusion.png", f"{run_name} test acc {te['acc']:.3f}"
+        )
         if mlflow is not None:
-            mlflow.log_metrics({"test_acc": te["acc"], "test_loss": te["loss"],
-                                "best_val_acc": best, "train_seconds": metrics["seconds"]})
+            mlflow.log_metrics(
+                {
+                    "test_acc": te["acc"],
+                    "test_loss": te["loss"],
+                    "best_val_acc": best,
+                    "train_seconds": metrics["seconds"],
+                }
+            )
             for name in ("checkpoint.pt", "config.yaml", "confusion.png"):
                 mlflow.log_artifact(str(run_dir / name))
             metrics.update(run_reference(mlflow))
@@ -352,8 +447,9 @@ def seed_dir(run_root: str | Path, seed: int) -> Path:
     return Path(run_root) / f"seed{int(seed)}"
 
 
-def train_seeds(cfg: DictConfig, run_root: str | Path, group: str | None = None
-                ) -> list[dict[str, Any]]:
+def train_seeds(
+    cfg: DictConfig, run_root: str | Path, group: str | None = None
+) -> list[dict[str, Any]]:
     """Train ``cfg.model`` once per seed of ``trainer.seeds`` in this process, each into
     :func:`seed_dir`; returns each seed's metrics.
 

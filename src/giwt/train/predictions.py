@@ -2,7 +2,7 @@
 
 See docs/design.md#experiments-and-outputs.
 
-The tables bootstrap over test graphs (:mod:`giwt.report.stats`), so each training run
+The tables bootstrap over test graphs (:mod:`giwt.stats`), so each training run
 keeps, for every graph of its test split in split order: its index, the expert label,
 the predicted label, whether they agree, and the seed of its map (for a bootstrap over
 maps). The file is a plain ``.npz`` of integer arrays, read back without pickle.
@@ -23,10 +23,10 @@ if TYPE_CHECKING:
 
 #: The arrays of a predictions file and their dtypes (labels: 0 = left, 1 = right).
 FIELDS = {
-    "index": np.int64,       # graph index within the (pooled) test split
-    "label": np.uint8,       # the A* expert label
-    "predicted": np.uint8,   # argmax of the model's logits
-    "correct": np.uint8,     # predicted == label
+    "index": np.int64,  # graph index within the (pooled) test split
+    "label": np.uint8,  # the A* expert label
+    "predicted": np.uint8,  # argmax of the model's logits
+    "correct": np.uint8,  # predicted == label
     "scene_seed": np.int64,  # the map the graph comes from
 }
 FILE_NAME = "test_predictions.npz"
@@ -44,9 +44,13 @@ def test_predictions(predicted: np.ndarray, store: GraphStore) -> dict[str, np.n
     label = np.asarray(store.meta["y"]).astype(np.uint8)
     if len(predicted) != len(label):
         raise ValueError(f"{len(predicted)} predictions for a split of {len(label)} graphs")
-    return {"index": np.arange(len(label), dtype=np.int64), "label": label,
-            "predicted": predicted, "correct": (predicted == label).astype(np.uint8),
-            "scene_seed": np.asarray(store.meta["scene_seed"]).astype(np.int64)}
+    return {
+        "index": np.arange(len(label), dtype=np.int64),
+        "label": label,
+        "predicted": predicted,
+        "correct": (predicted == label).astype(np.uint8),
+        "scene_seed": np.asarray(store.meta["scene_seed"]).astype(np.int64),
+    }
 
 
 def write_predictions(path: str | os.PathLike, preds: dict[str, np.ndarray]) -> None:
@@ -58,8 +62,7 @@ def write_predictions(path: str | os.PathLike, preds: dict[str, np.ndarray]) -> 
     _check(preds, path)
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **{k: np.asarray(preds[k], dtype=t)
-                                       for k, t in FIELDS.items()})
+            np.savez_compressed(fh, **{k: np.asarray(preds[k], dtype=t) for k, t in FIELDS.items()})
 
 
 def read_predictions(path: str | os.PathLike) -> dict[str, np.ndarray]:

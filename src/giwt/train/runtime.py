@@ -1,6 +1,7 @@
 """Where and how a model runs: the device (``trainer.device``), the autocast precision
 (``trainer.precision``) and the memory format (``trainer.channels_last``), resolved and
-checked once at start-up with the reason logged."""
+checked once at start-up with the reason logged.
+"""
 
 from __future__ import annotations
 
@@ -10,23 +11,21 @@ from dataclasses import dataclass
 import torch
 from omegaconf import DictConfig
 
-from giwt.config import TRAIN_DEVICES as DEVICES
-from giwt.config import TRAIN_PRECISIONS as PRECISIONS
-from giwt.config import ConfigError
+from giwt.config import ConfigError, check_device_name, check_precision_name
 
 log = logging.getLogger(__name__)
 
 
-
 def pick_device(name: str = "auto") -> torch.device:
     """``auto`` takes CUDA when present, else the CPU; ``cuda`` without a GPU is an error."""
-    if name not in DEVICES:
-        raise ConfigError(f"config field trainer.device={name!r}: must be one of {DEVICES}")
+    check_device_name(name)
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if name == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("config field trainer.device='cuda': CUDA is not available here "
-                          "(no GPU or a CPU-only torch build); use trainer.device=auto or cpu")
+        raise ConfigError(
+            "config field trainer.device='cuda': CUDA is not available here "
+            "(no GPU or a CPU-only torch build); use trainer.device=auto or cpu"
+        )
     return torch.device(name)
 
 
@@ -51,10 +50,9 @@ def bf16_support(device: torch.device) -> tuple[bool, str]:
 
 def resolve_precision(name: str, device: torch.device) -> tuple[str, str]:
     """The precision to train in and the reason: ``bf16`` falls back to ``fp32`` with a
-    warning where the device lacks bf16; an unknown name is a :class:`ConfigError`."""
-    if name not in PRECISIONS:
-        raise ConfigError(f"config field trainer.precision={name!r}: must be one of "
-                          f"{PRECISIONS}")
+    warning where the device lacks bf16; an unknown name is a :class:`ConfigError`.
+    """
+    check_precision_name(name)
     if name == "fp32":
         return "fp32", "trainer.precision=fp32"
     ok, why = bf16_support(device)
@@ -80,7 +78,8 @@ class Runtime:
 
     def autocast(self, enabled: bool = True):
         """The autocast context of a training step (bf16); fp32 or ``enabled=False``:
-        autocast explicitly off, so evaluation inside a training step stays fp32."""
+        autocast explicitly off, so evaluation inside a training step stays fp32.
+        """
         on = enabled and self.precision == "bf16"
         if not on:
             return torch.autocast(self.device.type, enabled=False)
@@ -96,20 +95,29 @@ class Runtime:
 
     def describe(self) -> dict:
         """Plain values for metrics.json and the log."""
-        return {"device": self.device.type, "precision": self.precision,
-                "channels_last": self.channels_last, "precision_reason": self.reason}
+        return {
+            "device": self.device.type,
+            "precision": self.precision,
+            "channels_last": self.channels_last,
+            "precision_reason": self.reason,
+        }
 
 
 def resolve_runtime(cfg: DictConfig) -> Runtime:
     """Check ``trainer.device``, ``trainer.precision`` and ``trainer.channels_last`` and log
-    what the job will use and why."""
+    what the job will use and why.
+    """
     device = resolve_device(cfg)
     precision, why = resolve_precision(str(cfg.trainer.precision), device)
     cl = cfg.trainer.channels_last
     if not isinstance(cl, bool):
         raise ConfigError(f"config field trainer.channels_last={cl!r}: must be true or false")
     rt = Runtime(device=device, precision=precision, channels_last=cl, reason=why)
-    log.info("training on %s, precision %s (%s), channels_last=%s, evaluation in fp32",
-             device, precision, why, cl)
+    log.info(
+        "training on %s, precision %s (%s), channels_last=%s, evaluation in fp32",
+        device,
+        precision,
+        why,
+        cl,
+    )
     return rt
-

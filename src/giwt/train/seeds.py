@@ -1,5 +1,6 @@
 """``python -m giwt.train.seeds``: every seed of ``trainer.seeds`` for one (dataset, model,
-variant), trained in one process into ``<run dir>/seed<k>`` (the workflow's training job)."""
+variant), trained in one process into ``<run dir>/seed<k>`` (the workflow's training job).
+"""
 
 import logging
 

@@ -4,7 +4,7 @@ See docs/design.md#world.
 """
 
 from giwt.world.generate import SceneParams, generate_scene, scene_seed
-from giwt.world.grid import inflate_distance, occupancy_grid, world_to_cell, cell_to_world
+from giwt.world.grid import cell_to_world, inflate_distance, occupancy_grid, world_to_cell
 from giwt.world.scene import Box, Cylinder, Robot, Scene, SceneFormatError
 
 __all__ = [

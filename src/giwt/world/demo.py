@@ -25,8 +25,11 @@ def main(show: bool = False) -> dict:
             scene.save(path)
             assert Scene.load(path).to_dict() == scene.to_dict()
         occ = occupancy_grid(scene, cfg.world.resolution, cfg.robot.r_protect)
-        out[map_type] = {"obstacles": len(scene.obstacles), "occupied_share": float(occ.mean()),
-                         "robots": len(scene.robots)}
+        out[map_type] = {
+            "obstacles": len(scene.obstacles),
+            "occupied_share": float(occ.mean()),
+            "robots": len(scene.robots),
+        }
         if show:  # pragma: no cover
             import matplotlib.pyplot as plt
 

@@ -21,7 +21,6 @@ from scipy import ndimage
 from giwt.world.grid import occupancy_grid, world_to_cell
 from giwt.world.scene import Box, Cylinder, Robot, Scene
 
-
 #: The config sections :class:`SceneParams` reads its fields from.
 SCENE_SECTIONS = ("world", "robot", "task")
 
@@ -29,7 +28,8 @@ SCENE_SECTIONS = ("world", "robot", "task")
 @dataclass(frozen=True)
 class SceneParams:
     """Generation parameters, read from the ``world``, ``robot`` and ``task`` configs
-    (:meth:`from_cfg`; no field has a code default, conf/ holds every value)."""
+    (:meth:`from_cfg`; no field has a code default, conf/ holds every value).
+    """
 
     size: tuple[float, float]  # [m]
     resolution: float  # [m]
@@ -75,8 +75,9 @@ class SceneParams:
         values.update(overrides)
         missing = [n for n in names if n not in values]
         if missing:
-            raise ConfigError(f"scene parameter(s) {missing} are in none of the config "
-                              f"sections {SCENE_SECTIONS}")
+            raise ConfigError(
+                f"scene parameter(s) {missing} are in none of the config sections {SCENE_SECTIONS}"
+            )
         return cls(**values)
 
 
@@ -102,19 +103,24 @@ def generate_scene(map_type: str, task: str, seed: int, cfg: DictConfig, **overr
     p = SceneParams.from_cfg(cfg, **overrides)
     for attempt in range(p.max_resample):
         rng = np.random.default_rng([int(seed), attempt])
-        scene = Scene(tuple(p.size), map_type, task, int(seed), draw_obstacles(map_type, task, rng, p))
+        scene = Scene(
+            tuple(p.size), map_type, task, int(seed), draw_obstacles(map_type, task, rng, p)
+        )
         free = ~occupancy_grid(scene, p.resolution, p.r_protect)
         labels = free_components(free)
         robots = (place_task1_robots if task == "I" else place_task2_robots)(scene, labels, rng, p)
         if robots is not None:
             scene.robots = robots
             return scene
-    raise RuntimeError(f"could not place {p.count} robots with reachable goals in "
-                       f"{p.max_resample} attempts (seed={seed}, map_type={map_type}, task={task})")
+    raise RuntimeError(
+        f"could not place {p.count} robots with reachable goals in "
+        f"{p.max_resample} attempts (seed={seed}, map_type={map_type}, task={task})"
+    )
 
 
-def draw_obstacles(map_type: str, task: str, rng: np.random.Generator,
-                   p: SceneParams) -> list[Box | Cylinder]:
+def draw_obstacles(
+    map_type: str, task: str, rng: np.random.Generator, p: SceneParams
+) -> list[Box | Cylinder]:
     """Draw 10-30 boxes/cylinders with uniform centres; Task II keeps the strips clear."""
     n = int(rng.integers(p.min_obstacles, p.max_obstacles + 1))
     obstacles: list[Box | Cylinder] = []
@@ -122,7 +128,10 @@ def draw_obstacles(map_type: str, task: str, rng: np.random.Generator,
         is_box = map_type == "A" or (map_type == "C" and rng.random() < p.mix_box_prob)
         center = (float(rng.uniform(0, p.size[0])), float(rng.uniform(0, p.size[1])))
         if is_box:
-            size = (float(rng.uniform(p.box_min, p.box_max)), float(rng.uniform(p.box_min, p.box_max)))
+            size = (
+                float(rng.uniform(p.box_min, p.box_max)),
+                float(rng.uniform(p.box_min, p.box_max)),
+            )
             o = Box(center, size, float(rng.uniform(0, math.pi)))
         else:
             s = float(rng.uniform(p.cylinder_min, p.cylinder_max))
@@ -159,8 +168,9 @@ def _facing(start, goal) -> float:
     return math.atan2(goal[1] - start[1], goal[0] - start[0])
 
 
-def place_task1_robots(scene: Scene, labels: np.ndarray, rng: np.random.Generator,
-                       p: SceneParams) -> list[Robot] | None:
+def place_task1_robots(
+    scene: Scene, labels: np.ndarray, rng: np.random.Generator, p: SceneParams
+) -> list[Robot] | None:
     """Uniform free starts and reachable goals at least ``min_goal_dist`` away.
 
     See docs/design.md#goal-distance.
@@ -178,17 +188,27 @@ def place_task1_robots(scene: Scene, labels: np.ndarray, rng: np.random.Generato
             continue
         for _ in range(p.max_resample):
             g = (float(rng.uniform(0, p.size[0])), float(rng.uniform(0, p.size[1])))
-            if (math.dist(s, g) >= p.min_goal_dist and _component(labels, g, p.resolution) == cs
-                    and _clear(scene, g, starts + goals + [s], p)):
+            if (
+                math.dist(s, g) >= p.min_goal_dist
+                and _component(labels, g, p.resolution) == cs
+                and _clear(scene, g, starts + goals + [s], p)
+            ):
                 starts.append(s)
                 goals.append(g)
                 break
-    return [Robot(np.array(s), _facing(s, g), np.array(g)) for s, g in zip(starts, goals)]
+    return [
+        Robot(np.array(s), _facing(s, g), np.array(g)) for s, g in zip(starts, goals, strict=True)
+    ]
 
 
-def place_task2_robots(scene: Scene, labels: np.ndarray, rng: np.random.Generator,
-                       p: SceneParams, column_x: float | None = None,
-                       jitter: float = 0.0) -> list[Robot] | None:
+def place_task2_robots(
+    scene: Scene,
+    labels: np.ndarray,
+    rng: np.random.Generator,
+    p: SceneParams,
+    column_x: float | None = None,
+    jitter: float = 0.0,
+) -> list[Robot] | None:
     """A column at ``column_x`` evenly spaced in y, goals at ``goal_x``.
 
     See docs/design.md#robot-redraws.
@@ -214,8 +234,9 @@ def place_task2_robots(scene: Scene, labels: np.ndarray, rng: np.random.Generato
     return robots
 
 
-def redraw_robots(scene: Scene, rng: np.random.Generator, p: SceneParams,
-                  labels: np.ndarray | None = None) -> Scene:
+def redraw_robots(
+    scene: Scene, rng: np.random.Generator, p: SceneParams, labels: np.ndarray | None = None
+) -> Scene:
     """A snapshot of the same map with redrawn robots (expert data).
 
     See docs/design.md#robot-redraws.
@@ -226,6 +247,8 @@ def redraw_robots(scene: Scene, rng: np.random.Generator, p: SceneParams,
         robots = place_task1_robots(scene, labels, rng, p) or []
     else:
         lo, hi = p.snapshot_column_x
-        robots = place_task2_robots(scene, labels, rng, p, float(rng.uniform(lo, hi)),
-                                    p.snapshot_jitter) or []
+        robots = (
+            place_task2_robots(scene, labels, rng, p, float(rng.uniform(lo, hi)), p.snapshot_jitter)
+            or []
+        )
     return dataclasses.replace(scene, robots=robots)

@@ -54,8 +54,9 @@ def inflate_distance(scene: Scene, resolution: float = 0.05, walls: bool = True)
     return dist
 
 
-def occupancy_grid(scene: Scene, resolution: float = 0.05, inflate: float = 0.0,
-                   walls: bool = True) -> np.ndarray:
+def occupancy_grid(
+    scene: Scene, resolution: float = 0.05, inflate: float = 0.0, walls: bool = True
+) -> np.ndarray:
     """Boolean occupied grid (H, W): cells within ``inflate`` [m] of an obstacle or wall.
 
     ``inflate`` must be below 1 m (the exact window of :func:`inflate_distance`).

@@ -49,12 +49,16 @@ class Box:
         c, s = abs(math.cos(self.yaw)), abs(math.sin(self.yaw))
         hx = c * self.size[0] / 2 + s * self.size[1] / 2
         hy = s * self.size[0] / 2 + c * self.size[1] / 2
-        return (self.center[0] - hx, self.center[1] - hy, self.center[0] + hx,
-                self.center[1] + hy)
+        return (self.center[0] - hx, self.center[1] - hy, self.center[0] + hx, self.center[1] + hy)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"type": "box", "center": list(self.center), "size": list(self.size),
-                "yaw": self.yaw}
+        """The box as a JSON-ready dict, the form a scene file stores."""
+        return {
+            "type": "box",
+            "center": list(self.center),
+            "size": list(self.size),
+            "yaw": self.yaw,
+        }
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,7 @@ class Cylinder:
         return (x - r, y - r, x + r, y + r)
 
     def to_dict(self) -> dict[str, Any]:
+        """The cylinder as a JSON-ready dict, the form a scene file stores."""
         return {"type": "cylinder", "center": list(self.center), "radius": self.radius}
 
 
@@ -89,8 +94,12 @@ class Robot:
     goal: np.ndarray
 
     def to_dict(self) -> dict[str, Any]:
-        return {"start": [float(v) for v in self.start], "yaw": float(self.yaw),
-                "goal": [float(v) for v in self.goal]}
+        """The robot's task as a JSON-ready dict of plain floats, the form a scene file stores."""
+        return {
+            "start": [float(v) for v in self.start],
+            "yaw": float(self.yaw),
+            "goal": [float(v) for v in self.goal],
+        }
 
 
 @dataclass
@@ -107,7 +116,8 @@ class Scene:
     # ------------------------------------------------------------------ geometry
     def wall_boxes(self, thickness: float) -> list[Box]:
         """The four boundary walls, ``thickness`` [m] (``world.wall_thickness``) thick,
-        their inner faces on the map edges (docs/design.md#world)."""
+        their inner faces on the map edges (docs/design.md#world).
+        """
         w, h, t = self.size[0], self.size[1], thickness
         return [
             Box((w / 2, -t / 2), (w + 2 * t, t)),
@@ -116,8 +126,9 @@ class Scene:
             Box((w + t / 2, h / 2), (t, h + 2 * t)),
         ]
 
-    def geometry(self, walls: bool = True, *, wall_thickness: float
-                 ) -> tuple[np.ndarray, np.ndarray]:
+    def geometry(
+        self, walls: bool = True, *, wall_thickness: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Obstacles as arrays for the casters: boxes (N, 5) [cx, cy, sx, sy, yaw] and
         circles (M, 3) [cx, cy, r], walls included as boxes by default.
 
@@ -129,15 +140,22 @@ class Scene:
         Raises:
             ValueError: a wall thickness that is not a finite number > 0.
         """
-        if (isinstance(wall_thickness, bool) or not isinstance(wall_thickness, numbers.Real)
-                or not math.isfinite(wall_thickness) or wall_thickness <= 0):
-            raise ValueError(f"world.wall_thickness={wall_thickness!r}: must be a finite "
-                             "thickness > 0 [m]")
+        if (
+            isinstance(wall_thickness, bool)
+            or not isinstance(wall_thickness, numbers.Real)
+            or not math.isfinite(wall_thickness)
+            or wall_thickness <= 0
+        ):
+            raise ValueError(
+                f"world.wall_thickness={wall_thickness!r}: must be a finite thickness > 0 [m]"
+            )
         items = list(self.obstacles) + (self.wall_boxes(float(wall_thickness)) if walls else [])
         boxes = [(*o.center, *o.size, o.yaw) for o in items if isinstance(o, Box)]
         circles = [(*o.center, o.radius) for o in items if isinstance(o, Cylinder)]
-        return (np.array(boxes, dtype=np.float64).reshape(-1, 5),
-                np.array(circles, dtype=np.float64).reshape(-1, 3))
+        return (
+            np.array(boxes, dtype=np.float64).reshape(-1, 5),
+            np.array(circles, dtype=np.float64).reshape(-1, 3),
+        )
 
     def clearance(self, x, y, walls: bool = True) -> np.ndarray:
         """Distance [m] from points to the nearest obstacle (and wall), 0 inside one."""
@@ -176,7 +194,9 @@ class Scene:
             raise SceneFormatError(f"{source}: field 'size' must be positive, got {size}")
         map_type = _field(d, "map_type", source)
         if map_type not in ("A", "B", "C"):
-            raise SceneFormatError(f"{source}: field 'map_type' must be A, B or C, got {map_type!r}")
+            raise SceneFormatError(
+                f"{source}: field 'map_type' must be A, B or C, got {map_type!r}"
+            )
         task = _field(d, "task", source)
         if task not in ("I", "II"):
             raise SceneFormatError(f"{source}: field 'task' must be I or II, got {task!r}")
@@ -190,7 +210,9 @@ class Scene:
             if kind == "box":
                 sz = tuple(_vec(o, "size", source, where))
                 if min(sz) <= 0:
-                    raise SceneFormatError(f"{source}: field '{where}.size' must be positive, got {list(sz)}")
+                    raise SceneFormatError(
+                        f"{source}: field '{where}.size' must be positive, got {list(sz)}"
+                    )
                 obstacles.append(Box(center, sz, _num(o, "yaw", source, where)))
             elif kind == "cylinder":
                 r = _num(o, "radius", source, where)
@@ -198,7 +220,9 @@ class Scene:
                     raise SceneFormatError(f"{source}: field '{where}.radius' must be > 0, got {r}")
                 obstacles.append(Cylinder(center, r))
             else:
-                raise SceneFormatError(f"{source}: field '{where}.type' must be 'box' or 'cylinder', got {kind!r}")
+                raise SceneFormatError(
+                    f"{source}: field '{where}.type' must be 'box' or 'cylinder', got {kind!r}"
+                )
         robots = []
         for where, r in _objects(d, "robots", source):
             start = np.array(_vec(r, "start", source, where))
@@ -242,8 +266,12 @@ def _num(d: dict, key: str, source: str, where: str = "") -> float:
 def _vec(d: dict, key: str, source: str, where: str = "") -> list[float]:
     v = _field(d, key, source, where)
     name = f"{where}.{key}" if where else key
-    if not isinstance(v, list) or len(v) != 2 or not all(
-        isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) for t in v
+    if (
+        not isinstance(v, list)
+        or len(v) != 2
+        or not all(
+            isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) for t in v
+        )
     ):
         raise SceneFormatError(f"{source}: field '{name}' must be a list of two numbers, got {v!r}")
     return [float(t) for t in v]

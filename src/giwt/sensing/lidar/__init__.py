@@ -43,8 +43,15 @@ __all__ = [
 ]
 
 
-def make_lidar(scene: Any, backend: str, beams: int, r_fov: float, height: float, *,
-               wall_thickness: float | None = None) -> Lidar:
+def make_lidar(
+    scene: Any,
+    backend: str,
+    beams: int,
+    r_fov: float,
+    height: float,
+    *,
+    wall_thickness: float | None = None,
+) -> Lidar:
     """Build a lidar of a registered backend over a scene.
 
     Args:
@@ -89,8 +96,14 @@ def lidar_from_cfg(scene: Any, cfg: Any, backend: str | None = None) -> Lidar:
     """
     s = cfg.sensor
     walls = float(cfg.world.wall_thickness) if hasattr(scene, "geometry") else None
-    return make_lidar(scene, s.backend if backend is None else backend, int(s.beams),
-                      float(s.r_fov), float(s.height), wall_thickness=walls)
+    return make_lidar(
+        scene,
+        s.backend if backend is None else backend,
+        int(s.beams),
+        float(s.r_fov),
+        float(s.height),
+        wall_thickness=walls,
+    )
 
 
 def scan_team(lidar: Lidar, poses: Any, radius: float, robots_in_scan: bool) -> np.ndarray:

@@ -32,8 +32,9 @@ def beam_offsets(beams: int) -> np.ndarray:
     return -math.pi + 2.0 * math.pi * np.arange(int(beams), dtype=np.float64) / int(beams)
 
 
-def scene_geometry(scene: Any, wall_thickness: float | None = None
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def scene_geometry(
+    scene: Any, wall_thickness: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The caster geometry of a scene: ``scene.geometry(...)`` or an already built tuple.
 
     Args:
@@ -50,13 +51,17 @@ def scene_geometry(scene: Any, wall_thickness: float | None = None
     """
     if hasattr(scene, "geometry"):
         if wall_thickness is None:
-            raise ValueError("a Scene's lidar geometry needs wall_thickness "
-                             "(world.wall_thickness [m]); pass it, or a (boxes, circles) tuple")
+            raise ValueError(
+                "a Scene's lidar geometry needs wall_thickness "
+                "(world.wall_thickness [m]); pass it, or a (boxes, circles) tuple"
+            )
         boxes, circles = scene.geometry(wall_thickness=wall_thickness)
     else:
         if wall_thickness is not None:
-            raise ValueError(f"wall_thickness={wall_thickness!r} given with a (boxes, circles) "
-                             "tuple, whose walls are already built; pass a Scene instead")
+            raise ValueError(
+                f"wall_thickness={wall_thickness!r} given with a (boxes, circles) "
+                "tuple, whose walls are already built; pass a Scene instead"
+            )
         boxes, circles = scene
     boxes = np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).reshape(-1, 5))
     circles = np.ascontiguousarray(np.asarray(circles, dtype=np.float64).reshape(-1, 3))
@@ -143,6 +148,7 @@ class Lidar(abc.ABC):
 
     def close(self) -> None:
         """Release backend resources (no-op unless the backend holds some)."""
+        return None
 
     def __enter__(self) -> Lidar:
         return self
@@ -151,5 +157,7 @@ class Lidar(abc.ABC):
         self.close()
 
     def __repr__(self) -> str:
-        return (f"{type(self).__name__}(backend={self.backend!r}, beams={self.beams}, "
-                f"r_fov={self.r_fov}, height={self.height})")
+        return (
+            f"{type(self).__name__}(backend={self.backend!r}, beams={self.beams}, "
+            f"r_fov={self.r_fov}, height={self.height})"
+        )

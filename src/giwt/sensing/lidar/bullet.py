@@ -49,8 +49,9 @@ class BulletLidar(Lidar):
 
     backend = "pybullet"
 
-    def __init__(self, geometry, beams: int, r_fov: float, height: float,
-                 num_threads: int = 1) -> None:
+    def __init__(
+        self, geometry, beams: int, r_fov: float, height: float, num_threads: int = 1
+    ) -> None:
         import pybullet as p
 
         super().__init__(beams, r_fov, height)
@@ -64,11 +65,16 @@ class BulletLidar(Lidar):
         boxes, circles = geometry
         half_z = OBSTACLE_HEIGHT / 2
         for cx, cy, sx, sy, yaw in np.asarray(boxes, dtype=float).reshape(-1, 5):
-            shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[sx / 2, sy / 2, half_z],
-                                           physicsClientId=self.client)
-            p.createMultiBody(0, shape, basePosition=[cx, cy, half_z],
-                              baseOrientation=p.getQuaternionFromEuler([0.0, 0.0, yaw]),
-                              physicsClientId=self.client)
+            shape = p.createCollisionShape(
+                p.GEOM_BOX, halfExtents=[sx / 2, sy / 2, half_z], physicsClientId=self.client
+            )
+            p.createMultiBody(
+                0,
+                shape,
+                basePosition=[cx, cy, half_z],
+                baseOrientation=p.getQuaternionFromEuler([0.0, 0.0, yaw]),
+                physicsClientId=self.client,
+            )
         for cx, cy, r in np.asarray(circles, dtype=float).reshape(-1, 3):
             self._add_cylinder(cx, cy, r)
 
@@ -76,11 +82,16 @@ class BulletLidar(Lidar):
         p = self._p
         shape = self._cylinder_shapes.get(float(r))
         if shape is None:
-            shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=float(r),
-                                           height=OBSTACLE_HEIGHT, physicsClientId=self.client)
+            shape = p.createCollisionShape(
+                p.GEOM_CYLINDER,
+                radius=float(r),
+                height=OBSTACLE_HEIGHT,
+                physicsClientId=self.client,
+            )
             self._cylinder_shapes[float(r)] = shape
-        return p.createMultiBody(0, shape, basePosition=[cx, cy, OBSTACLE_HEIGHT / 2],
-                                 physicsClientId=self.client)
+        return p.createMultiBody(
+            0, shape, basePosition=[cx, cy, OBSTACLE_HEIGHT / 2], physicsClientId=self.client
+        )
 
     def _scan(self, poses: np.ndarray, extra: np.ndarray) -> np.ndarray:
         if not self._finalizer.alive:
@@ -115,8 +126,9 @@ class BulletLidar(Lidar):
         out = np.empty(n, dtype=np.float64)
         for lo in range(0, n, RAY_BATCH_CAP):
             hi = min(lo + RAY_BATCH_CAP, n)
-            res = self._p.rayTestBatch(start[lo:hi], end[lo:hi], numThreads=self.num_threads,
-                                       physicsClientId=self.client)
+            res = self._p.rayTestBatch(
+                start[lo:hi], end[lo:hi], numThreads=self.num_threads, physicsClientId=self.client
+            )
             if len(res) != hi - lo:  # pragma: no cover - would be a pybullet regression
                 raise RuntimeError(f"rayTestBatch answered {len(res)} of {hi - lo} rays")
             ids = np.fromiter((r[0] for r in res), dtype=np.int64, count=hi - lo)

@@ -54,8 +54,7 @@ class FastLidar(Lidar):
         self._sin_off = np.sin(self.offsets)
 
     def _scan(self, poses: np.ndarray, extra: np.ndarray) -> np.ndarray:
-        circles = self._circles if extra.shape[0] == 0 else np.concatenate(
-            [self._circles, extra])
+        circles = self._circles if extra.shape[0] == 0 else np.concatenate([self._circles, extra])
         out = np.empty((poses.shape[0], self.beams), dtype=np.float64)
         _scan_kernel(poses, self._cos_off, self._sin_off, self._boxes, circles, self.r_fov, out)
         return out

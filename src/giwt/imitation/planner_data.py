@@ -5,7 +5,7 @@ See docs/design.md#planner-key-points.
 ``data.keypoints: planner`` runs DHbug episodes on a dataset's maps with an exploration turn
 policy (the expert's turn with probability ``data.expert_mix``, a fair coin otherwise) and
 stores, at every key point that DHbug itself declares, the star graph a live policy builds
-there and the A* label from that pose (:mod:`giwt.planner.recording`).
+there and the A* label from that pose (:mod:`giwt.imitation.recording`).
 
 Episodes of one map: episode 0 keeps the map's own robots, episode e >= 1 redraws them as the
 snapshots do (docs/design.md#robot-redraws); ``data.planner_episodes[task]`` of them. Task I
@@ -33,13 +33,15 @@ from tqdm import tqdm
 from giwt.config import dataset_spec, reads
 from giwt.data.generate import (
     SPLITS,
+    data_params,
     merge_shards,
     scene_files,
     split_of_scenes,
     store_attrs,
 )
+from giwt.imitation.recording import ExpertMixTurn, LabelCache, RecordingTurn
 from giwt.planner.policies import TurnPolicy
-from giwt.planner.recording import ExpertMixTurn, LabelCache, RecordingTurn
+from giwt.tracking import numeric_values, tracked_call
 from giwt.utils import write_json
 from giwt.world import Scene, SceneParams, occupancy_grid
 from giwt.world.generate import free_components, redraw_robots
@@ -48,12 +50,31 @@ log = logging.getLogger(__name__)
 
 #: Config values :func:`generate_planner_shard` reads (its rule's digest;
 #: docs/design.md#planner-key-points).
-PLANNER_SECTIONS = ("world", "robot", "task", "sensor", "comm", "expert", "planner", "sim",
-                    "data.keypoints", "data.expert_mix", "data.planner_episodes",
-                    "data.scenes", "data.shards", "data.seed")
+PLANNER_SECTIONS = (
+    "world",
+    "robot",
+    "task",
+    "sensor",
+    "comm",
+    "expert",
+    "planner",
+    "sim",
+    "data.keypoints",
+    "data.expert_mix",
+    "data.planner_episodes",
+    "data.scenes",
+    "data.shards",
+    "data.seed",
+)
 #: Config values :func:`merge_planner_shards` reads (its rule's digest).
-PLANNER_MERGE_SECTIONS = ("data.splits", "data.seed", "data.scenes", "data.shards",
-                          "data.expert_mix", "data.planner_episodes")
+PLANNER_MERGE_SECTIONS = (
+    "data.splits",
+    "data.seed",
+    "data.scenes",
+    "data.shards",
+    "data.expert_mix",
+    "data.planner_episodes",
+)
 #: Seed tags of the two kinds of rollouts, so that they draw different robots.
 EXPLORE_TAG, DAGGER_TAG = 12, 13  # seed tags of the exploration and DAgger rollouts
 
@@ -77,8 +98,13 @@ def moving_of(task: str) -> str:
     return "observed" if task == "I" else "all"
 
 
-def record_map(scene: Scene, episodes: int, cfg: DictConfig, key: tuple[int, ...],
-               make_inner: Callable[[LabelCache, int], TurnPolicy]) -> Iterator[RecordedEpisode]:
+def record_map(
+    scene: Scene,
+    episodes: int,
+    cfg: DictConfig,
+    key: tuple[int, ...],
+    make_inner: Callable[[LabelCache, int], TurnPolicy],
+) -> Iterator[RecordedEpisode]:
     """Roll ``episodes`` recorded episodes out on one map.
 
     Args:
@@ -109,8 +135,9 @@ def record_map(scene: Scene, episodes: int, cfg: DictConfig, key: tuple[int, ...
         observed = int(rng.integers(len(snap.robots))) if scene.task == "I" else 0
         oracle = LabelCache(snap, cfg)
         recorder = RecordingTurn(make_inner(oracle, e), oracle, cfg)
-        result = run_episode(snap, recorder, moving=moving_of(scene.task), observed=observed,
-                             cfg=cfg)
+        result = run_episode(
+            snap, recorder, moving=moving_of(scene.task), observed=observed, cfg=cfg
+        )
         yield RecordedEpisode(e, snap, observed, recorder, result)
 
 
@@ -118,14 +145,26 @@ def append_records(store, ep: RecordedEpisode, scene_index: int) -> dict:
     """Append an episode's labelled key points to ``store``; returns its counts."""
     recs = ep.recorder.records
     for r in recs:
-        store.append(r.graph, y=0 if r.label > 0 else 1, path_length=r.path_length,
-                     scene_seed=ep.scene.seed, scene_index=scene_index, snapshot=ep.episode,
-                     robot=r.robot, pos=r.pose[:2], goal=r.goal)
-    return {"episodes": 1, "decisions": int(sum(ep.recorder.decisions.values())),
-            "labelled": len(recs), "first": sum(r.order == 0 for r in recs),
-            "agree": sum(r.choice == r.label for r in recs),
-            "reached": sum(int(rb.reached) for rb in ep.result.robots if rb.moving),
-            "moving": sum(int(rb.moving) for rb in ep.result.robots)}
+        store.append(
+            r.graph,
+            y=0 if r.label > 0 else 1,
+            path_length=r.path_length,
+            scene_seed=ep.scene.seed,
+            scene_index=scene_index,
+            snapshot=ep.episode,
+            robot=r.robot,
+            pos=r.pose[:2],
+            goal=r.goal,
+        )
+    return {
+        "episodes": 1,
+        "decisions": int(sum(ep.recorder.decisions.values())),
+        "labelled": len(recs),
+        "first": sum(r.order == 0 for r in recs),
+        "agree": sum(r.choice == r.label for r in recs),
+        "reached": sum(int(rb.reached) for rb in ep.result.robots if rb.moving),
+        "moving": sum(int(rb.moving) for rb in ep.result.robots),
+    }
 
 
 def add_counts(total: dict, part: dict) -> dict:
@@ -155,18 +194,20 @@ def planner_samples(scene: Scene, scene_index: int, cfg: DictConfig, store) -> d
     return counts
 
 
-def generate_planner_shard(cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | Path,
-                           out_path: str | Path) -> dict:
+def generate_planner_shard(
+    cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | Path, out_path: str | Path
+) -> dict:
     """Record the maps ``shard, shard + shards, ...`` of a dataset into one store."""
     from giwt.data.store import GraphStore
 
     if cfg.data.keypoints != "planner":
-        raise ValueError(f"data.keypoints={cfg.data.keypoints!r}: planner shards need "
-                         "data.keypoints=planner")
+        raise ValueError(
+            f"data.keypoints={cfg.data.keypoints!r}: planner shards need data.keypoints=planner"
+        )
     if not 0 <= shard < cfg.data.shards:
         raise ValueError(f"shard={shard}: must be in [0, data.shards={cfg.data.shards})")
     files = scene_files(scenes_dir, cfg.data.scenes)
-    missing = [str(f) for f in files[shard::cfg.data.shards] if not f.exists()]
+    missing = [str(f) for f in files[shard :: cfg.data.shards] if not f.exists()]
     if missing:
         raise FileNotFoundError(f"scene files missing for {dataset}: {missing[:3]}")
     t0 = time.perf_counter()
@@ -177,8 +218,13 @@ def generate_planner_shard(cfg: DictConfig, dataset: str, shard: int, scenes_dir
         per_scene[str(k)] = planner_samples(Scene.load(files[k]), k, cfg, store)
     store.finalize()
     store.save(out_path)
-    summary = {"dataset": dataset, "shard": shard, "scenes": len(indices),
-               "seconds": time.perf_counter() - t0, **store.label_balance()}
+    summary = {
+        "dataset": dataset,
+        "shard": shard,
+        "scenes": len(indices),
+        "seconds": time.perf_counter() - t0,
+        **store.label_balance(),
+    }
     summary["samples_per_second"] = summary["graphs"] / max(summary["seconds"], 1e-9)
     write_json(Path(out_path).with_suffix(".json"), {**summary, "per_scene": per_scene})
     return summary
@@ -189,15 +235,18 @@ def decision_shares(counts: dict) -> dict:
     labelled = counts.get("labelled", 0)
     episodes = counts.get("episodes", 0)
     first = counts.get("first", 0)
-    return {**{k: int(v) for k, v in sorted(counts.items())},
-            "decisions_per_episode": counts.get("decisions", 0) / episodes if episodes else 0.0,
-            "first_share": first / labelled if labelled else float("nan"),
-            "later_share": (labelled - first) / labelled if labelled else float("nan"),
-            "agreement": counts.get("agree", 0) / labelled if labelled else float("nan")}
+    return {
+        **{k: int(v) for k, v in sorted(counts.items())},
+        "decisions_per_episode": counts.get("decisions", 0) / episodes if episodes else 0.0,
+        "first_share": first / labelled if labelled else float("nan"),
+        "later_share": (labelled - first) / labelled if labelled else float("nan"),
+        "agreement": counts.get("agree", 0) / labelled if labelled else float("nan"),
+    }
 
 
-def merge_planner_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
-                         out_dir: str | Path) -> dict:
+def merge_planner_shards(
+    cfg: DictConfig, dataset: str, shard_paths: list[str | Path], out_dir: str | Path
+) -> dict:
     """:func:`giwt.data.generate.merge_shards`, plus the planner block of the manifest.
 
     The block gives the exploration mix, the episodes per map, and per split the decisions
@@ -215,48 +264,60 @@ def merge_planner_shards(cfg: DictConfig, dataset: str, shard_paths: list[str | 
     _, task, _ = dataset_spec(cfg, dataset)
     manifest["keypoints"] = "planner"
     manifest["config"]["data"].update(  # the planner-key-point values that made these labels
-        keypoints="planner", expert_mix=float(cfg.data.expert_mix),
-        planner_episodes=OmegaConf.to_container(cfg.data.planner_episodes))
+        keypoints="planner",
+        expert_mix=float(cfg.data.expert_mix),
+        planner_episodes=OmegaConf.to_container(cfg.data.planner_episodes),
+    )
     manifest["planner"] = {
         "expert_mix": float(cfg.data.expert_mix),
-        "episodes_per_map": int(cfg.data.planner_episodes[task]), "moving": moving_of(task),
+        "episodes_per_map": int(cfg.data.planner_episodes[task]),
+        "moving": moving_of(task),
         "splits": {name: decision_shares(c) for name, c in per_split.items()},
-        "total": decision_shares(total)}
+        "total": decision_shares(total),
+    }
     write_json(Path(out_dir) / "manifest.json", manifest)
     return manifest
 
 
 # ---------------------------------------------------------------------- tracked entry points
 @reads(*PLANNER_SECTIONS)
-def generate_planner_shard_tracked(cfg: DictConfig, dataset: str, shard: int,
-                                   scenes_dir: str | Path, out_path: str | Path) -> dict:
+def generate_planner_shard_tracked(
+    cfg: DictConfig, dataset: str, shard: int, scenes_dir: str | Path, out_path: str | Path
+) -> dict:
     """:func:`generate_planner_shard` as an MLflow run of the data experiment."""
-    from giwt.data.generate import _data_params, _log_summary
-    from giwt.tracking import mlflow_run
-
-    with mlflow_run(cfg, "data", f"planner-{dataset}-{shard}", _data_params(cfg),
-                    {"dataset": dataset, "step": "planner", "shard": shard}) as mlflow:
-        summary = generate_planner_shard(cfg, dataset, shard, scenes_dir, out_path)
-        _log_summary(mlflow, summary)
+    summary = tracked_call(
+        cfg,
+        "data",
+        f"planner-{dataset}-{shard}",
+        data_params(cfg),
+        {"dataset": dataset, "step": "planner", "shard": shard},
+        lambda: generate_planner_shard(cfg, dataset, shard, scenes_dir, out_path),
+    )
     log.info("planner %s shard %d: %s", dataset, shard, summary)
     return summary
 
 
-@reads(*PLANNER_MERGE_SECTIONS)
-def merge_planner_shards_tracked(cfg: DictConfig, dataset: str, shard_paths: list[str | Path],
-                                 out_dir: str | Path) -> dict:
-    """:func:`merge_planner_shards` as an MLflow run; the manifest is logged as an artifact."""
-    from giwt.data.generate import _data_params, _log_summary
-    from giwt.tracking import mlflow_run
+def _merge_metrics(manifest: dict) -> dict[str, float]:
+    """The metrics of a planner dataset run: counts per split and the planner's totals."""
+    flat = {f"{split}_{k}": v for split, c in manifest["counts"].items() for k, v in c.items()}
+    flat.update({f"planner_{k}": v for k, v in manifest["planner"]["total"].items()})
+    return numeric_values(flat)
 
-    with mlflow_run(cfg, "data", f"planner-dataset-{dataset}", _data_params(cfg),
-                    {"dataset": dataset, "step": "planner_dataset"}) as mlflow:
-        manifest = merge_planner_shards(cfg, dataset, shard_paths, out_dir)
-        if mlflow is not None:
-            flat = {f"{split}_{k}": v for split, c in manifest["counts"].items()
-                    for k, v in c.items()}
-            flat.update({f"planner_{k}": v for k, v in manifest["planner"]["total"].items()})
-            _log_summary(mlflow, flat)
-            mlflow.log_artifact(str(Path(out_dir) / "manifest.json"))
+
+@reads(*PLANNER_MERGE_SECTIONS)
+def merge_planner_shards_tracked(
+    cfg: DictConfig, dataset: str, shard_paths: list[str | Path], out_dir: str | Path
+) -> dict:
+    """:func:`merge_planner_shards` as an MLflow run; the manifest is logged as an artifact."""
+    manifest = tracked_call(
+        cfg,
+        "data",
+        f"planner-dataset-{dataset}",
+        data_params(cfg),
+        {"dataset": dataset, "step": "planner_dataset"},
+        lambda: merge_planner_shards(cfg, dataset, shard_paths, out_dir),
+        metrics=_merge_metrics,
+        artifacts=[Path(out_dir) / "manifest.json"],
+    )
     log.info("planner dataset %s: %s", dataset, manifest["counts"])
     return manifest

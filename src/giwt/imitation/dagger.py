@@ -5,7 +5,7 @@ See docs/design.md#dagger.
 Round k rolls the policy trained after round k - 1 out on the TRAINING maps of each dataset
 of a pool (the train split of its base dataset, docs/design.md#splits-by-map; never its test
 or validation maps, never the rollout evaluation maps), records every key point it meets
-with the A* label (:class:`giwt.planner.recording.RecordingTurn` around the trained
+with the A* label (:class:`giwt.imitation.recording.RecordingTurn` around the trained
 :class:`~giwt.planner.policies.ModelTurn`), and writes, per dataset, the round-(k-1) train
 split with the new graphs appended; test and validation are carried over unchanged. A
 training run reads round k through ``data.dagger_dir`` (``giwt.data.dataset.dataset_dir``).
@@ -27,8 +27,8 @@ import numpy as np
 from omegaconf import DictConfig
 
 from giwt.config import fov_tag, reads
-from giwt.data.generate import split_of_scenes, store_attrs
-from giwt.sim.planner_data import (
+from giwt.data.generate import data_params, split_of_scenes, store_attrs
+from giwt.imitation.planner_data import (
     DAGGER_TAG,
     add_counts,
     append_records,
@@ -36,6 +36,7 @@ from giwt.sim.planner_data import (
     record_map,
     rollout_cfg,
 )
+from giwt.tracking import tracked_call
 from giwt.utils import atomic_dir, atomic_path, write_json
 from giwt.world import Scene
 
@@ -43,9 +44,22 @@ log = logging.getLogger(__name__)
 
 #: Config values :func:`dagger_round` reads (its rule's digest); the model comes with the
 #: checkpoint, the maps and splits with the previous round's manifests.
-DAGGER_SECTIONS = ("world", "robot", "task", "sensor", "comm", "expert", "planner", "sim",
-                   "data.planner_episodes", "data.pools", "data.catalog", "data.dagger_rounds",
-                   "trainer.device", "trainer.threads")  # the policy's model (ModelTurn)
+DAGGER_SECTIONS = (
+    "world",
+    "robot",
+    "task",
+    "sensor",
+    "comm",
+    "expert",
+    "planner",
+    "sim",
+    "data.planner_episodes",
+    "data.pools",
+    "data.catalog",
+    "data.dagger_rounds",
+    "trainer.device",
+    "trainer.threads",
+)  # the policy's model (ModelTurn)
 
 
 class DaggerError(RuntimeError):
@@ -58,8 +72,10 @@ def pool_members(cfg: DictConfig, pool: str) -> list[str]:
         return list(cfg.data.pools[pool])
     if pool in cfg.data.catalog:
         return [pool]
-    raise DaggerError(f"unknown pool or dataset {pool!r}: known pools {list(cfg.data.pools)}, "
-                      f"datasets {list(cfg.data.catalog)}")
+    raise DaggerError(
+        f"unknown pool or dataset {pool!r}: known pools {list(cfg.data.pools)}, "
+        f"datasets {list(cfg.data.catalog)}"
+    )
 
 
 def train_maps(manifest: Mapping) -> np.ndarray:
@@ -72,9 +88,16 @@ def train_maps(manifest: Mapping) -> np.ndarray:
     return np.flatnonzero(assign == "train")
 
 
-def dagger_round(cfg: DictConfig, pool: str, round_k: int, model: str, checkpoint: str | Path,
-                 scenes_dirs: Mapping[str, str | Path], previous_dir: str | Path,
-                 out_dir: str | Path) -> dict:
+def dagger_round(
+    cfg: DictConfig,
+    pool: str,
+    round_k: int,
+    model: str,
+    checkpoint: str | Path,
+    scenes_dirs: Mapping[str, str | Path],
+    previous_dir: str | Path,
+    out_dir: str | Path,
+) -> dict:
     """Run DAgger round ``round_k`` of a pool and write its aggregated data to ``out_dir``.
 
     Args:
@@ -110,23 +133,29 @@ def dagger_round(cfg: DictConfig, pool: str, round_k: int, model: str, checkpoin
     for name in members:
         prev = Path(previous_dir) / name / fov
         if not (prev / "manifest.json").exists():
-            raise DaggerError(f"DAgger round {round_k}: {prev}/manifest.json missing (base data "
-                              f"of {name})")
+            raise DaggerError(
+                f"DAgger round {round_k}: {prev}/manifest.json missing (base data of {name})"
+            )
         manifest = json.loads((prev / "manifest.json").read_text())
-        files = {int(Path(f).stem.split("_")[1]): Path(f)
-                 for f in Path(scenes_dirs[name]).glob("scene_*.json")}
+        files = {
+            int(Path(f).stem.split("_")[1]): Path(f)
+            for f in Path(scenes_dirs[name]).glob("scene_*.json")
+        }
         maps = train_maps(manifest)
         missing = [int(k) for k in maps if int(k) not in files]
         if missing:
-            raise DaggerError(f"DAgger round {round_k}: {scenes_dirs[name]} lacks the scene files "
-                              f"of training maps {missing[:5]} of {name}")
+            raise DaggerError(
+                f"DAgger round {round_k}: {scenes_dirs[name]} lacks the scene files "
+                f"of training maps {missing[:5]} of {name}"
+            )
         new = GraphStore(attrs=store_attrs(cfg))
         counts: dict = {}
         for k in maps:
             scene = Scene.load(files[int(k)])
             episodes = int(cfg.data.planner_episodes[scene.task])
-            for ep in record_map(scene, episodes, ep_cfg, (DAGGER_TAG, int(round_k)),
-                                 lambda oracle, e: policy):
+            for ep in record_map(
+                scene, episodes, ep_cfg, (DAGGER_TAG, int(round_k)), lambda oracle, e: policy
+            ):
                 counts = add_counts(counts, append_records(new, ep, int(k)))
         new.finalize()
         stores[name] = (prev, manifest, new)
@@ -136,10 +165,16 @@ def dagger_round(cfg: DictConfig, pool: str, round_k: int, model: str, checkpoin
         raise DaggerError(
             f"DAgger round {round_k}: the {model} policy ({checkpoint}) met no key point on the "
             f"training maps of {pool} ({sum(v['train_maps'] for v in per_dataset.values())} "
-            "maps); nothing to aggregate")
-    summary = {"pool": pool, "round": int(round_k), "model": model,
-               "seconds": time.perf_counter() - t0, "datasets": per_dataset,
-               "total": decision_shares(total)}
+            "maps); nothing to aggregate"
+        )
+    summary = {
+        "pool": pool,
+        "round": int(round_k),
+        "model": model,
+        "seconds": time.perf_counter() - t0,
+        "datasets": per_dataset,
+        "total": decision_shares(total),
+    }
     with atomic_dir(out_dir) as tmp:
         write_json(tmp / "summary.json", summary)
         for name, (prev, manifest, new) in stores.items():
@@ -150,33 +185,57 @@ def dagger_round(cfg: DictConfig, pool: str, round_k: int, model: str, checkpoin
             for split in ("test", "val"):
                 with atomic_path(out / f"{split}.npz") as part:
                     shutil.copyfile(prev / f"{split}.npz", part)
-            manifest["counts"]["train"] = {**train.label_balance(),
-                                           "maps": manifest["counts"]["train"]["maps"]}
-            manifest["dagger"] = [*manifest.get("dagger", []), {
-                "round": int(round_k), "model": model, "checkpoint": str(checkpoint),
-                "new": {**new.label_balance(), **per_dataset[name]}}]
+            manifest["counts"]["train"] = {
+                **train.label_balance(),
+                "maps": manifest["counts"]["train"]["maps"],
+            }
+            manifest["dagger"] = [
+                *manifest.get("dagger", []),
+                {
+                    "round": int(round_k),
+                    "model": model,
+                    "checkpoint": str(checkpoint),
+                    "new": {**new.label_balance(), **per_dataset[name]},
+                },
+            ]
             write_json(out / "manifest.json", manifest)
     return summary
 
 
 @reads(*DAGGER_SECTIONS)
-def dagger_round_tracked(cfg: DictConfig, pool: str, round_k: int, model: str,
-                         checkpoint: str | Path, scenes_dirs: Mapping[str, str | Path],
-                         previous_dir: str | Path, out_dir: str | Path) -> dict:
+def dagger_round_tracked(
+    cfg: DictConfig,
+    pool: str,
+    round_k: int,
+    model: str,
+    checkpoint: str | Path,
+    scenes_dirs: Mapping[str, str | Path],
+    previous_dir: str | Path,
+    out_dir: str | Path,
+) -> dict:
     """:func:`dagger_round` as an MLflow run of the data experiment (one run per round)."""
-    from giwt.data.generate import _data_params
-    from giwt.tracking import mlflow_run
-
-    params = {**_data_params(cfg), "dagger": {"pool": pool, "round": int(round_k), "model": model,
-                                              "checkpoint": str(checkpoint)}}
-    with mlflow_run(cfg, "data", f"dagger-{pool}-{model}-round{round_k}", params,
-                    {"step": "dagger", "pool": pool, "model": model,
-                     "round": int(round_k)}) as mlflow:
-        summary = dagger_round(cfg, pool, round_k, model, checkpoint, scenes_dirs,
-                               previous_dir, out_dir)
-        if mlflow is not None:
-            mlflow.log_metrics({f"new_{k}": float(v) for k, v in summary["total"].items()}
-                               | {"seconds": summary["seconds"]})
-            mlflow.log_artifact(str(Path(out_dir) / "summary.json"))
+    params = {
+        **data_params(cfg),
+        "dagger": {
+            "pool": pool,
+            "round": int(round_k),
+            "model": model,
+            "checkpoint": str(checkpoint),
+        },
+    }
+    summary = tracked_call(
+        cfg,
+        "data",
+        f"dagger-{pool}-{model}-round{round_k}",
+        params,
+        {"step": "dagger", "pool": pool, "model": model, "round": int(round_k)},
+        lambda: dagger_round(
+            cfg, pool, round_k, model, checkpoint, scenes_dirs, previous_dir, out_dir
+        ),
+        metrics=lambda s: (
+            {f"new_{k}": float(v) for k, v in s["total"].items()} | {"seconds": s["seconds"]}
+        ),
+        artifacts=[Path(out_dir) / "summary.json"],
+    )
     log.info("dagger %s round %d: %s", pool, round_k, summary["total"])
     return summary

@@ -78,8 +78,10 @@ def correct_matrix(predictions: Sequence[Mapping[str, np.ndarray]]) -> np.ndarra
     for k, p in enumerate(predictions[1:], start=1):
         for key in ("index", "label"):
             if not np.array_equal(np.asarray(p[key]), np.asarray(first[key])):
-                raise ValueError(f"correct_matrix: run {k} has a different test split than "
-                                 f"run 0 (field {key!r} differs); pair runs on one split only")
+                raise ValueError(
+                    f"correct_matrix: run {k} has a different test split than "
+                    f"run 0 (field {key!r} differs); pair runs on one split only"
+                )
     return np.stack([np.asarray(p["correct"], dtype=np.float64) for p in predictions])
 
 
@@ -111,12 +113,13 @@ def crossed_bootstrap_means(values: np.ndarray, *, n_boot: int, seed: int) -> np
         size = min(chunk, n_boot - start)
         a = _resample_counts(rng, n_seeds, size)
         b = _resample_counts(rng, n_graphs, size)
-        out[start:start + size] = ((a @ values) * b).sum(axis=1)
+        out[start : start + size] = ((a @ values) * b).sum(axis=1)
     return out / (n_seeds * n_graphs)
 
 
-def accuracy_interval(correct: np.ndarray, *, n_boot: int, seed: int,
-                      level: float = 0.95) -> Interval:
+def accuracy_interval(
+    correct: np.ndarray, *, n_boot: int, seed: int, level: float = 0.95
+) -> Interval:
     """Mean test accuracy over seeds and its interval (crossed seed x graph bootstrap).
 
     Args:
@@ -126,12 +129,14 @@ def accuracy_interval(correct: np.ndarray, *, n_boot: int, seed: int,
         level: nominal coverage.
     """
     values = _matrix(correct)
-    return _interval(float(values.mean()), crossed_bootstrap_means(values, n_boot=n_boot,
-                                                                   seed=seed), level)
+    return _interval(
+        float(values.mean()), crossed_bootstrap_means(values, n_boot=n_boot, seed=seed), level
+    )
 
 
-def paired_difference_interval(model: np.ndarray, baseline: np.ndarray, *, n_boot: int,
-                               seed: int, level: float = 0.95) -> Interval:
+def paired_difference_interval(
+    model: np.ndarray, baseline: np.ndarray, *, n_boot: int, seed: int, level: float = 0.95
+) -> Interval:
     """Mean accuracy of ``model`` minus ``baseline`` (e.g. CNN), paired on seeds and graphs.
 
     Row s of both matrices is seed s, column g test graph g of the same split; one draw
@@ -142,13 +147,16 @@ def paired_difference_interval(model: np.ndarray, baseline: np.ndarray, *, n_boo
     """
     model, baseline = _matrix(model), _matrix(baseline)
     if model.shape != baseline.shape:
-        raise ValueError(f"paired_difference_interval: shapes differ, {model.shape} vs "
-                         f"{baseline.shape}: pair the same seeds on the same test graphs")
+        raise ValueError(
+            f"paired_difference_interval: shapes differ, {model.shape} vs "
+            f"{baseline.shape}: pair the same seeds on the same test graphs"
+        )
     return accuracy_interval(model - baseline, n_boot=n_boot, seed=seed, level=level)
 
 
-def apl_reduction_interval(policy: np.ndarray, left: np.ndarray, *, n_boot: int, seed: int,
-                           level: float = 0.95) -> Interval:
+def apl_reduction_interval(
+    policy: np.ndarray, left: np.ndarray, *, n_boot: int, seed: int, level: float = 0.95
+) -> Interval:
     """Relative APL reduction (APL_left - APL_policy) / APL_left, paired by map.
 
     APL is the mean path length over the episodes that both policies solved; one draw
@@ -174,8 +182,15 @@ def apl_reduction_interval(policy: np.ndarray, left: np.ndarray, *, n_boot: int,
     return _map_interval(stat, sums, counts, n_boot, seed, level)
 
 
-def gap_closed_interval(policy: np.ndarray, left: np.ndarray, astar: np.ndarray, *,
-                        n_boot: int, seed: int, level: float = 0.95) -> Interval:
+def gap_closed_interval(
+    policy: np.ndarray,
+    left: np.ndarray,
+    astar: np.ndarray,
+    *,
+    n_boot: int,
+    seed: int,
+    level: float = 0.95,
+) -> Interval:
     """Share of the turn-left to A* APL gap that the policy closes, paired by map.
 
     ``(APL_left - APL_policy) / (APL_left - APL_astar)`` over the episodes that all three
@@ -200,8 +215,10 @@ def _per_map_sums(arrays: list[np.ndarray], who: str) -> tuple[np.ndarray, np.nd
     arrays = [np.asarray(a, dtype=np.float64) for a in arrays]
     shape = arrays[0].shape
     if any(a.shape != shape for a in arrays) or len(shape) not in (1, 2) or shape[0] == 0:
-        raise ValueError(f"{who}: need equal (maps,) or (maps, robots) arrays, got shapes "
-                         f"{[a.shape for a in arrays]}")
+        raise ValueError(
+            f"{who}: need equal (maps,) or (maps, robots) arrays, got shapes "
+            f"{[a.shape for a in arrays]}"
+        )
     arrays = [a.reshape(shape[0], -1) for a in arrays]
     solved = np.logical_and.reduce([np.isfinite(a) for a in arrays])
     if not solved.any():
@@ -210,8 +227,9 @@ def _per_map_sums(arrays: list[np.ndarray], who: str) -> tuple[np.ndarray, np.nd
     return sums, solved.sum(axis=1).astype(np.float64)
 
 
-def ratio_intervals(numerators: np.ndarray, denominators: np.ndarray, *, n_boot: int,
-                    seed: int, level: float = 0.95) -> list[Interval]:
+def ratio_intervals(
+    numerators: np.ndarray, denominators: np.ndarray, *, n_boot: int, seed: int, level: float = 0.95
+) -> list[Interval]:
     """Ratios of item sums, ``sum(numerators[k]) / sum(denominators[k])``, with intervals.
 
     One draw resamples the items (e.g. the maps of a policy's episodes) with replacement,
@@ -233,8 +251,10 @@ def ratio_intervals(numerators: np.ndarray, denominators: np.ndarray, *, n_boot:
     num = np.asarray(numerators, dtype=np.float64)
     den = np.asarray(denominators, dtype=np.float64)
     if num.ndim != 2 or num.shape != den.shape or 0 in num.shape:
-        raise ValueError(f"ratio_intervals: need equal non-empty (K, M) numerators and "
-                         f"denominators, got shapes {num.shape} and {den.shape}")
+        raise ValueError(
+            f"ratio_intervals: need equal non-empty (K, M) numerators and "
+            f"denominators, got shapes {num.shape} and {den.shape}"
+        )
     k = num.shape[0]
     draws = np.empty((k, n_boot))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -250,8 +270,9 @@ def ratio_intervals(numerators: np.ndarray, denominators: np.ndarray, *, n_boot:
     return out
 
 
-def _map_interval(stat, sums: np.ndarray, counts: np.ndarray, n_boot: int, seed: int,
-                  level: float) -> Interval:
+def _map_interval(
+    stat, sums: np.ndarray, counts: np.ndarray, n_boot: int, seed: int, level: float
+) -> Interval:
     """Bootstrap a ratio statistic of per-map sums by resampling maps (counts w)."""
     _check_n_boot(n_boot)
     estimate = float(stat(sums.sum(axis=1), counts.sum()))

@@ -158,10 +158,20 @@ class RecordingTurn(TurnPolicy):
             label, length = self.oracle.query(ctx.pose[:2], ctx.goal_xy)
             if label == 0:  # unreachable from here: no label (as in the snapshot data)
                 continue
-            graph = build_graph(ctx.index, w.positions, ctx.goal_xy, w.scans, w.yaws,
-                                w.adjacency, self.cfg)
-            self.records.append(KeyPointRecord(
-                robot=int(ctx.index), time=float(ctx.time), order=order,
-                pose=np.array(ctx.pose, dtype=float), goal=np.array(ctx.goal_xy, dtype=float),
-                label=int(label), path_length=float(length), choice=int(turn), graph=graph))
+            graph = build_graph(
+                ctx.index, w.positions, ctx.goal_xy, w.scans, w.yaws, w.adjacency, self.cfg
+            )
+            self.records.append(
+                KeyPointRecord(
+                    robot=int(ctx.index),
+                    time=float(ctx.time),
+                    order=order,
+                    pose=np.array(ctx.pose, dtype=float),
+                    goal=np.array(ctx.goal_xy, dtype=float),
+                    label=int(label),
+                    path_length=float(length),
+                    choice=int(turn),
+                    graph=graph,
+                )
+            )
         return turns
