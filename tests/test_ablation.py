@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from giwt.config import ConfigError, compose_cfg, validate_cfg
+from giwt.config import ConfigError, compose_cfg, config_digest, declared_reads, validate_cfg
 from giwt.model_options import VARIANT_KEYS, read_variant, resolve_variant
 from giwt.report.ablation import (
     ablation_cells,
@@ -21,6 +21,7 @@ from giwt.report.ablation import (
     choose_variant,
     experiment_grid,
     write_ablation,
+    write_ablation_choice,
 )
 from giwt.train.predictions import FILE_NAME, write_predictions
 from giwt.utils import write_json
@@ -134,6 +135,8 @@ class TestChoice:
             tex=tmp_path / "t.tex", csv=tmp_path / "t.csv", choice=tmp_path / "best.json"
         )
         result = write_ablation(cfg, files, out)
+        assert not out.choice.exists()  # the table's rule writes no choice
+        assert write_ablation_choice(cfg, files, out.choice) == result["choice"]
         choice = json.loads(out.choice.read_text())
         assert choice["variant"] == {"self_term": "root", "beta": "learned", "pos_embedding": True}
         assert choice["cell"] == "root-learned-pos" and choice["seeds"] == [0, 1]
@@ -158,21 +161,21 @@ class TestChoice:
         out = SimpleNamespace(
             tex=tmp_path / "t.tex", csv=tmp_path / "t.csv", choice=tmp_path / "best.json"
         )
-        first = write_ablation(cfg, files, out)["choice"]
+        first = write_ablation_choice(cfg, files, out.choice)
         write_json(tmp_path / "plain.json", first)
         assert out.choice.read_bytes() == (tmp_path / "plain.json").read_bytes()
         old = 1_000_000_000_000_000_000  # an mtime no rewrite could keep
         os.utime(out.choice, ns=(old, old))
         before = out.choice.stat()
         cfg.report.bootstrap = int(cfg.report.bootstrap) + 1
-        assert write_ablation(cfg, files, out)["choice"] == first
+        assert write_ablation_choice(cfg, files, out.choice) == first
         after = out.choice.stat()
         assert (after.st_mtime_ns, after.st_ino) == (before.st_mtime_ns, before.st_ino)
         assert out.choice.read_bytes() == (tmp_path / "plain.json").read_bytes()
 
         files = [_run(tmp_path / "b", paper, s, 0.9, np.ones(20, bool)) for s in (0, 1)]
         files += [_run(tmp_path / "b", root, s, 0.8, np.ones(20, bool)) for s in (0, 1)]
-        changed = write_ablation(cfg, files, out)["choice"]
+        changed = write_ablation_choice(cfg, files, out.choice)
         assert changed["cell"] == "paper-learned-pos" != first["cell"]
         assert out.choice.stat().st_mtime_ns != old
         assert json.loads(out.choice.read_text()) == changed
@@ -188,9 +191,26 @@ class TestChoice:
         out = SimpleNamespace(
             tex=tmp_path / "t.tex", csv=tmp_path / "t.csv", choice=tmp_path / "best.json"
         )
-        with pytest.raises(ValueError, match="no runs of cells \\['root-learned-pos'\\]"):
-            write_ablation(cfg, files, out)
+        for write in (
+            lambda: write_ablation(cfg, files, out),
+            lambda: write_ablation_choice(cfg, files, out.choice),
+        ):
+            with pytest.raises(ValueError, match="no runs of cells \\['root-learned-pos'\\]"):
+                write()
         assert not out.choice.exists()
+
+    def test_choice_digest_ignores_how_the_table_reports(self):
+        """The choice's rule reads neither the bootstrap nor the seed: editing them leaves
+        its rerun digest, so the choice and the trainings that read it, as they were.
+        """
+        entry = "giwt.report.ablation:write_ablation_choice"
+        keys = declared_reads(entry)
+        assert "report.bootstrap" not in keys and "seed" not in keys
+        cfg = compose_cfg(["profile=tiny"])
+        other = compose_cfg(["profile=tiny", "report.bootstrap=201", "seed=7"])
+        assert config_digest(cfg, keys) == config_digest(other, keys)
+        grid = compose_cfg(["profile=tiny", "report.ablation.seeds=[0,1]"])
+        assert config_digest(cfg, keys) != config_digest(grid, keys)
 
 
 class TestVariantFile:

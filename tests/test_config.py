@@ -106,12 +106,16 @@ class TestValidation:
             ("report.trajectory_policies=[left,foo]", "report.trajectory_policies"),
             ("fov.models=[mlp]", "fov.models"),
             ("fov.radii=[0.0]", "fov.radii"),
+            ("comm.r_com=0", "comm.r_com"),
+            ("comm.r_com=-2.5", "comm.r_com"),
+            ("data.split_by=scene", "data.split_by"),
+            ("model=sage model.position_input=cells", "model.position_input"),
         ],
     )
     def test_bad_value(self, override, field):
         """The error names the field."""
         with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
-            compose_cfg([override])
+            compose_cfg(override.split())
 
     def test_message_names_value(self):
         """The message names the field and the value that was refused."""

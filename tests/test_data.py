@@ -8,8 +8,16 @@ import numpy as np
 import pytest
 import torch
 
+from giwt.config import ConfigError, compose_cfg
 from giwt.data.dataset import DatasetMismatchError, dataset_dir, load_split
-from giwt.data.generate import generate_scenes, generate_shard, merge_shards, scene_files
+from giwt.data.generate import (
+    generate_scenes,
+    generate_shard,
+    merge_shards,
+    scene_files,
+    split_assignment,
+    split_of_scenes,
+)
 from giwt.data.store import GraphStore
 from giwt.expert import expert_label
 from giwt.world import Scene
@@ -86,6 +94,55 @@ class TestSplitsByMap:
         assert total["left"] + total["right"] == total["graphs"]
         saved = json.loads((out / "manifest.json").read_text())
         assert saved["seed"] == cfg.data.seed and "seconds" in saved
+
+    def test_split_by_sample(self, built, tmp_path):
+        """data.split_by=sample splits the same graphs 3:1:1 by graph: maps are shared
+        between splits, and the split is the same every time.
+        """
+        cfg, _, shards, out, _ = built
+        cfg.data.split_by = "sample"
+        first = merge_shards(cfg, "ds4", shards, tmp_path / "a")
+        again = merge_shards(cfg, "ds4", shards, tmp_path / "b")
+
+        def keys(directory, split):
+            meta = GraphStore.load(directory / f"{split}.npz").meta
+            return set(zip(meta["scene_index"], meta["snapshot"], meta["robot"], strict=True))
+
+        splits = ("train", "test", "val")
+        by_sample = {s: keys(tmp_path / "a", s) for s in splits}
+        by_map = {s: keys(out, s) for s in splits}
+        assert set().union(*by_sample.values()) == set().union(*by_map.values())
+        n = sum(len(v) for v in by_sample.values())
+        assert [len(by_sample[s]) for s in splits] == [
+            round(n * 3 / 5),
+            round(n / 5),
+            n - round(n * 3 / 5) - round(n / 5),
+        ]
+        maps = {s: {k[0] for k in by_sample[s]} for s in splits}
+        assert maps["train"] & maps["test"]  # graphs of one map on both sides
+        assert [first["counts"][s]["maps"] for s in splits] == [len(maps[s]) for s in splits]
+        for s in splits:
+            a, b = (
+                (tmp_path / "a" / f"{s}.npz").read_bytes(),
+                (tmp_path / "b" / f"{s}.npz").read_bytes(),
+            )
+            assert a == b
+        assert again["counts"] == first["counts"]
+
+    def test_split_assignment(self):
+        """By map, every graph takes its map's split; an unknown unit is refused by name."""
+        scene_index = np.array([0, 0, 1, 2, 2, 2, 3, 4])
+        by_map = split_of_scenes(5, [3, 1, 1], 7)
+        assert split_assignment(scene_index, 5, [3, 1, 1], 7, "map").tolist() == [
+            by_map[i] for i in scene_index
+        ]
+        assert sorted(split_assignment(scene_index, 5, [3, 1, 1], 7, "sample").tolist()) == sorted(
+            ["train"] * 5 + ["test"] * 2 + ["val"] * 1
+        )
+        with pytest.raises(ValueError, match="data.split_by='day'"):
+            split_assignment(scene_index, 5, [3, 1, 1], 7, "day")
+        with pytest.raises(ConfigError, match="data.split_by='day'.*map"):
+            compose_cfg(["data.split_by=day"])
 
     def test_load_split(self, built):
         """The PyG dataset loads a split; a mismatched r_fov is refused by name."""

@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from giwt.config import compose_cfg
+from giwt.data.generate import store_attrs
 from giwt.data.graph import build_graph
 from giwt.data.store import GraphStore
 from giwt.report.model_input import cell_origin, composite, plot_model_input, widest_graph
@@ -38,15 +40,7 @@ def _graph(cfg, rel: np.ndarray, frame: float):
 
 
 def _store(cfg, graphs) -> GraphStore:
-    s = cfg.sensor
-    store = GraphStore(
-        attrs={
-            "r_fov": float(s.r_fov),
-            "map_size": int(s.map_size),
-            "resolution": float(s.map_resolution),
-            "beams": int(s.beams),
-        }
-    )
+    store = GraphStore(attrs=store_attrs(cfg))
     for k, d in enumerate(graphs):
         store.append(
             d,
@@ -83,6 +77,23 @@ class TestModelInput:
         for path in out["paths"]:
             assert path.exists() and path.stat().st_size > 1000
         assert [p.suffix for p in out["paths"]] == [".pdf", ".png"]
+
+    def test_grid_spans_r_com(self, tmp_path):
+        """With comm.r_com = 5 m the 7 x 7 grid spans +-5 m (10/7 m cells), not +-r_fov:
+        (3.0, 1.5) is col floor(8 / (10/7)) = 5, row floor(6.5 / (10/7)) = 4 -> cell 33 (on
+        the +-2.5 m grid: col clipped to 6, row floor(4 / (5/7)) = 5 -> 41); (-3.0, 3.5) is
+        col floor(2 / (10/7)) = 1, row floor(8.5 / (10/7)) = 5 -> 36.
+        """
+        cfg = compose_cfg(["comm.r_com=5.0"])
+        rel = np.array([(3.0, 1.5), (-3.0, 3.5)])
+        graph = _graph(cfg, rel, 0.0)
+        assert graph.cell.tolist() == [24, 33, 36]
+        assert cell_index(np.array([3.0, 1.5]), 2.5) == 41
+        split = tmp_path / "test.npz"
+        _store(cfg, [graph]).save(split)
+        assert GraphStore.load(split).attrs["r_com"] == 5.0
+        out = plot_model_input(split, tmp_path / "model_input", formats=["png"])
+        assert out["cells"] == [33, 36]
 
     def test_cell_origin_inverts_cell_index(self):
         """The lower-left corner of every cell lies in that cell, and node 0 is cell 24."""

@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 from torch_geometric.data import Batch, Data
 
 from giwt.bench.train import benchmark_throughput
-from giwt.config import BETA_VARIANTS
+from giwt.config import BETA_VARIANTS, ConfigError, compose_cfg
 from giwt.models import (
     CNNNet,
     GATNet,
@@ -126,6 +126,20 @@ class TestInfoGainWeight:
         q = 0.25
         want = 1 - 2 * math.acos(q) / math.pi + 2 * q * math.sqrt(1 - q * q) / math.pi
         assert info_gain_weight(R_FOV / 2, R_FOV, "geometric") == pytest.approx(want, abs=1e-12)
+
+    @pytest.mark.parametrize("r", [3.75, 4.5, 5.0])
+    def test_beyond_r_fov(self, r):
+        """Between r_fov and 2 r_fov (a communication range wider than the view): the
+        paper's beta is held at 1, the geometric share is still the disc share outside
+        (below 1), and both are 1 from 2 r_fov on, where the discs no longer overlap.
+        """
+        assert info_gain_weight(r, R_FOV) == pytest.approx(1.0, abs=1e-12)
+        geometric = info_gain_weight(r, R_FOV, "geometric")
+        assert geometric == pytest.approx(disc_share_outside(r, R_FOV), abs=2e-3)
+        if r < 2 * R_FOV:
+            assert geometric < 1.0
+        else:
+            assert geometric == pytest.approx(1.0, abs=1e-12)
 
     def test_none_is_zero_and_clipping(self):
         """None gives 0; q is clipped to [0, 1] beyond R_FOV."""
@@ -372,6 +386,50 @@ class TestNeighbours:
         assert not torch.allclose(model(near), model(far), atol=1e-6)
         flat = small_model("giwt", beta="none")
         torch.testing.assert_close(flat(near), flat(far))
+
+
+class TestPositionInput:
+    """GraphSAGE and GAT see a neighbour's cell only with ``position_input=embedding``."""
+
+    @staticmethod
+    def _moved(seed: int = 7) -> tuple[Data, Data]:
+        """One graph, and the same graph with its neighbours in other cells (same maps and
+        distances): only the cell index differs.
+        """
+        g = random_graph(np.random.default_rng(seed), 3, 21, R_FOV)
+        moved = g.clone()
+        moved.cell = g.cell.clone()
+        moved.cell[1:] = (g.cell[1:] + 10) % 49
+        assert not torch.equal(moved.cell, g.cell)
+        return g, moved
+
+    @pytest.mark.parametrize("name", ["sage", "gat"])
+    def test_published_baselines_ignore_cells(self, name):
+        model = small_model(name)
+        assert not any("pos_emb" in k for k in model.state_dict())  # as published
+        g, moved = self._moved()
+        torch.testing.assert_close(model(moved), model(g))
+
+    @pytest.mark.parametrize("name", ["sage", "gat"])
+    def test_embedding_reads_cells(self, name):
+        model = small_model(name, position_input="embedding")
+        g, moved = self._moved()
+        features = model.encode(g)  # the same maps: only the cells differ
+        fused, fused_moved = model.graph(features, g)[0], model.graph(features, moved)[0]
+        assert not torch.allclose(fused_moved, fused, atol=1e-6)
+        alone = star_graph(g.x[:1], [], R_FOV, int(g.y))  # no neighbour: the self loop only
+        assert model(alone).shape == (1, 2)
+
+    @pytest.mark.parametrize("name", ["sage", "gat"])
+    def test_embedding_keeps_order_invariance(self, name):
+        model = small_model(name, position_input="embedding")
+        g = random_graph(np.random.default_rng(3), 5, 21, R_FOV)
+        shuffled = permute_neighbours(g, [3, 1, 0, 2], [2, 0, 3, 1])
+        torch.testing.assert_close(model(shuffled), model(g), rtol=1e-5, atol=1e-5)
+
+    def test_bad_value_is_named(self):
+        with pytest.raises(ConfigError, match="model.position_input='xyz'.*none, embedding"):
+            compose_cfg(["model=gat", "model.position_input=xyz"])
 
 
 #: The learning test's nets: 16 x 16 maps and narrow widths keep it within seconds.

@@ -239,6 +239,13 @@ RERUNS = [
     # bootstrap and table sizes are read by the tables only: no episode reruns
     ("report/default.yaml", "table3_policies", "[left, right, giwt]", {"rollout_tables"}),
     ("report/default.yaml", "tsne_perplexity", "20", {"figure:tsne"}),
+    # the ablation's choice is its own rule, which reads no bootstrap: giwt_best stays
+    (
+        "profile/tiny.yaml",
+        "  bootstrap",
+        "201",
+        {"table1", "giwt_ablation", "rollout_tables", "table4"},
+    ),
     ("profile/tiny.yaml", "  max_epochs", "3", {"fov_train"}),  # fov.max_epochs (last one)
     ("logger/mlflow.yaml", "enabled", "false", set()),  # bookkeeping: nothing reruns
 ]
@@ -260,7 +267,7 @@ def _params_reruns(text: str) -> set[str]:
     """Rules of a dry run whose reason is changed params (figure:<name> for figures)."""
     found, rule = set(), None
     for line in text.splitlines():
-        if line.startswith("rule ") or line.startswith("localrule "):
+        if line.startswith(("rule ", "localrule ", "checkpoint ")):
             rule = line.split()[1].rstrip(":")
         elif rule and line.strip().startswith("reason:") and "Params have changed" in line:
             found.add(rule)

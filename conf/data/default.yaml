@@ -17,6 +17,7 @@ scenes: 40                  # maps per dataset
 snapshots_per_scene: 6      # robot redraws per map (docs/design.md#robot-redraws)
 shards: 2                   # parallel expert jobs per dataset
 splits: [3, 1, 1]           # train:test:val, by map (docs/design.md#splits-by-map)
+split_by: map               # map|sample: what the 3:1:1 split draws (sample: the protocol check)
 seed: 100000                # scene seeds: seed + 1e6 * dataset number + map index
 batch_size: 64
 # Where the labels come from (docs/design.md#planner-key-points, #dagger). snapshot = robot

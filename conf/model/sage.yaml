@@ -7,3 +7,4 @@ _target_: giwt.models.nets.SAGENet
 name: sage
 aggr: mean                      # SAGEConv neighbour aggregation
 act: elu                        # sigma after the graph layer, as GIWT's
+position_input: none             # none (as published) | embedding: the grid cell embedding GIWT has, added to the features

@@ -21,10 +21,14 @@ SELF_TERMS = ("paper", "skip", "root")
 #: The beta formulas (docs/design.md#information-gain-beta), plus ``learned`` (the paper's
 #: formula times a learnable scalar).
 GIWT_BETAS = (*BETA_VARIANTS, "learned")
+#: How GraphSAGE and GAT see where a neighbour stands: not at all (as published), or through
+#: the embedding of its grid cell that GIWT has (docs/design.md#models).
+POSITION_INPUTS = ("none", "embedding")
 
 
 def validate_model_cfg(model_cfg: Mapping[str, Any]) -> None:
-    """Refuse an unknown ``self_term`` or ``beta``, or a non-boolean ``pos_embedding``.
+    """Refuse an unknown ``self_term``, ``beta`` or ``position_input``, or a non-boolean
+    ``pos_embedding``.
 
     Keys a model config does not have (the CNN has no ``beta``) are not checked.
 
@@ -35,7 +39,11 @@ def validate_model_cfg(model_cfg: Mapping[str, Any]) -> None:
         ConfigError: the message names the field ``model.<key>``, the value and the
             valid choices.
     """
-    for key, allowed in (("self_term", SELF_TERMS), ("beta", GIWT_BETAS)):
+    for key, allowed in (
+        ("self_term", SELF_TERMS),
+        ("beta", GIWT_BETAS),
+        ("position_input", POSITION_INPUTS),
+    ):
         if key in model_cfg and model_cfg[key] not in allowed:
             raise ConfigError(
                 f"config field model.{key}={model_cfg[key]!r}: must be one of {', '.join(allowed)}"

@@ -21,18 +21,34 @@ rule ablation_train:
         "python -m giwt.train.seeds {params.overrides} > {log} 2>&1"
 
 
+# The choice of giwt_best is its own rule, which reads the cells' validation accuracy and
+# nothing of how the table reports (bootstrap, seed): editing those reruns the table only.
 # A checkpoint, so that Snakemake decides again about the jobs that read the choice once it
 # has run (a rule's readers are marked to rerun before it runs): the writer leaves an
 # unchanged choice file as it was (update(): not deleted before the job), its checksum is
-# the one those jobs recorded, and they do not rerun; a changed choice reruns them. Jobs
-# further down (rollouts, DAgger rounds) keep their first-pass reason in Snakemake 9.27.
-checkpoint giwt_ablation:
+# the one those jobs recorded, and they do not rerun; a changed choice reruns them.
+checkpoint giwt_choice:
+    input:
+        metrics=get_ablation_metrics(),
+    output:
+        choice=update(BEST_VARIANT_FILE),
+    log:
+        f"{LOGS}/report/giwt_choice.log",
+    benchmark:
+        f"{LOGS}/benchmarks/report/giwt_choice.tsv"
+    params:
+        overrides=get_overrides(),
+        digest=get_digest("giwt.report.ablation:write_ablation_choice"),
+    script:
+        "../scripts/giwt_choice.py"
+
+
+rule giwt_ablation:
     input:
         metrics=get_ablation_metrics(),
     output:
         tex=f"{RESULTS}/tables/giwt_ablation.tex",
         csv=report(f"{RESULTS}/tables/giwt_ablation.csv", caption="../report/giwt_ablation.rst", category="Tables"),
-        choice=update(BEST_VARIANT_FILE),
     log:
         f"{LOGS}/report/giwt_ablation.log",
     benchmark:

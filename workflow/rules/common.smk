@@ -404,6 +404,7 @@ def get_final_output():
         get_dataset_files()
         + rules.table1.output
         + rules.giwt_ablation.output
+        + rules.giwt_choice.output
         + rules.rollout_tables.output
         + rules.fov_sweep.output
         + rules.table4.output

@@ -1,4 +1,4 @@
-"""Snakemake: the GIWT ablation table and the variant chosen on validation accuracy."""
+"""Snakemake: the GIWT ablation table, the cell chosen on validation accuracy marked."""
 
 from giwt.config import script_config
 from giwt.report.ablation import write_ablation

@@ -45,6 +45,14 @@ class ConfigError(ValueError):
     """A config value is invalid; the message names the field and the value."""
 
 
+#: Cells per side of the grid whose index places a neighbour (the paper's 7 x 7 over the
+#: deciding robot's goal frame; docs/design.md#communication-graph).
+GRID_CELLS = 7
+
+#: What a dataset's 3:1:1 split draws: whole maps (no test map is trained on), or single
+#: graphs, so that graphs of one map, often the same robots' views, land in train and test.
+SPLIT_BY = ("map", "sample")
+
 #: Where dataset labels come from: robot redraws (the paper's) or DHbug's own key points.
 KEYPOINTS = ("snapshot", "planner")
 

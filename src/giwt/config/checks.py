@@ -17,6 +17,7 @@ from giwt.config.base import (
     KEYPOINTS,
     LIDAR_BACKENDS,
     MAP_TYPES,
+    SPLIT_BY,
     TASKS,
     ConfigError,
 )
@@ -281,6 +282,7 @@ def _check_data(cfg: DictConfig) -> None:
         splits,
         "must be three positive integers summing to 5 (3:1:1)",
     )
+    require(d.split_by in SPLIT_BY, "data.split_by", d.split_by, f"must be one of {SPLIT_BY}")
     for name, entry in d.catalog.items():
         require(
             entry.map_type in MAP_TYPES,

@@ -18,7 +18,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from giwt.config import dataset_spec, reads
+from giwt.config import SPLIT_BY, dataset_spec, reads
 from giwt.tracking import numeric_values, tracked_call
 from giwt.utils import atomic_dir, write_json
 from giwt.world import Scene, SceneParams, generate_scene, occupancy_grid, scene_seed
@@ -115,10 +115,11 @@ def expert_samples(scene: Scene, scene_index: int, cfg: DictConfig, store) -> in
 
 
 def store_attrs(cfg: DictConfig) -> dict:
-    """Attributes that a model must agree with to read a store."""
+    """Attributes that a model must agree with to read a store (``r_com``: the cell grid)."""
     s = cfg.sensor
     return {
         "r_fov": float(s.r_fov),
+        "r_com": float(cfg.comm.r_com),
         "map_size": int(s.map_size),
         "resolution": float(s.map_resolution),
         "beams": int(s.beams),
@@ -172,10 +173,24 @@ def split_of_scenes(n_scenes: int, splits, seed: int) -> np.ndarray:
     return out
 
 
+def split_assignment(
+    scene_index: np.ndarray, n_scenes: int, splits, seed: int, split_by: str
+) -> np.ndarray:
+    """The split name of every graph (``scene_index``: its map), by map or by sample.
+
+    See docs/design.md#splits-by-map.
+    """
+    if split_by == "map":
+        return split_of_scenes(n_scenes, splits, seed)[np.asarray(scene_index)]
+    if split_by == "sample":
+        return split_of_scenes(len(scene_index), splits, seed)
+    raise ValueError(f"data.split_by={split_by!r}: must be one of {SPLIT_BY}")
+
+
 #: The config sections that determine a dataset, and the keys of ``data`` that do (the
 #: batch size and the training pools are read by training only).
 DATA_SECTIONS = ("world", "robot", "task", "sensor", "comm", "expert")
-DATA_KEYS = ("catalog", "scenes", "snapshots_per_scene", "shards", "splits", "seed")
+DATA_KEYS = ("catalog", "scenes", "snapshots_per_scene", "shards", "splits", "split_by", "seed")
 #: What each step reads: scenes need the map and robot layout, shards add perception and
 #: the expert, the merge writes all of it into the manifest.
 SCENE_READS = ("world", "robot", "task", "data.catalog", "data.scenes", "data.seed")
@@ -210,13 +225,25 @@ def merge_shards(
     key = np.lexsort((store.meta["robot"], store.meta["snapshot"], store.meta["scene_index"]))
     store = store.select(key)
     split_seed = int(cfg.data.seed) + number
-    assign = split_of_scenes(int(cfg.data.scenes), cfg.data.splits, split_seed)
+    by_map = split_of_scenes(int(cfg.data.scenes), cfg.data.splits, split_seed)
+    assign = split_assignment(
+        store.meta["scene_index"],
+        int(cfg.data.scenes),
+        cfg.data.splits,
+        split_seed,
+        str(cfg.data.split_by),
+    )
     out_dir = Path(out_dir)
     counts = {}
     for name in SPLITS:
-        part = store.select(np.flatnonzero(assign[store.meta["scene_index"]] == name))
+        part = store.select(np.flatnonzero(assign == name))
         part.save(out_dir / f"{name}.npz")
-        counts[name] = {**part.label_balance(), "maps": int((assign == name).sum())}
+        maps = (
+            int((by_map == name).sum())
+            if cfg.data.split_by == "map"
+            else len(np.unique(store.meta["scene_index"][assign == name]))
+        )
+        counts[name] = {**part.label_balance(), "maps": maps}
     shard_seconds = 0.0
     for p in shard_paths:
         side = Path(p).with_suffix(".json")

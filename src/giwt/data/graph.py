@@ -4,7 +4,9 @@ See docs/design.md#expert-datasets.
 
 Node 0 is the deciding robot, the others its neighbours in ascending robot index. Every
 node carries its local map in the deciding robot's goal frame; edges run j -> 0 with the
-distance [m], the bearing [rad] and, per node, the 7 x 7 cell index (node 0 is 24).
+distance [m], the bearing [rad] and, per node, the 7 x 7 cell index (node 0 is 24) of a
+grid over [-r_com, r_com]^2 (docs/design.md#communication-graph): every neighbour lies within
+r_com, so the grid spans where a teammate can be, also when r_com differs from r_fov.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ def build_graph(
         scans: (N, beams) ranges [m] (+inf = no return), beam k at yaw - pi + 2 pi k / beams.
         yaws: (N,) headings [rad] at which the scans were taken.
         adjacency: (N, N) bool communication graph (docs/design.md#communication-graph).
-        cfg: composed config (``sensor`` section).
+        cfg: composed config (``sensor``: the local maps; ``comm.r_com``: the cell grid).
     """
     s = cfg.sensor
     positions = np.asarray(positions, dtype=np.float64)
@@ -61,7 +63,7 @@ def build_graph(
     c, sn = math.cos(frame), math.sin(frame)
     d = positions[neighbours] - positions[i]
     rel = np.stack([c * d[:, 0] + sn * d[:, 1], -sn * d[:, 0] + c * d[:, 1]], axis=1)
-    cells = np.concatenate([[24], cell_index(rel, s.r_fov)]).astype(np.int64)
+    cells = np.concatenate([[24], cell_index(rel, float(cfg.comm.r_com))]).astype(np.int64)
     n = len(neighbours)
     return Data(
         x=torch.from_numpy(np.ascontiguousarray(maps, dtype=np.uint8)),

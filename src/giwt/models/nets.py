@@ -17,6 +17,8 @@ from torch_geometric.data import Data
 from torch_geometric.nn import GATConv, SAGEConv
 from torch_geometric.nn.resolver import activation_resolver
 
+from giwt.config.base import GRID_CELLS
+from giwt.model_options import POSITION_INPUTS
 from giwt.models.encoder import MiniVGG
 from giwt.models.giwt_conv import GIWTConv
 from giwt.models.mapper import DirectionMapper
@@ -120,22 +122,42 @@ class CNNNet(TurnNet):
         return encoded, encoded
 
 
+def cell_embedding(position_input: str, feature_dim: int) -> nn.Embedding | None:
+    """The learnable embedding of the 49 grid cells for ``position_input=embedding``, as
+    GIWT's (docs/design.md#models), or None for ``none`` (the baselines as published).
+    """
+    if position_input not in POSITION_INPUTS:
+        raise ValueError(f"position_input={position_input!r}: must be one of {POSITION_INPUTS}")
+    if position_input == "none":
+        return None
+    emb = nn.Embedding(GRID_CELLS * GRID_CELLS, feature_dim)
+    nn.init.normal_(emb.weight, std=feature_dim**-0.5)
+    return emb
+
+
 class SAGENet(TurnNet):
     """GraphSAGE baseline: ``SAGEConv`` (F -> F, with its root weight) then the mapper.
 
     Args:
         aggr: neighbour aggregation of ``SAGEConv`` (``mean``).
         act: non-linearity after the graph layer (``elu``, as GIWT's sigma).
+        position_input: ``none`` (as published) or ``embedding``: the embedding of each
+            node's grid cell added to its features before the layer, as GIWT adds it.
         **kwargs: the :class:`TurnNet` arguments.
     """
 
-    def __init__(self, *, aggr: str = "mean", act: str = "elu", **kwargs) -> None:
+    def __init__(
+        self, *, aggr: str = "mean", act: str = "elu", position_input: str = "none", **kwargs
+    ) -> None:
         super().__init__(**kwargs)
         self.conv = SAGEConv(self.feature_dim, self.feature_dim, aggr=aggr, root_weight=True)
         self.act = activation_resolver(act)
+        self.pos_emb = cell_embedding(position_input, self.feature_dim)
 
     def graph(self, features: Tensor, batch: Data) -> Tensor:
-        """``act(SAGEConv(f))``."""
+        """``act(SAGEConv(f))``, with ``f + PE(cell)`` where positions are input."""
+        if self.pos_emb is not None:
+            features = features + self.pos_emb(batch.cell)
         return self.act(self.conv(features, batch.edge_index))
 
 
@@ -147,6 +169,9 @@ class GATNet(TurnNet):
         attn_dropout: dropout of the attention coefficients.
         negative_slope: LeakyReLU slope of the attention.
         act: non-linearity after the graph layer (``elu``, as GIWT's sigma).
+        position_input: ``none`` (as published) or ``embedding``: each edge j -> i carries
+            the embedding of j's grid cell as its attribute (``edge_dim``), a self loop
+            that of the node's own cell.
         **kwargs: the :class:`TurnNet` arguments.
     """
 
@@ -157,9 +182,11 @@ class GATNet(TurnNet):
         attn_dropout: float = 0.0,
         negative_slope: float = 0.2,
         act: str = "elu",
+        position_input: str = "none",
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
+        self.pos_emb = cell_embedding(position_input, self.feature_dim)
         self.conv = GATConv(
             self.feature_dim,
             self.feature_dim,
@@ -167,13 +194,19 @@ class GATNet(TurnNet):
             concat=False,
             negative_slope=negative_slope,
             dropout=attn_dropout,
-            add_self_loops=True,
+            add_self_loops=self.pos_emb is None,
+            edge_dim=None if self.pos_emb is None else self.feature_dim,
         )
         self.act = activation_resolver(act)
 
     def graph(self, features: Tensor, batch: Data) -> Tensor:
-        """``act(GATConv(f))``."""
-        return self.act(self.conv(features, batch.edge_index))
+        """``act(GATConv(f))``; with positions, on edges and self loops carrying PE(cell)."""
+        if self.pos_emb is None:
+            return self.act(self.conv(features, batch.edge_index))
+        nodes = torch.arange(features.size(0), device=features.device)
+        edge_index = torch.cat([batch.edge_index, torch.stack([nodes, nodes])], dim=1)
+        edge_attr = self.pos_emb(batch.cell[edge_index[0]])
+        return self.act(self.conv(features, edge_index, edge_attr))
 
 
 class GIWTNet(TurnNet):

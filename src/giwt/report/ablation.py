@@ -145,13 +145,72 @@ def choose_variant(frame: pd.DataFrame) -> pd.Series:
     return frame.iloc[int(np.argmax(frame.val_acc.to_numpy()))]
 
 
+def runs_by_cell(cfg: DictConfig, metrics_files: Iterable[str | os.PathLike]) -> dict[str, list]:
+    """The ablation runs grouped by grid cell, in grid order, each group sorted by seed.
+
+    Raises:
+        ValueError: runs of a cell that is not in the grid, or a grid cell without runs.
+    """
+    cells = ablation_cells(cfg)
+    by_cell: dict[str, list[dict]] = {}
+    for r in _runs(metrics_files):
+        if r["cell"] not in cells:
+            raise ValueError(
+                f"giwt ablation: a run of cell {r['cell']!r}, which is not in the "
+                f"grid {list(cells)}"
+            )
+        by_cell.setdefault(r["cell"], []).append(r)
+    missing = [c for c in cells if c not in by_cell]
+    if missing:
+        raise ValueError(f"giwt ablation: no runs of cells {missing}")
+    return {c: sorted(by_cell[c], key=lambda r: r["seed"]) for c in cells}
+
+
+def ablation_choice(cfg: DictConfig, by_cell: Mapping[str, list]) -> dict[str, Any]:
+    """The variant ``giwt_best`` trains: the cell of the highest mean validation accuracy
+    over seeds (:func:`choose_variant`); nothing of the test split is read.
+    """
+    import pandas as pd
+
+    frame = pd.DataFrame(
+        {
+            "cell": list(by_cell),
+            "val_acc": [float(np.mean([r["val_acc"] for r in g])) for g in by_cell.values()],
+        }
+    )
+    best = choose_variant(frame)
+    group = by_cell[best.cell]
+    return {
+        "variant": {k: _plain(v) for k, v in ablation_cells(cfg)[best.cell].items()},
+        "cell": best.cell,
+        "val_acc": float(best.val_acc),
+        "dataset": group[0]["dataset"],
+        "seeds": [r["seed"] for r in group],
+        "criterion": "highest mean validation accuracy over seeds; test split not read",
+    }
+
+
+@reads("report.ablation")
+def write_ablation_choice(
+    cfg: DictConfig, metrics_files: Iterable[str | os.PathLike], path: str | os.PathLike
+) -> dict[str, Any]:
+    """Write the choice file of ``giwt_best`` from the cells' validation accuracy only.
+
+    Its own rule, which reads neither the bootstrap nor the seed of the intervals, so that
+    editing how the table reports leaves the choice, and the trainings that read it, alone.
+    """
+    choice = ablation_choice(cfg, runs_by_cell(cfg, metrics_files))
+    write_choice(path, choice)
+    return choice
+
+
 @reads("report.ablation", "report.bootstrap", "seed", "profile")
 def write_ablation(cfg: DictConfig, metrics_files: Iterable[str | os.PathLike], output) -> dict:
-    """Write the ablation table (``.tex``, ``.csv``) and the choice file of ``giwt_best``.
+    """Write the ablation table (``.tex``, ``.csv``), the chosen cell marked.
 
-    ``output`` has attributes tex, csv and choice (paths). Rows follow the grid order; each
-    has the mean validation accuracy over seeds (the criterion) and the test accuracy with a
-    95 % crossed seed x test-graph bootstrap interval (reported, never chosen on).
+    ``output`` has attributes tex and csv (paths). Rows follow the grid order; each has the
+    mean validation accuracy over seeds (the criterion) and the test accuracy with a 95 %
+    crossed seed x test-graph bootstrap interval (reported, never chosen on).
 
     Raises:
         ValueError: runs of a cell that is not in the grid, or a grid cell without runs.
@@ -162,21 +221,11 @@ def write_ablation(cfg: DictConfig, metrics_files: Iterable[str | os.PathLike], 
     from giwt.stats import accuracy_interval, correct_matrix
 
     cells = ablation_cells(cfg)
-    runs = _runs(metrics_files)
-    by_cell: dict[str, list[dict]] = {}
-    for r in runs:
-        if r["cell"] not in cells:
-            raise ValueError(
-                f"giwt ablation: a run of cell {r['cell']!r}, which is not in the "
-                f"grid {list(cells)}"
-            )
-        by_cell.setdefault(r["cell"], []).append(r)
-    missing = [c for c in cells if c not in by_cell]
-    if missing:
-        raise ValueError(f"giwt ablation: no runs of cells {missing}")
+    by_cell = runs_by_cell(cfg, metrics_files)
+    choice = ablation_choice(cfg, by_cell)
     rows = []
     for name, variant in cells.items():
-        group = sorted(by_cell[name], key=lambda r: r["seed"])
+        group = by_cell[name]
         ci = accuracy_interval(
             correct_matrix([r["predictions"] for r in group]),
             n_boot=int(cfg.report.bootstrap),
@@ -195,7 +244,7 @@ def write_ablation(cfg: DictConfig, metrics_files: Iterable[str | os.PathLike], 
             }
         )
     frame = pd.DataFrame(rows)
-    best = choose_variant(frame)
+    best = frame.set_index("cell", drop=False).loc[choice["cell"]]
     frame["chosen"] = frame.cell == best.cell
     shown = pd.DataFrame(
         index=frame.cell.to_list(),
@@ -223,15 +272,6 @@ def write_ablation(cfg: DictConfig, metrics_files: Iterable[str | os.PathLike], 
     )
     write_text(output.tex, latex_table(shown, bold, caption, "table:giwt_ablation"))
     write_text(output.csv, frame.to_csv(index=False))
-    choice = {
-        "variant": {k: _plain(best[k]) for k in VARIANT_KEYS},
-        "cell": best.cell,
-        "val_acc": float(best.val_acc),
-        "dataset": best.dataset,
-        "seeds": sorted(r["seed"] for r in by_cell[best.cell]),
-        "criterion": "highest mean validation accuracy over seeds; test split not read",
-    }
-    write_choice(output.choice, choice)
     return {"frame": frame, "choice": choice}
 
 

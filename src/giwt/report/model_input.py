@@ -2,7 +2,7 @@
 
 See docs/design.md#experiments-and-outputs.
 
-The left panel is the deciding robot's goal frame over [-r_fov, r_fov]^2 (+x toward its
+The left panel is the deciding robot's goal frame over [-r_com, r_com]^2 (+x toward its
 goal): its own local map, the 7 x 7 grid of cells 0..48 whose indices feed GIWT's
 positional embedding, and its neighbours marked at their positions with their cells
 shaded. The panels on the right give every node's two map channels (occupied above,
@@ -26,6 +26,7 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
+from giwt.config.base import GRID_CELLS  # noqa: E402
 from giwt.data.store import GraphStore  # noqa: E402
 from giwt.report.figures import (  # noqa: E402
     NEIGHBOUR_COLOUR,
@@ -34,7 +35,6 @@ from giwt.report.figures import (  # noqa: E402
     save_figure,
     set_paper_style,
 )
-from giwt.sensing.neighbours import GRID_CELLS  # noqa: E402
 
 #: Cell colours of a composite map: unobserved white, observed free pale blue, occupied dark.
 MAP_COLOURS = ListedColormap(["#ffffff", "#cfe3f5", "#222222"])
@@ -56,11 +56,13 @@ def composite(maps: np.ndarray) -> np.ndarray:
     return np.where(maps[0] > 0, 2, np.where(maps[1] > 0, 1, 0))
 
 
-def cell_origin(cell: int, r_fov: float) -> tuple[float, float]:
-    """Lower-left corner [m] of grid cell ``cell`` (row * 7 + col over [-r_fov, r_fov]^2)."""
-    size = 2.0 * r_fov / GRID_CELLS
+def cell_origin(cell: int, half_width: float) -> tuple[float, float]:
+    """Lower-left corner [m] of grid cell ``cell`` (row * 7 + col over [-h, h]^2, h the
+    grid's half width, comm.r_com).
+    """
+    size = 2.0 * half_width / GRID_CELLS
     row, col = divmod(int(cell), GRID_CELLS)
-    return -r_fov + col * size, -r_fov + row * size
+    return -half_width + col * size, -half_width + row * size
 
 
 def _show_map(ax, image: np.ndarray, half: float, cmap, vmax: int) -> None:
@@ -96,7 +98,7 @@ def plot_model_input(
     g = widest_graph(store)
     data = store[g]
     maps = data.x.numpy()
-    r_fov = float(store.attrs["r_fov"])
+    grid = float(store.attrs["r_com"])  # [m] the cell grid's half width (comm.r_com)
     res = float(store.attrs["resolution"])
     half = (maps.shape[-1] // 2 + 0.5) * res  # [m] the image's half width, pixel edges
     robots = np.asarray(store.robot_ids[store.node_ptr[g] : store.node_ptr[g + 1]]).tolist()
@@ -111,11 +113,11 @@ def plot_model_input(
     outer = fig.add_gridspec(1, 2, width_ratios=[1.15, max(n, 2) * 0.55], wspace=0.12)
     ax = fig.add_subplot(outer[0])
     _show_map(ax, composite(maps[0]), half, MAP_COLOURS, 2)
-    size = 2.0 * r_fov / GRID_CELLS
+    size = 2.0 * grid / GRID_CELLS
     for c in cells:
         ax.add_patch(
             Rectangle(
-                cell_origin(c, r_fov),
+                cell_origin(c, grid),
                 size,
                 size,
                 fc=NEIGHBOUR_COLOUR,
@@ -125,11 +127,11 @@ def plot_model_input(
             )
         )
     for k in range(GRID_CELLS + 1):
-        v = -r_fov + k * size
-        ax.plot([v, v], [-r_fov, r_fov], color=GRID_COLOUR, lw=0.6, zorder=3)
-        ax.plot([-r_fov, r_fov], [v, v], color=GRID_COLOUR, lw=0.6, zorder=3)
+        v = -grid + k * size
+        ax.plot([v, v], [-grid, grid], color=GRID_COLOUR, lw=0.6, zorder=3)
+        ax.plot([-grid, grid], [v, v], color=GRID_COLOUR, lw=0.6, zorder=3)
     for c in range(GRID_CELLS * GRID_CELLS):
-        x0, y0 = cell_origin(c, r_fov)
+        x0, y0 = cell_origin(c, grid)
         ax.text(
             x0 + 0.06 * size,
             y0 + 0.06 * size,
@@ -167,16 +169,16 @@ def plot_model_input(
             )
     ax.annotate(
         "",
-        xy=(0.9 * r_fov, 0.0),
-        xytext=(0.25 * r_fov, 0.0),
+        xy=(0.9 * grid, 0.0),
+        xytext=(0.25 * grid, 0.0),
         zorder=5,
         arrowprops={"arrowstyle": "->", "color": "k", "lw": 0.8},
     )
-    ax.text(0.45 * r_fov, -0.04 * r_fov, "to goal", fontsize=6, ha="center", va="top", zorder=6)
-    ax.set_xlim(-half, half)
-    ax.set_ylim(-half, half)
+    ax.text(0.45 * grid, -0.04 * grid, "to goal", fontsize=6, ha="center", va="top", zorder=6)
+    ax.set_xlim(-max(half, grid), max(half, grid))
+    ax.set_ylim(-max(half, grid), max(half, grid))
     ax.set_aspect("equal")
-    ax.set_title(f"goal frame of node 0\n7 x 7 cells over $\\pm${r_fov:g} m, expert: {label}")
+    ax.set_title(f"goal frame of node 0\n7 x 7 cells over $\\pm${grid:g} m, expert: {label}")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=1)
 
     inner = outer[1].subgridspec(2, n, wspace=0.05, hspace=0.08)

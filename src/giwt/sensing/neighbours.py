@@ -13,11 +13,8 @@ import math
 import numpy as np
 from numba import njit
 
+from giwt.config.base import GRID_CELLS
 from giwt.sensing.raycast import prepared_geometry, segment_blocked
-
-#: Cells per side of the neighbour position grid over [-r_fov, r_fov]^2
-#: (docs/design.md#expert-datasets).
-GRID_CELLS = 7
 
 
 def comm_neighbours(
@@ -96,22 +93,23 @@ def to_frame(points: np.ndarray, origin, frame_yaw: float) -> np.ndarray:
     )
 
 
-def cell_index(rel_xy: np.ndarray, r_fov: float) -> np.ndarray:
-    """Index (0..48) of the 7 x 7 grid cell over [-r_fov, r_fov]^2 holding each point.
+def cell_index(rel_xy: np.ndarray, half_width: float) -> np.ndarray:
+    """Index (0..48) of the 7 x 7 grid cell over [-h, h]^2 holding each point (h: half_width).
 
-    col = floor((x + r_fov) / (2 r_fov / 7)) and row likewise from y, both clipped to
+    The graphs use h = comm.r_com, the range within which a neighbour can be.
+    col = floor((x + h) / (2 h / 7)) and row likewise from y, both clipped to
     0..6; index = row * 7 + col, so the origin is cell 24 and +x (toward the goal)
     increases the column.
 
     Args:
         rel_xy: (..., 2) positions in the deciding robot's goal frame [m].
-        r_fov: half width of the grid [m].
+        half_width: half width h of the grid [m].
 
     Returns:
         (...) int64 cell indices.
     """
     rel = np.asarray(rel_xy, dtype=np.float64)
-    cell = 2.0 * r_fov / GRID_CELLS
-    col = np.clip(np.floor((rel[..., 0] + r_fov) / cell), 0, GRID_CELLS - 1).astype(np.int64)
-    row = np.clip(np.floor((rel[..., 1] + r_fov) / cell), 0, GRID_CELLS - 1).astype(np.int64)
+    cell = 2.0 * half_width / GRID_CELLS
+    col = np.clip(np.floor((rel[..., 0] + half_width) / cell), 0, GRID_CELLS - 1).astype(np.int64)
+    row = np.clip(np.floor((rel[..., 1] + half_width) / cell), 0, GRID_CELLS - 1).astype(np.int64)
     return row * GRID_CELLS + col

@@ -330,7 +330,11 @@ def train(
     seed_everything(int(cfg.seed))
     # model=giwt_best: the ablation's choice, so the checkpoint holds concrete options
     model_cfg = resolve_variant(OmegaConf.to_container(cfg.model, resolve=True))
-    expected = {"r_fov": cfg.model.get("r_fov", cfg.sensor.r_fov), "map_size": cfg.model.map_size}
+    expected = {
+        "r_fov": cfg.model.get("r_fov", cfg.sensor.r_fov),
+        "r_com": cfg.comm.r_com,
+        "map_size": cfg.model.map_size,
+    }
     # splits by map (docs/design.md#splits-by-map); every split must exist, be non-empty and
     # match the model config. The test split is checked here and read again after training,
     # so that its maps are not resident beside the training activations (the training memory
