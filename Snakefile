@@ -28,6 +28,7 @@ rule fusion:
     # the fusion study (workflow/rules/fusion.smk): its own target, not part of `all`
     input:
         rules.table1_by_neighbours.output,
+        rules.neighbour_ablation.output,
 
 
 # the jobs' MLflow runs are recorded as JSON; they reach the store here, whatever the outcome

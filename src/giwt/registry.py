@@ -41,6 +41,7 @@ _BASE_POLICIES: tuple[Policy, ...] = (
     Policy("right", "turn right", "#de8f05", "rule"),  # orange
     Policy("random", "random", "#cc78bc", "rule"),  # pink
     Policy("cnn", "CNN", "#56b4e9", "model", "cnn"),  # light blue
+    Policy("cnn_fused", "CNN (early fusion)", "#0173b2", "model", "cnn_fused"),  # blue
     Policy("sage", "GraphSAGE", "#029e73", "model", "sage"),  # green
     Policy("gat", "GAT", "#ca9161", "model", "gat"),  # brown
     Policy("giwt_skip", "GIWT (skip)", "#c2a5cf", "model", "giwt_skip"),  # variants

@@ -119,7 +119,12 @@ def align(preds: Mapping[str, np.ndarray], label: np.ndarray, where: str, split:
         )
 
 
-def _models(cells_in: dict, models: Sequence[str] | None, baseline: str) -> list[str]:
+def compared_models(
+    cells_in: dict,
+    models: Sequence[str] | None,
+    baseline: str,
+    caller: str = "table1_by_neighbours",
+) -> list[str]:
     """The compared models with runs, in ``model_labels`` order, every name checked."""
     known = model_labels()
     with_runs = {k[0] for k in cells_in}
@@ -127,8 +132,7 @@ def _models(cells_in: dict, models: Sequence[str] | None, baseline: str) -> list
     unknown = sorted({m for m in [*named, baseline] if m not in known})
     if unknown:
         raise ValueError(
-            f"table1_by_neighbours: unknown model(s) {', '.join(unknown)} "
-            f"(known: {', '.join(known)})"
+            f"{caller}: unknown model(s) {', '.join(unknown)} (known: {', '.join(known)})"
         )
     return [m for m in known if m in named and m in with_runs and m != baseline]
 
@@ -199,7 +203,7 @@ def table1_by_neighbours(
     for f, r in zip(metrics_files, runs, strict=True):
         r["file"] = str(Path(f).parent / FILE_NAME)
     cells_in = runs_by_cell(runs)
-    compared = _models(cells_in, models, baseline)
+    compared = compared_models(cells_in, models, baseline)
     datasets = sorted({k[1] for k in cells_in}, key=dataset_order)
     missing = [d for d in datasets if d not in test_splits]
     if missing:

@@ -49,6 +49,11 @@ class SharedFeatureModel:
                     "local-map size)"
                 )
         self.name = str(self.model_cfg.get("name"))
+        if not getattr(self.model, "shares_features", True):
+            raise PolicyError(
+                f"checkpoint {checkpoint} holds model {self.name!r}, which fuses the team's "
+                "maps before its encoder: the team topic carries encoded features, not maps"
+            )
         self.cfg = cfg
         self.feature_dim = int(self.model.feature_dim)
 

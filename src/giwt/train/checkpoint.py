@@ -39,6 +39,9 @@ ARCH_KEYS = (
     "act",
     "heads",
     "aggr",
+    "position_input",
+    "r_com",
+    "map_resolution",
 )
 
 
