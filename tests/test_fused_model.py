@@ -17,7 +17,7 @@ from torch_geometric.data import Batch, Data
 
 from giwt.config import ConfigError, compose_cfg
 from giwt.models import FusedCNNNet, build_model, build_model_from_cfg, fuse_maps, model_cfg
-from giwt.models.fused import canvas_cells, round_half_away
+from giwt.models.fused import NoSharedFeaturesError, canvas_cells, round_half_away
 from giwt.models.synthetic_graphs import random_graph, star_graph
 
 S, H, RES, R_FOV = 21, 10, 0.1, 1.0  # node maps of 21 cells at 0.1 m span [-1, 1] m
@@ -247,9 +247,9 @@ class TestModel:
         """The ROS split (encode, forward_encoded) raises, saying why."""
         model = fused_model()
         graph = random_graph(np.random.default_rng(4), 3, S, 2.5)
-        with pytest.raises(NotImplementedError, match="no per-robot feature"):
+        with pytest.raises(NoSharedFeaturesError, match="no per-robot feature"):
             model.encode(graph)
-        with pytest.raises(NotImplementedError, match="model\\(batch\\)"):
+        with pytest.raises(NoSharedFeaturesError, match="model\\(batch\\)"):
             model.forward_encoded(torch.zeros(3, 32), graph)
 
 

@@ -27,7 +27,7 @@ on that map. The rule, exactly:
 
 The fused model shares maps, not features: there is no per-robot message, so
 ``encode`` and ``forward_encoded`` (the ROS nodes' shared-feature split,
-:mod:`giwt.ros.features`) raise :class:`NotImplementedError`. The simulator's model
+:mod:`giwt.ros.features`) raise :class:`NoSharedFeaturesError`. The simulator's model
 policies call the model on the live star graph (:class:`giwt.planner.policies.ModelTurn`)
 and work unchanged, as do training, evaluation and the t-SNE features.
 """
@@ -42,7 +42,12 @@ from torch_geometric.data import Data
 
 from giwt.models.nets import TurnNet, root_index
 
+
 #: Why the shared-feature split cannot run an early-fusion model.
+class NoSharedFeaturesError(TypeError):
+    """A model that fuses maps before its encoder was asked for a per-robot feature."""
+
+
 _NO_SHARED_FEATURES = (
     "cnn_fused fuses the teammates' local maps before the encoder, so it has no per-robot "
     "feature to share: encode/forward_encoded (the ROS shared-feature split, "
@@ -234,12 +239,12 @@ class FusedCNNNet(TurnNet):
         return fuse_maps(batch, self.map_resolution, self.canvas_size)
 
     def encode(self, batch: Data) -> Tensor:
-        """Not available: early fusion has no per-robot feature (module docstring)."""
-        raise NotImplementedError(_NO_SHARED_FEATURES)
+        """Refused: early fusion has no per-robot feature (module docstring)."""
+        raise NoSharedFeaturesError(_NO_SHARED_FEATURES)
 
     def forward_encoded(self, features: Tensor, batch: Data) -> Tensor:
-        """Not available: early fusion has no per-robot feature (module docstring)."""
-        raise NotImplementedError(_NO_SHARED_FEATURES)
+        """Refused: early fusion has no per-robot feature (module docstring)."""
+        raise NoSharedFeaturesError(_NO_SHARED_FEATURES)
 
     def graph(self, features: Tensor, batch: Data) -> Tensor:
         """No graph layer: the fusion happened before the encoder."""

@@ -66,7 +66,9 @@ def parse_markdown_table(body: str, source: str, name: str) -> list[dict[str, st
     return table
 
 
-def require_columns(rows: Sequence[dict[str, str]], columns: Sequence[str], source: str, name: str):
+def require_columns(
+    rows: Sequence[dict[str, str]], columns: Sequence[str], source: str, name: str
+) -> None:
     """Refuse a table that lacks a column the excerpt reads."""
     missing = [c for c in columns if rows and c not in rows[0]]
     if missing:
