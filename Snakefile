@@ -14,7 +14,13 @@ include: "workflow/rules/fov.smk"
 include: "workflow/rules/arena.smk"
 include: "workflow/rules/planner.smk"
 include: "workflow/rules/fusion.smk"
+include: "workflow/rules/fusion_oracle.smk"
+include: "workflow/rules/fusion_split.smk"
+include: "workflow/rules/fusion_rcom.smk"
+include: "workflow/rules/fusion_plumbing.smk"
+include: "workflow/rules/fusion_features.smk"
 include: "workflow/rules/report.smk"
+include: "workflow/rules/fusion_summary.smk"
 
 
 rule all:
@@ -29,6 +35,12 @@ rule fusion:
     input:
         rules.table1_by_neighbours.output,
         rules.neighbour_ablation.output,
+        ORACLE_OUTPUTS,
+        SPLIT_PROTOCOL_OUTPUTS,
+        RCOM_OUTPUTS,
+        PLUMBING_OUTPUTS,
+        FEATURES_OUTPUTS,
+        rules.fusion_summary.output,  # results/fusion.md
 
 
 # the jobs' MLflow runs are recorded as JSON; they reach the store here, whatever the outcome

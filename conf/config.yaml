@@ -19,6 +19,7 @@ defaults:
   - eval: default
   - arena: default
   - fov: default
+  - fusion: default
   - report: default
   - profile: quick
   - optional local: default

@@ -11,6 +11,7 @@ import pytest
 
 from giwt.report.readme import (
     ExcerptError,
+    config_gains,
     readme_excerpt,
     readme_source,
     render_readme,
@@ -84,6 +85,25 @@ class TestExcerpt:
         assert "wall 1919.24 s" in text
         assert "fov_sweep" not in text
 
+    def test_gains_excluded_from_the_paired_table(self):
+        """With a paired Table I, the excerpt says which gains over CNN are excluded."""
+        paired = (
+            "### table1_paired\n\n"
+            "| | model | baseline | dataset | diff_mean | ci_lo | ci_hi |\n"
+            "| --: | --- | --- | --- | --: | --: | --: |\n"
+            "| 0 | giwt_best | cnn | ds1 | 0 | -0.02 | 0.02 |\n"
+            "| 1 | giwt_best | cnn | ds4 | 0.03 | 0.01 | 0.06 |\n\n"
+        )
+        summary = SUMMARY.replace("### table2_rollouts", paired + "### table2_rollouts")
+        text = readme_excerpt(summary, "x.md", {"ds1": 0.054, "ds4": 0.049})
+        assert "**Against the paper.**" in text
+        assert "a gain over CNN of +0.061 or more is excluded on all 2 datasets" in text
+        assert "the paper's own gain is excluded on 1 of 2" in text
+        assert "Against the paper" not in readme_excerpt(SUMMARY, "x.md", {"ds1": 0.054})
+        bad = summary.replace("| 0.02 |", "| n/a |")
+        with pytest.raises(ExcerptError, match="table1_paired' has a bad ci_hi"):
+            readme_excerpt(bad, "x.md", {})
+
     def test_missing_section_is_named(self):
         broken = SUMMARY.replace("### table2_rollouts", "### other")
         with pytest.raises(ExcerptError, match=r"x\.md: no section '### table2_rollouts'"):
@@ -155,7 +175,7 @@ class TestRepositoryReadme:
     def test_excerpt_is_current(self):
         """The README holds exactly what the command writes from the committed summary."""
         text = (ROOT / "README.md").read_text()
-        assert render_readme(text, "README.md", ROOT) == text, (
+        assert render_readme(text, "README.md", ROOT, config_gains()) == text, (
             "README.md's results excerpt is stale: run `python -m giwt.report readme`"
         )
 

@@ -8,9 +8,12 @@ import pandas as pd
 
 from giwt.report.verdicts import (
     agreement_verdict,
+    exclusion_sentence,
     fusion_rollout_sentence,
     fusion_verdict,
     gap_verdict,
+    least_excluded,
+    paper_gain,
     verdict_paragraphs,
 )
 
@@ -64,6 +67,46 @@ def test_fusion_negative_verdict():
     paired = _paired()
     paired.loc[paired.model == "giwt_best", ["ci_lo", "ci_hi"]] = [[-0.01, 0.05], [-0.02, 0.02]]
     assert "Not on any dataset" in fusion_verdict(paired)
+
+
+class TestExcludedGains:
+    """The verdict states which gains over CNN the paired intervals exclude."""
+
+    PAPER = {
+        "cnn": {"ds1": 0.755, "ds4": 0.772},
+        "giwt": {"ds1": 0.809, "ds4": 0.821},
+        "gat": {"ds1": 0.787},
+    }
+
+    def test_paper_gain_is_giwt_minus_cnn(self):
+        assert paper_gain(self.PAPER) == {"ds1": 0.054, "ds4": 0.049}
+        assert paper_gain({"cnn": {"ds1": 0.7}}) == {}
+
+    def test_least_excluded_lies_strictly_above_the_upper_end(self):
+        assert least_excluded(0.0221) == 0.023
+        assert least_excluded(0.022) == 0.023  # 0.022 itself is inside the interval
+        assert least_excluded(-0.05) == -0.049
+        assert least_excluded(0.0) == 0.001
+
+    def test_counts_the_datasets_where_the_papers_gain_is_above_the_interval(self):
+        # giwt: upper ends -0.05 and 0.01, both below the paper's 0.054 and 0.049;
+        # giwt_best: 0.07 on ds1 (the paper's 0.054 is inside), 0.02 on ds4 (excluded)
+        text = exclusion_sentence(_paired(), paper_gain(self.PAPER))
+        assert "1: +0.054; 4: +0.049" in text
+        published, best = text.split("For GIWT (best on val)")
+        assert "a gain over CNN of +0.011 or more is excluded on all 2 datasets" in published
+        assert "the paper's own gain is excluded on 2 of 2" in published
+        assert "a gain over CNN of +0.071 or more is excluded on all 2 datasets" in best
+        assert "the paper's own gain is excluded on 1 of 2" in best
+
+    def test_without_the_papers_table_only_the_common_bound(self):
+        text = exclusion_sentence(_paired(), {})
+        assert "paper" not in text and "+0.071 or more is excluded" in text
+
+    def test_in_the_fusion_verdict(self):
+        assert "own gain is excluded on 1 of 2" in fusion_verdict(
+            _paired(), gains=paper_gain(self.PAPER)
+        )
 
 
 def test_agreement_lists_the_gaps_and_what_is_within_tolerance():

@@ -11,6 +11,8 @@ experiments:               # one experiment per stage
   train: giwt-train
   eval: giwt-eval
   fov: giwt-fov
+  plumbing: giwt-plumbing  # the plumbing check (docs/design.md#plumbing-check)
+  split: giwt-split         # the runs on datasets split by sample (docs/design.md#splits-by-map)
 # What `mlflow ui` shows (README "Comparing runs in MLflow"); giwt.tracking.init_store writes
 # these as experiment tags.
 ui:
@@ -37,5 +39,17 @@ ui:
       name: FOV sweep cells (mean over seeds)
       group_by: [cell]
       tags: [dataset, model, variant, r_fov, seed]
+      metrics: [test_acc, best_val_acc]
+      order_by: test_acc
+    split:
+      name: Cells split by sample (mean over seeds)
+      group_by: [cell]
+      tags: [dataset, model, variant, seed]
+      metrics: [test_acc, best_val_acc]
+      order_by: test_acc
+    plumbing:
+      name: Plumbing check cells (mean over seeds)
+      group_by: [cell]
+      tags: [dataset, model, variant, seed]
       metrics: [test_acc, best_val_acc]
       order_by: test_acc

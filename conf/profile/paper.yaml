@@ -21,3 +21,6 @@ report:
     seeds: [0, 1, 2]       # the full 30-cell grid, 3 seeds: the choice of giwt_best averages them
 fov:
   seeds: [0, 1, 2]
+fusion:
+  rcom:
+    max_epochs: ${trainer.max_epochs}  # the sweep's epoch cut (conf/fusion) is for 2 cores

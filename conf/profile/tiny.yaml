@@ -35,3 +35,11 @@ fov:
   max_epochs: 2
 arena:
   maps: 3
+fusion:
+  split_protocol:
+    datasets: [ds4]
+    models: [cnn, giwt_best]
+  rcom:
+    radii: [2.5, 5.0]
+    pools: [task2]
+    max_epochs: 2

@@ -13,3 +13,8 @@ ablation:                             # the GIWT ablation: its table and the var
   data: ds4                           #   giwt_best trains, chosen on validation accuracy only
   seeds: [0]
   grid: null                          # null: the full grid of +experiment=giwt_ablation
+paper_table1:                         # the paper's Table I (test accuracy by dataset), for the verdicts
+  cnn: {ds1: 0.755, ds2: 0.764, ds3: 0.768, ds4: 0.772, ds5: 0.771, ds6: 0.776}
+  sage: {ds1: 0.785, ds2: 0.800, ds3: 0.795, ds4: 0.801, ds5: 0.808, ds6: 0.809}
+  gat: {ds1: 0.787, ds2: 0.792, ds3: 0.797, ds4: 0.810, ds5: 0.816, ds6: 0.814}
+  giwt: {ds1: 0.809, ds2: 0.817, ds3: 0.816, ds4: 0.821, ds5: 0.820, ds6: 0.817}

@@ -14,4 +14,5 @@ batching: nodes            # nodes: training batches of a fixed node count (batc
                            # bounded; graphs: batch_size graphs a batch (node count varies)
 seeds: [0]                 # seeds trained per (dataset, model) by the workflow
 group: null                # MLflow tag grouping runs of one sweep (set by the workflow)
-experiment: train          # MLflow experiment (logger.experiments key): train, or fov for sweep points
+experiment: train          # MLflow experiment (logger.experiments key): train, fov for sweep points,
+                           # split for the runs on datasets split by sample

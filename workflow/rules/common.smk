@@ -7,8 +7,8 @@ import sys
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-from giwt.config import (compose_cfg, config_digest, declared_reads, eval_maps, fov_tag,
-                         model_conf_value)
+from giwt.config import (compose_cfg, config_digest, data_tag, declared_reads, eval_maps,
+                         model_conf_value, parse_data_tag)
 from giwt.report.paper import latexmk_path
 
 
@@ -53,7 +53,7 @@ from giwt.report.figure_registry import FIGURES
 
 wildcard_constraints:
     dataset="ds[0-9]+",
-    fov=r"r[0-9]+\.[0-9]",
+    fov=r"r[0-9]+\.[0-9](?:c[0-9]+\.[0-9]+)?",  # giwt.config.data_tag
     shard=r"[0-9]+",
     split="train|test|val",
     model="|".join(model_names()),
@@ -64,9 +64,25 @@ wildcard_constraints:
     figure="|".join(FIGURES),
 
 
+def is_rcom_apart():
+    """Whether comm.r_com is set apart from sensor.r_fov (by default it follows it)."""
+    return float(CFG.comm.r_com) != float(CFG.sensor.r_fov)
+
+
 def get_fov_tag(r_fov=None):
-    """Directory tag of a perception radius, e.g. ``r2.5``."""
-    return fov_tag(CFG.sensor.r_fov if r_fov is None else r_fov)
+    """Directory tag of the data at a perception radius (the config's by default): ``r2.5``,
+    or ``r2.5c5.0`` where comm.r_com is set apart (giwt.config.data_tag)."""
+    r = CFG.sensor.r_fov if r_fov is None else r_fov
+    return data_tag(r, CFG.comm.r_com if is_rcom_apart() else r)
+
+
+def get_tag_overrides(tag):
+    """The radii overrides of a data tag: sensor.r_fov and, where the tag names a
+    communication radius or the config's does not follow r_fov, comm.r_com (none at the
+    default, so the default jobs' params are r_fov's alone)."""
+    r_fov, r_com = parse_data_tag(tag)
+    extra = [] if r_com is None and not is_rcom_apart() else [f"comm.r_com={r_com or r_fov}"]
+    return [f"sensor.r_fov={r_fov}", *extra]
 
 
 def get_digest(entry, **replace):
@@ -96,8 +112,8 @@ def get_overrides(*extra):
 
 
 def get_fov_overrides(wildcards):
-    """Overrides of a job keyed by a dataset and perception-radius wildcard."""
-    return get_overrides(f"sensor.r_fov={wildcards.fov[1:]}")
+    """Overrides of a job keyed by a dataset and data-tag wildcard (get_fov_tag)."""
+    return get_overrides(*get_tag_overrides(wildcards.fov))
 
 
 def get_expert_shards(wildcards):
@@ -249,7 +265,7 @@ def get_fov_train_overrides(wildcards, output):
         CFG.fov.seeds, seeds_root(output.metrics[0]), "fov",
         f"data={wildcards.dataset}",
         f"model={wildcards.model}",
-        f"sensor.r_fov={wildcards.fov[1:]}",
+        *get_tag_overrides(wildcards.fov),
         f"trainer.max_epochs={CFG.fov.max_epochs}",
         "trainer.experiment=fov",
     )
@@ -260,7 +276,7 @@ def get_fov_metrics():
     return expand(
         FOV_METRICS,
         dataset=list(CFG.fov.datasets),
-        fov=[fov_tag(r) for r in CFG.fov.radii],
+        fov=[get_fov_tag(r) for r in CFG.fov.radii],
         model=list(CFG.fov.models),
         seed=list(CFG.fov.seeds),
     )
@@ -301,6 +317,12 @@ def get_tsne_split():
     (path,) = expand(rules.dataset.output.test, dataset=CFG.report.tsne_checkpoint_data,
                      fov=get_fov_tag())
     return path
+
+
+def get_tsne_features(wildcards):
+    """The t-SNE features file of rule tsne_features (an input function, so that a rule file
+    included before report.smk can read it)."""
+    return rules.tsne_features.output.npz
 
 
 def get_figure_sources():
@@ -573,3 +595,163 @@ def get_offline_metric_files(wildcards):
 def get_offline_metric_keys(wildcards):
     """The ``task:policy`` keys of :func:`get_offline_metrics`, in the files' order."""
     return list(get_offline_metrics())
+
+
+# ---- the plumbing check (workflow/rules/fusion_plumbing.smk; docs/design.md#plumbing-check) ----
+#: One run of the plumbing check: its own tree, apart from Table I's runs.
+PLUMBING_METRICS = f"{RUNS}/plumbing/{{data}}/{{model}}/seed{{seed}}/metrics.json"
+PLUMBING_CHECKPOINT = f"{RUNS}/plumbing/{{data}}/{{model}}/seed{{seed}}/checkpoint.pt"
+
+
+def get_plumbing_splits(wildcards):
+    """The augmented train/test/val splits of the ``data`` wildcard's dataset."""
+    out = rules.plumbing_data.output
+    return expand([out.train, out.test, out.val], dataset=wildcards.data, fov=get_fov_tag())
+
+
+def plumbing_data_dir(split_file):
+    """The ``paths.data_dir`` under which a training run finds an augmented split file
+    (``<root>/datasets/<dataset>/<tag>/<split>.npz``, giwt.data.dataset.dataset_dir)."""
+    return os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(split_file))))
+
+
+def get_plumbing_train_overrides(wildcards, input, output):
+    """Hydra CLI arguments of the job that trains every seed of trainer.seeds on the
+    augmented splits (its data directory read from its inputs; MLflow runs of
+    giwt-plumbing)."""
+    return get_seeds_overrides(
+        CFG.trainer.seeds, seeds_root(output.metrics[0]), "plumbing",
+        f"data={wildcards.data}",
+        f"model={wildcards.model}",
+        f"paths.data_dir={plumbing_data_dir(input.splits[0])}",
+        f"trainer.max_epochs={CFG.fusion.plumbing.max_epochs}",
+        "trainer.experiment=plumbing",
+    )
+
+
+def get_plumbing_test():
+    """The augmented test split of fusion.plumbing.dataset (one path)."""
+    (path,) = expand(rules.plumbing_data.output.test, dataset=CFG.fusion.plumbing.dataset,
+                     fov=get_fov_tag())
+    return path
+
+
+def get_plumbing_runs(pattern):
+    """``pattern`` (a run's metrics file) for every model and seed of the plumbing check."""
+    p = CFG.fusion.plumbing
+    return expand(pattern, data=p.dataset, model=list(p.models), seed=list(CFG.trainer.seeds))
+
+
+# ---- the split protocol (workflow/rules/fusion_split.smk; docs/design.md#splits-by-map) ----
+#: The data directory of the datasets split by sample (the paths.data_dir of their jobs; the
+#: layout below it is the default one) and the runs trained on them.
+SPLIT_SAMPLE_DATA = f"{DATA}/split_sample"
+SPLIT_SAMPLE_METRICS = f"{RUNS}/split_sample/{{data}}/{{model}}/seed{{seed}}/metrics.json"
+SPLIT_SAMPLE_CHECKPOINT = f"{RUNS}/split_sample/{{data}}/{{model}}/seed{{seed}}/checkpoint.pt"
+
+
+def split_sample_path(path):
+    """A file of the default data directory at its place in the by-sample one."""
+    return os.path.join(SPLIT_SAMPLE_DATA, os.path.relpath(path, DATA))
+
+
+def get_split_sample_overrides(wildcards):
+    """Overrides of the merge of one dataset's default expert shards, split by sample."""
+    return get_fov_overrides(wildcards) + ["data.split_by=sample"]
+
+
+def get_split_sample_train_inputs(wildcards):
+    """The three by-sample splits of the dataset of the ``data`` wildcard."""
+    out = rules.dataset_by_sample.output
+    return expand([out.train, out.test, out.val], dataset=wildcards.data, fov=get_fov_tag())
+
+
+def get_split_sample_train_overrides(wildcards, output):
+    """Hydra CLI arguments of the job that trains every Table I seed of one cell on its
+    dataset split by sample (its data directory; MLflow runs in the ``split`` experiment)."""
+    return get_seeds_overrides(CFG.trainer.seeds, seeds_root(output.metrics[0]), "split_sample",
+                               f"data={wildcards.data}", f"model={wildcards.model}",
+                               "data.split_by=sample", f"paths.data_dir={SPLIT_SAMPLE_DATA}",
+                               "trainer.experiment=split")
+
+
+def get_split_protocol_metrics(split_by):
+    """Metrics of every split-protocol cell and seed: the Table I runs (``map``) or the
+    runs on the datasets split by sample (``sample``)."""
+    pattern = TRAIN_METRICS if split_by == "map" else SPLIT_SAMPLE_METRICS
+    sp = CFG.fusion.split_protocol
+    return expand(pattern, data=list(sp.datasets), model=list(sp.models),
+                  seed=list(CFG.trainer.seeds))
+
+
+def get_split_protocol_stores(split_by, split):
+    """The ``split`` (train or test) store of every split-protocol dataset, by map or by
+    sample, in ``fusion.split_protocol.datasets`` order."""
+    out = rules.dataset.output if split_by == "map" else rules.dataset_by_sample.output
+    return expand(getattr(out, split), dataset=list(CFG.fusion.split_protocol.datasets),
+                  fov=get_fov_tag())
+
+
+def get_fusion_csvs(*outputs):
+    """The CSV files among the fusion parts' outputs, in part order."""
+    return [str(f) for out in outputs for f in out if str(f).endswith(".csv")]
+
+
+# ---- the communication radius (workflow/rules/fusion_rcom.smk; conf/fusion `rcom`) ----
+RCOM = CFG.fusion.rcom
+RCOM_METRICS = f"{RUNS}/rcom/{{data}}/{{fov}}/{{model}}/seed{{seed}}/metrics.json"
+RCOM_CHECKPOINT = f"{RUNS}/rcom/{{data}}/{{fov}}/{{model}}/seed{{seed}}/checkpoint.pt"
+
+
+def get_rcom_tags():
+    """The data tag of each radius of fusion.rcom.radii (``r2.5``, ``r2.5c5.0``), in order."""
+    return [data_tag(CFG.sensor.r_fov, r) for r in RCOM.radii]
+
+
+def get_rcom_cells():
+    """(pool, tag, model) of every training job of the sweep: the compared models at every
+    radius, the baseline at the default one (get_fov_tag())."""
+    from giwt.report.fusion_rcom import BASELINE
+
+    cells = [(p, get_fov_tag(), BASELINE) for p in RCOM.pools]
+    for pool in RCOM.pools:
+        for tag in get_rcom_tags():
+            cells += [(pool, tag, m) for m in RCOM.models if m != BASELINE]
+    return cells
+
+
+def get_rcom_metrics():
+    """The metrics.json of every run of the sweep, cell by cell and seed by seed."""
+    return [path for pool, tag, model in get_rcom_cells()
+            for path in expand(RCOM_METRICS, data=pool, fov=tag, model=model,
+                               seed=list(CFG.trainer.seeds))]
+
+
+def get_rcom_split_keys():
+    """[pool, r_com, dataset] of every test split the figure reads, pool members in pool
+    order: at each radius of the sweep and at the default one (the baseline's)."""
+    radii = [float(r) for r in RCOM.radii]
+    radii += [] if float(CFG.comm.r_com) in radii else [float(CFG.comm.r_com)]
+    return [[pool, r, name] for pool in RCOM.pools for r in radii for name in get_pool(pool)]
+
+
+def get_rcom_split_files(pattern):
+    """``pattern`` (a dataset and data-tag output) at each of :func:`get_rcom_split_keys`."""
+    return [expand(pattern, dataset=name, fov=data_tag(CFG.sensor.r_fov, r))[0]
+            for _, r, name in get_rcom_split_keys()]
+
+
+def get_rcom_train_inputs(wildcards):
+    """The three splits of every member of the pool at the job's data tag."""
+    return get_split_files(get_pool(wildcards.data), wildcards.fov)
+
+
+def get_rcom_train_overrides(wildcards, output):
+    """Hydra CLI arguments of the job that trains every seed of one sweep cell."""
+    return get_seeds_overrides(
+        CFG.trainer.seeds, seeds_root(output.metrics[0]), "rcom",
+        f"data={wildcards.data}",
+        f"model={wildcards.model}",
+        *get_tag_overrides(wildcards.fov),
+        f"trainer.max_epochs={RCOM.max_epochs}",
+    )

@@ -53,3 +53,4 @@ rule neighbour_ablation:
         datasets=DATASETS,
     script:
         "../scripts/neighbour_ablation.py"
+

@@ -52,6 +52,8 @@ GRID_CELLS = 7
 #: What a dataset's 3:1:1 split draws: whole maps (no test map is trained on), or single
 #: graphs, so that graphs of one map, often the same robots' views, land in train and test.
 SPLIT_BY = ("map", "sample")
+#: How the fusion oracle reads a cell that no scan has seen (``fusion.oracle.unknown``).
+FUSION_UNKNOWN = ("free", "occupied")
 
 #: Where dataset labels come from: robot redraws (the paper's) or DHbug's own key points.
 KEYPOINTS = ("snapshot", "planner")
@@ -112,6 +114,38 @@ def seed_everything(seed: int) -> None:
 def fov_tag(r_fov: float) -> str:
     """Directory tag of a perception radius, e.g. 2.5 -> ``r2.5``."""
     return f"r{float(r_fov):.1f}"
+
+
+def _metres(r: float) -> str:
+    """A radius [m] to the centimetre with at least one decimal: 5 -> ``5.0``, 3.75 -> ``3.75``."""
+    text = f"{float(r):.2f}".rstrip("0")
+    return text + "0" if text.endswith(".") else text
+
+
+def data_tag(r_fov: float, r_com: float | None = None) -> str:
+    """Directory tag of data built at a perception and a communication radius [m].
+
+    ``r_com`` equal to ``r_fov`` (or None, the default that follows it) gives the
+    perception tag alone (:func:`fov_tag`, ``r2.5``), any other adds it: ``r2.5c5.0``.
+    """
+    if r_com is None or abs(float(r_com) - float(r_fov)) < 1e-9:
+        return fov_tag(r_fov)
+    return f"{fov_tag(r_fov)}c{_metres(r_com)}"
+
+
+def parse_data_tag(tag: str) -> tuple[float, float | None]:
+    """``(r_fov, r_com)`` [m] of a :func:`data_tag`; r_com is None for a perception tag.
+
+    Raises:
+        ValueError: not a data tag.
+    """
+    import re
+
+    match = re.fullmatch(r"r([0-9]+\.[0-9])(?:c([0-9]+\.[0-9]+))?", tag)
+    if match is None:
+        raise ValueError(f"{tag!r}: not a data tag (r<r_fov> or r<r_fov>c<r_com>)")
+    r_fov, r_com = match.groups()
+    return float(r_fov), None if r_com is None else float(r_com)
 
 
 def dataset_spec(cfg: DictConfig, name: str) -> tuple[str, str, int]:

@@ -1,5 +1,6 @@
 """Config checks of the stages: model, training, planner, simulation, evaluation, FOV
-sweep, report, logger and profile (registered with :func:`giwt.config.checks.section_check`).
+sweep, fusion study, report, logger and profile (registered with
+:func:`giwt.config.checks.section_check`).
 """
 
 from __future__ import annotations
@@ -231,6 +232,99 @@ def _check_fov(cfg: DictConfig) -> None:
     require(f.max_epochs >= 1, "fov.max_epochs", f.max_epochs, "must be >= 1")
 
 
+@section_check("fusion")
+def _check_fusion(cfg: DictConfig) -> None:
+    from giwt.config.base import FUSION_UNKNOWN
+    from giwt.registry import model_names
+
+    f = cfg.fusion
+    unknown = f.oracle.unknown
+    require(
+        unknown in FUSION_UNKNOWN,
+        "fusion.oracle.unknown",
+        unknown,
+        f"must be one of {FUSION_UNKNOWN}",
+    )
+    for block in ("split_protocol", "rcom"):
+        for name in f[block].models:
+            require(
+                name in model_names(),
+                f"fusion.{block}.models",
+                list(f[block].models),
+                f"unknown model {name!r}; known: {model_names()}",
+            )
+    _check_rcom(cfg)
+    _check_split_protocol(cfg)
+    for name in f.split_protocol.datasets:
+        require(
+            name in cfg.data.catalog,
+            "fusion.split_protocol.datasets",
+            list(f.split_protocol.datasets),
+            f"unknown dataset {name!r}; known: {list(cfg.data.catalog)}",
+        )
+    _check_plumbing(cfg)
+    knn = f.features.knn
+    require(
+        isinstance(knn, int) and not isinstance(knn, bool) and 1 <= knn < cfg.report.tsne_samples,
+        "fusion.features.knn",
+        knn,
+        "must be a whole number of neighbours >= 1, below report.tsne_samples (the points)",
+    )
+
+
+def _check_rcom(cfg: DictConfig) -> None:
+    """The communication-radius sweep needs its baseline and a model to compare with it,
+    radii > 0 whose data tags differ, known pools and an epoch budget."""
+    from giwt.config.base import data_tag
+    from giwt.report.fusion_rcom import BASELINE
+
+    rc = cfg.fusion.rcom
+    models = list(rc.models)
+    require(
+        BASELINE in models and len(set(models) - {BASELINE}) >= 1,
+        "fusion.rcom.models",
+        models,
+        f"must include {BASELINE!r}, the baseline of the gains, and a model to compare",
+    )
+    radii = list(rc.radii)
+    require(
+        len(radii) >= 1 and all(r > 0 and abs(r * 100 - round(r * 100)) < 1e-6 for r in radii),
+        "fusion.rcom.radii",
+        radii,
+        "must be a non-empty list of radii > 0 [m] in whole centimetres",
+    )
+    tags = {data_tag(cfg.sensor.r_fov, r) for r in radii}
+    require(len(tags) == len(radii), "fusion.rcom.radii", radii, "must differ by at least 1 cm")
+    for name in rc.pools:
+        require(
+            name in cfg.data.pools,
+            "fusion.rcom.pools",
+            list(rc.pools),
+            f"unknown pool {name!r}; known: {list(cfg.data.pools)}",
+        )
+    require(rc.max_epochs >= 1, "fusion.rcom.max_epochs", rc.max_epochs, "must be >= 1")
+
+
+def _check_split_protocol(cfg: DictConfig) -> None:
+    """The split-protocol comparison needs a dataset and its baseline among the models (it
+    trains with ``trainer.seeds``, the seeds of the Table I runs it compares with)."""
+    from giwt.report.split_protocol import BASELINE
+
+    sp = cfg.fusion.split_protocol
+    require(
+        len(sp.datasets) >= 1,
+        "fusion.split_protocol.datasets",
+        list(sp.datasets),
+        "must list at least one dataset",
+    )
+    require(
+        BASELINE in sp.models,
+        "fusion.split_protocol.models",
+        list(sp.models),
+        f"must include {BASELINE!r}, the baseline of the paired differences",
+    )
+
+
 @section_check("report")
 def _check_report(cfg: DictConfig) -> None:
     from giwt.registry import model_names, policy_names
@@ -266,6 +360,20 @@ def _check_report(cfg: DictConfig) -> None:
             f"unknown policy {name!r}; known: {list(policy_names())}",
         )
     require(r.tsne_samples >= 2, "report.tsne_samples", r.tsne_samples, "must be >= 2")
+    for model, row in r.paper_table1.items():
+        require(
+            model in model_names(),
+            "report.paper_table1",
+            model,
+            f"unknown model {model!r}; known: {model_names()}",
+        )
+        for dataset, acc in row.items():
+            require(
+                dataset in cfg.data.catalog and 0 <= acc <= 1,
+                f"report.paper_table1.{model}.{dataset}",
+                acc,
+                f"must be an accuracy in [0, 1] of a dataset in {list(cfg.data.catalog)}",
+            )
     require(r.tsne_perplexity > 0, "report.tsne_perplexity", r.tsne_perplexity, "must be > 0")
     require(
         len(r.formats) >= 1 and "pdf" in r.formats,
@@ -310,3 +418,34 @@ def _check_profile(cfg: DictConfig) -> None:
         cfg.profile,
         f"must be one of {available_profiles()} (conf/profile/)",
     )
+
+
+def _check_plumbing(cfg: DictConfig) -> None:
+    """The plumbing check needs a catalogued dataset, known models, a threshold in (0, 1]
+    and a label mark that fits half a local map (docs/design.md#plumbing-check)."""
+    from giwt.registry import model_names
+
+    p = cfg.fusion.plumbing
+    require(
+        p.dataset in cfg.data.catalog,
+        "fusion.plumbing.dataset",
+        p.dataset,
+        f"unknown dataset; known: {list(cfg.data.catalog)}",
+    )
+    room = (int(cfg.sensor.map_size) - 1) // 2
+    require(
+        isinstance(p.mark, int) and 1 <= p.mark <= room,
+        "fusion.plumbing.mark",
+        p.mark,
+        f"must be a whole number of cells in [1, {room}] (half a local map)",
+    )
+    require(len(p.models) >= 1, "fusion.plumbing.models", list(p.models), "must list a model")
+    for name in p.models:
+        require(
+            name in model_names(),
+            "fusion.plumbing.models",
+            list(p.models),
+            f"unknown model {name!r}; known: {model_names()}",
+        )
+    require(0 < p.threshold <= 1, "fusion.plumbing.threshold", p.threshold, "must be in (0, 1]")
+    require(p.max_epochs >= 1, "fusion.plumbing.max_epochs", p.max_epochs, "must be >= 1")

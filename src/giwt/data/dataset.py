@@ -9,7 +9,7 @@ import torch
 from omegaconf import DictConfig
 from torch_geometric.data import Batch, Data, Dataset
 
-from giwt.config import KEYPOINTS, fov_tag
+from giwt.config import KEYPOINTS, data_tag, fov_tag
 from giwt.data.store import GraphStore
 
 #: Directory under ``paths.data_dir`` of each ``data.keypoints`` mode
@@ -24,18 +24,20 @@ class DatasetMismatchError(ValueError):
 def dataset_dir(cfg: DictConfig, name: str, r_fov: float | None = None) -> Path:
     """Directory of dataset ``name`` built at ``r_fov`` (the config's radius by default).
 
-    The root is ``data.dagger_dir`` when set (a DAgger round, docs/design.md#dagger), else the
-    ``data.keypoints`` mode's directory under ``paths.data_dir``
-    (docs/design.md#planner-key-points).
+    Its tag is :func:`giwt.config.data_tag` of the config's ``sensor.r_fov`` and
+    ``comm.r_com`` (``r2.5``, or ``r2.5c5.0`` when the two differ); a given ``r_fov``
+    names the data built with r_com = r_fov. The root is ``data.dagger_dir`` when set (a
+    DAgger round, docs/design.md#dagger), else the ``data.keypoints`` mode's directory under
+    ``paths.data_dir`` (docs/design.md#planner-key-points).
     """
-    r = cfg.sensor.r_fov if r_fov is None else r_fov
+    tag = data_tag(cfg.sensor.r_fov, cfg.comm.r_com) if r_fov is None else fov_tag(r_fov)
     d = cfg.data
     root = (
         Path(d.dagger_dir)
         if d.dagger_dir is not None
         else Path(cfg.paths.data_dir) / KEYPOINT_DIRS[d.keypoints]
     )
-    return root / name / fov_tag(r)
+    return root / name / tag
 
 
 def pool_stores(stores: list[GraphStore]) -> GraphStore:

@@ -22,7 +22,7 @@ from giwt.config import SPLIT_BY, dataset_spec, reads
 from giwt.tracking import numeric_values, tracked_call
 from giwt.utils import atomic_dir, write_json
 from giwt.world import Scene, SceneParams, generate_scene, occupancy_grid, scene_seed
-from giwt.world.generate import free_components, redraw_robots
+from giwt.world.scene import scene_path
 
 log = logging.getLogger(__name__)
 
@@ -31,7 +31,7 @@ SPLITS = ("train", "test", "val")  # the order of data.splits (3:1:1)
 
 def scene_files(scenes_dir: str | Path, n: int) -> list[Path]:
     """The scene files of a set, in index order."""
-    return [Path(scenes_dir) / f"scene_{k:05d}.json" for k in range(n)]
+    return [scene_path(scenes_dir, k) for k in range(n)]
 
 
 def generate_scenes(cfg: DictConfig, dataset: str, out_dir: str | Path) -> dict:
@@ -66,51 +66,37 @@ def expert_samples(scene: Scene, scene_index: int, cfg: DictConfig, store) -> in
     """
     from giwt.data.graph import build_graph
     from giwt.expert import expert_label, is_key_point
-    from giwt.sensing import comm_neighbours, make_lidar
+    from giwt.expert.snapshots import scene_snapshots
+    from giwt.sensing import comm_neighbours
 
     p = SceneParams.from_cfg(cfg)
     free = ~occupancy_grid(scene, p.resolution, p.r_protect)
-    components = free_components(free)
     geometry = scene.geometry(wall_thickness=float(cfg.world.wall_thickness))
-    s = cfg.sensor
-    lidar = make_lidar(
-        geometry, backend=cfg.expert.lidar_backend, beams=s.beams, r_fov=s.r_fov, height=s.height
-    )
     added = 0
-    try:
-        for snap_index in range(cfg.data.snapshots_per_scene):
-            rng = np.random.default_rng([scene.seed, snap_index, 4])  # robot redraw
-            snap = redraw_robots(scene, rng, p, components)
-            if not snap.robots:
+    for snap in scene_snapshots(scene, cfg, free, geometry):
+        pos, goals, yaws, scans = snap.pos, snap.goals, snap.yaws, snap.scans
+        adjacency = comm_neighbours(pos, geometry, cfg.comm.r_com, cfg.comm.require_los)
+        for i in range(len(pos)):
+            if not is_key_point(
+                scans[i], yaws[i], pos[i], goals[i], p.r_protect, cfg.expert.key_dist
+            ):
                 continue
-            pos = np.array([r.start for r in snap.robots])
-            goals = np.array([r.goal for r in snap.robots])
-            yaws = np.array([r.yaw for r in snap.robots])  # each robot faces its goal
-            scans = lidar.scan_many(np.column_stack([pos, yaws]))
-            adjacency = comm_neighbours(pos, geometry, cfg.comm.r_com, cfg.comm.require_los)
-            for i in range(len(pos)):
-                if not is_key_point(
-                    scans[i], yaws[i], pos[i], goals[i], p.r_protect, cfg.expert.key_dist
-                ):
-                    continue
-                label = expert_label(snap, pos[i], goals[i], free=free, cfg=cfg)
-                if label.label == 0:  # unreachable from here: no label
-                    continue
-                data = build_graph(i, pos, goals[i], scans, yaws, adjacency, cfg)
-                store.append(
-                    data,
-                    y=0 if label.label > 0 else 1,
-                    path_length=label.length_m,
-                    scene_seed=scene.seed,
-                    scene_index=scene_index,
-                    snapshot=snap_index,
-                    robot=i,
-                    pos=pos[i],
-                    goal=goals[i],
-                )
-                added += 1
-    finally:
-        lidar.close()
+            label = expert_label(snap.scene, pos[i], goals[i], free=free, cfg=cfg)
+            if label.label == 0:  # unreachable from here: no label
+                continue
+            data = build_graph(i, pos, goals[i], scans, yaws, adjacency, cfg)
+            store.append(
+                data,
+                y=0 if label.label > 0 else 1,
+                path_length=label.length_m,
+                scene_seed=scene.seed,
+                scene_index=scene_index,
+                snapshot=snap.index,
+                robot=i,
+                pos=pos[i],
+                goal=goals[i],
+            )
+            added += 1
     return added
 
 

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig
 
-from giwt.config import fov_tag, reads
+from giwt.config import data_tag, reads
 from giwt.data.generate import data_params, split_of_scenes, store_attrs
 from giwt.imitation.planner_data import (
     DAGGER_TAG,
@@ -125,7 +125,7 @@ def dagger_round(
     if not 1 <= int(round_k) <= rounds:
         raise DaggerError(f"DAgger round {round_k}: must be in [1, data.dagger_rounds={rounds}]")
     members = pool_members(cfg, pool)
-    fov = fov_tag(cfg.sensor.r_fov)
+    fov = data_tag(cfg.sensor.r_fov, cfg.comm.r_com)  # dataset_dir's tag
     policy = ModelTurn(model, checkpoint, cfg)
     t0 = time.perf_counter()
     ep_cfg = rollout_cfg(cfg)

@@ -248,9 +248,7 @@ class GIWTConv(MessagePassing):
             dist = x.new_zeros(edge_index.size(1))
         edge_index, dist = remove_self_loops(edge_index, dist)
         edge_index, _ = add_self_loops(edge_index, num_nodes=num_nodes)
-        beta = info_gain_weight(dist, self.r_fov, self.beta_formula).to(pf.dtype)
-        if self.beta_scale is not None:
-            beta = beta * self.beta_scale
+        beta = self.edge_beta(dist, pf.dtype)
         # beta(i, i) = 0 on the self loops, which come last
         beta = torch.cat([beta, pf.new_zeros(num_nodes)])
 
@@ -275,6 +273,16 @@ class GIWTConv(MessagePassing):
         if return_attention_weights:
             return out, (edge_index, alpha)
         return out
+
+    def edge_beta(self, dist: Tensor, dtype: Optional[torch.dtype] = None) -> Tensor:
+        """Information gain weight beta(i, j) of edges at distances ``dist`` [m], learned
+        scale included: the coefficient that forward adds to alpha (also read by reports).
+        """
+        beta = info_gain_weight(dist, self.r_fov, self.beta_formula)
+        beta = beta.to(dtype) if dtype is not None else beta
+        if self.beta_scale is not None:
+            beta = beta * self.beta_scale
+        return beta
 
     def edge_update(
         self,

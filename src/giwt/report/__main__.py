@@ -1,6 +1,7 @@
 """``python -m giwt.report readme``: write the README's results excerpt from its summary.
 
-``--check`` changes nothing and exits 1 when the README's excerpt is out of date.
+``--check`` changes nothing and exits 1 when the README's excerpt is out of date. The
+paper's Table I comes from the composed config (``report.paper_table1``).
 """
 
 from __future__ import annotations
@@ -9,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from giwt.report.readme import ExcerptError, render_readme, update_readme
+from giwt.report.readme import ExcerptError, config_gains, render_readme, update_readme
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -23,13 +24,14 @@ def main(argv: list[str] | None = None) -> int:
     path = Path(args.readme)
     if not path.is_file():
         parser.error(f"--readme {path}: no such file")
+    gains = config_gains()
     try:
         if args.check:
             text = path.read_text()
-            current = render_readme(text, path, path.parent) == text
+            current = render_readme(text, path, path.parent, gains) == text
             print(f"{path}: results excerpt {'is current' if current else 'is out of date'}")
             return 0 if current else 1
-        changed = update_readme(path, path.parent)
+        changed = update_readme(path, path.parent, gains)
     except ExcerptError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

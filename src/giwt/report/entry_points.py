@@ -58,6 +58,7 @@ def tsne_features_file(
     "eval.maps_per_task",
     "fov.radii",
     "profile",
+    "report.paper_table1",
 )
 def build_paper(
     cfg: DictConfig,
@@ -72,6 +73,7 @@ def build_paper(
     the Table II CSVs, the verdicts written from their numbers.
     """
     from giwt.report.paper import write_paper
+    from giwt.report.summary import paper_table1_of
     from giwt.report.verdicts import verdict_paragraphs
 
     graphs = {
@@ -88,7 +90,7 @@ def build_paper(
         "FOV radii": ", ".join(f"{r:g}" for r in cfg.fov.radii),
     }
     figs = [(path, figure(name).caption) for name, path in figures.items()]
-    verdicts = verdict_paragraphs(*verdict_csvs) if verdict_csvs else []
+    verdicts = verdict_paragraphs(*verdict_csvs, paper_table1_of(cfg)) if verdict_csvs else []
     return write_paper(
         out_tex,
         list(tables),

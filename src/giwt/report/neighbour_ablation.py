@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from giwt.config.digest import reads
+from giwt.data.nodes import neighbour_counts, node_slots, with_nodes
 from giwt.data.store import GraphStore
 from giwt.registry import model_labels
 from giwt.report.fusion import align, compared_models
@@ -48,18 +49,6 @@ _ROWS = (
     ("diff_dropped", "(a) - as trained", "+.3f"),
     ("diff_swapped", "(b) - as trained", "+.3f"),
 )
-
-
-def neighbour_counts(node_ptr: np.ndarray) -> np.ndarray:
-    """Neighbours of each graph of a store (its nodes minus node 0) from its node pointer.
-
-    Raises:
-        ValueError: a graph without node 0 (a pointer that decreases or stays).
-    """
-    counts = np.diff(np.asarray(node_ptr, dtype=np.int64)) - 1
-    if (counts < 0).any():
-        raise ValueError("node pointer with an empty graph: not a star-graph store")
-    return counts
 
 
 def donor_graphs(node_ptr: np.ndarray, seed: int) -> np.ndarray:
@@ -95,15 +84,14 @@ def drop_neighbours(store: GraphStore) -> GraphStore:
     """(a) Every graph of ``store`` reduced to node 0 alone, its map, cell and labels kept."""
     store.finalize()
     roots = np.asarray(store.node_ptr[:-1], dtype=np.int64)
-    return GraphStore(
-        attrs=dict(store.attrs),
+    return with_nodes(
+        store,
         maps=store.maps[roots],
         cell=store.cell[roots],
         robot_ids=store.robot_ids[roots],
         dist=store.dist[:0],
         bearing=store.bearing[:0],
         node_ptr=np.arange(len(roots) + 1, dtype=np.int64),
-        meta=dict(store.meta),
     )
 
 
@@ -130,20 +118,9 @@ def swap_neighbours(store: GraphStore, donor: np.ndarray) -> GraphStore:
             f"swap_neighbours: graph {g} ({sizes[g] - 1} neighbours) given the neighbours "
             f"of graph {int(donor[g])} ({sizes[donor[g]] - 1})"
         )
-    graph = np.repeat(np.arange(len(sizes)), sizes)
-    node = np.arange(int(ptr[-1]), dtype=np.int64)
-    k = node - ptr[graph]  # position within the graph; node 0 keeps its own map
-    source = np.where(k == 0, node, ptr[donor[graph]] + k)
-    return GraphStore(
-        attrs=dict(store.attrs),
-        maps=store.maps[source],
-        cell=store.cell,
-        robot_ids=store.robot_ids,
-        dist=store.dist,
-        bearing=store.bearing,
-        node_ptr=ptr,
-        meta=dict(store.meta),
-    )
+    graph, k = node_slots(ptr)  # node 0 (k = 0) keeps its own map
+    source = ptr[np.where(k == 0, graph, donor[graph])] + k
+    return with_nodes(store, maps=store.maps[source])
 
 
 def ablated_splits(store: GraphStore, seed: int) -> dict[str, GraphStore]:

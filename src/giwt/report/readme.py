@@ -2,16 +2,18 @@
 
 The README's "Current results" section is never typed: ``python -m giwt.report readme``
 reads the summary its begin marker names (``<!-- results:begin source=PATH -->``), takes
-Table I, the key rows of Table II, the verdicts and the provenance line from it, and
-rewrites the text up to ``<!-- results:end -->``. The test suite checks that the README
-holds exactly what the command gives, so an edited summary or README fails until rerun.
+Table I, the key rows of Table II, the verdicts and the provenance line from it, states
+from its paired Table I which gains over CNN the intervals exclude (the paper's own, from
+``report.paper_table1``), and rewrites the text up to ``<!-- results:end -->``. The test
+suite checks that the README holds exactly what the command gives, so an edited summary
+or README fails until rerun.
 """
 
 from __future__ import annotations
 
 import os
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from giwt.utils import write_text
@@ -140,8 +142,39 @@ def summary_commit(text: str, source: str) -> str:
     return match[1]
 
 
-def readme_excerpt(summary: str, source: str) -> str:
-    """The excerpt's Markdown, from the text of a run summary (``source`` names it)."""
+def config_gains() -> dict[str, float]:
+    """The paper's GIWT minus CNN by dataset, from the default config's ``report.paper_table1``."""
+    from giwt.config import compose_cfg
+    from giwt.report.summary import paper_table1_of
+    from giwt.report.verdicts import paper_gain
+
+    return paper_gain(paper_table1_of(compose_cfg([])))
+
+
+def exclusion_excerpt(summary: str, source: str, gains: Mapping[str, float]) -> str:
+    """The gains over CNN that the summary's paired Table I excludes ("" without that table)."""
+    import pandas as pd
+
+    from giwt.report.summary import latex_to_markdown
+    from giwt.report.verdicts import exclusion_sentence
+
+    heading = "### table1_paired"
+    if heading not in summary.splitlines():
+        return ""
+    rows = parse_markdown_table(markdown_section(summary, heading, source), source, "table1_paired")
+    require_columns(rows, ("model", "baseline", "dataset", "ci_hi"), source, "table1_paired")
+    frame = pd.DataFrame(rows)
+    try:
+        frame["ci_hi"] = frame["ci_hi"].astype(float)
+    except ValueError as err:
+        raise ExcerptError(f"{source}: table 'table1_paired' has a bad ci_hi: {err}") from None
+    sentence = exclusion_sentence(frame, gains)
+    return latex_to_markdown(f"\\textbf{{Against the paper.}} {sentence}") if sentence else ""
+
+
+def readme_excerpt(summary: str, source: str, gains: Mapping[str, float] | None = None) -> str:
+    """The excerpt's Markdown, from the text of a run summary (``source`` names it);
+    ``gains``: the paper's GIWT minus CNN by dataset, for the gains excluded."""
     table1 = parse_markdown_table(
         markdown_section(summary, "### table1_accuracy", source), source, "table1_accuracy"
     )
@@ -149,10 +182,12 @@ def readme_excerpt(summary: str, source: str) -> str:
         markdown_section(summary, "### table2_rollouts", source), source, "table2_rollouts"
     )
     verdicts = markdown_section(summary, "## Verdicts", source)
+    excluded = exclusion_excerpt(summary, source, gains or {})
     return "\n\n".join(
         [
             f"Excerpt of [`{source}`]({source}), written by `python -m giwt.report readme`.",
             provenance_line(summary, source),
+            *([excluded] if excluded else []),
             "**Table I**: test accuracy, mean over seeds and its 95 % interval.",
             table1_excerpt(table1, source),
             "**Table II** (key rows): rollout accuracy, average path length [m], success rate, "
@@ -174,7 +209,12 @@ def readme_source(readme: str, readme_path: str | os.PathLike) -> str:
     return match["source"]
 
 
-def render_readme(readme: str, readme_path: str | os.PathLike, root: str | os.PathLike) -> str:
+def render_readme(
+    readme: str,
+    readme_path: str | os.PathLike,
+    root: str | os.PathLike,
+    gains: Mapping[str, float] | None = None,
+) -> str:
     """The README with the text between its markers replaced by the current excerpt."""
     source = readme_source(readme, readme_path)
     path = Path(root) / source
@@ -182,16 +222,20 @@ def render_readme(readme: str, readme_path: str | os.PathLike, root: str | os.Pa
         raise ExcerptError(
             f"{readme_path}: the results marker names {source}, which does not exist"
         )
-    excerpt = readme_excerpt(path.read_text(), source)
+    excerpt = readme_excerpt(path.read_text(), source, gains)
     match = BEGIN.search(readme)
     end = readme.index(END, match.end())
     return readme[: match.end()] + "\n" + excerpt + "\n\n" + readme[end:]
 
 
-def update_readme(readme_path: str | os.PathLike, root: str | os.PathLike) -> bool:
+def update_readme(
+    readme_path: str | os.PathLike,
+    root: str | os.PathLike,
+    gains: Mapping[str, float] | None = None,
+) -> bool:
     """Rewrite the README's excerpt; returns whether the file changed (unchanged: untouched)."""
     text = Path(readme_path).read_text()
-    new = render_readme(text, readme_path, root)
+    new = render_readme(text, readme_path, root, gains)
     if new == text:
         return False
     write_text(readme_path, new)

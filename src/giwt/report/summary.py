@@ -84,12 +84,16 @@ def read_table(path: str | os.PathLike) -> pd.DataFrame:
 
 
 # -------------------------------------------------------------------------- verdicts
-def markdown_verdicts(paired_csv: str | os.PathLike, table2_csv: str | os.PathLike) -> list[str]:
+def markdown_verdicts(
+    paired_csv: str | os.PathLike,
+    table2_csv: str | os.PathLike,
+    paper_table1: Mapping[str, Mapping[str, float]] | None = None,
+) -> list[str]:
     """The paper's verdict paragraphs (giwt.report.verdicts), their LaTeX as Markdown."""
     from giwt.report.verdicts import verdict_paragraphs
 
     try:
-        paragraphs = verdict_paragraphs(paired_csv, table2_csv)
+        paragraphs = verdict_paragraphs(paired_csv, table2_csv, paper_table1)
     except (KeyError, AttributeError, ValueError) as err:
         raise SummaryError(f"verdicts from {paired_csv} and {table2_csv}: {err!r}") from err
     return [latex_to_markdown(p) for p in paragraphs]
@@ -289,11 +293,22 @@ def _yes(flag: bool | None) -> str:
 
 
 # ------------------------------------------------------------------------- the entry
+def paper_table1_of(cfg: DictConfig) -> dict[str, dict[str, float]]:
+    """The paper's Table I (``report.paper_table1``) as plain dicts; empty when unset."""
+    from omegaconf import OmegaConf
+
+    table = cfg.report.get("paper_table1")
+    return OmegaConf.to_container(table, resolve=True) if table is not None else {}
+
+
 def summary_markdown(
-    tables: Mapping[str, pd.DataFrame], verdicts: Sequence[str], prov: Mapping[str, Any]
+    tables: Mapping[str, pd.DataFrame],
+    verdicts: Sequence[str],
+    prov: Mapping[str, Any],
+    title: str = "Run summary",
 ) -> str:
     """Text of summary.md: the tables (CSV path -> frame), the verdicts, the provenance."""
-    parts = [f"# Run summary ({prov['profile']} profile)", "## Tables"]
+    parts = [f"# {title} ({prov['profile']} profile)", "## Tables"]
     for path, frame in tables.items():
         parts += [
             f"### {Path(path).stem}",
@@ -304,7 +319,7 @@ def summary_markdown(
     return "\n\n".join(parts) + "\n"
 
 
-@reads("profile")
+@reads("profile", "report.paper_table1")
 def write_summary(
     cfg: DictConfig,
     tables: Sequence[str | os.PathLike],
@@ -321,7 +336,7 @@ def write_summary(
     # verdict_csvs: the paired Table I and the Table II CSVs; patterns: rule -> regex of
     # its benchmark path, skip: rules left out of the times (job_times)
     frames = {str(path): read_table(path) for path in tables}
-    verdicts = markdown_verdicts(*verdict_csvs)
+    verdicts = markdown_verdicts(*verdict_csvs, paper_table1_of(cfg))
     prov = provenance(cfg, source_dir, bench_dir, patterns, skip)
     write_text(out_md, summary_markdown(frames, verdicts, prov))
     write_json(out_json, prov)

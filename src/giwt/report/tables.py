@@ -87,20 +87,30 @@ def dataset_order(dataset: str) -> int:
     return int(dataset[2:]) if dataset[2:].isdigit() else 99
 
 
-def training_runs(metrics_files: Iterable[str | os.PathLike]) -> list[dict]:
+def training_runs(
+    metrics_files: Iterable[str | os.PathLike], extra: Sequence[str] = ()
+) -> list[dict]:
     """Each training run's metrics with its per-graph test predictions (read beside it).
 
+    Each run keeps ``dataset``, ``model``, ``seed``, ``test_acc`` and the ``extra`` keys
+    of its metrics (``r_com``, say).
+
     Raises:
-        ValueError: no files; FileNotFoundError: a run without ``test_predictions.npz``.
+        ValueError: no files; FileNotFoundError: a run without ``test_predictions.npz``;
+            KeyError: a metrics file without one of the keys.
     """
     from giwt.train.predictions import FILE_NAME, read_predictions
 
+    keys = ("dataset", "model", "seed", "test_acc", *extra)
     runs = []
     for f in metrics_files:
         m = json.loads(Path(f).read_text())
+        missing = [k for k in keys if k not in m]
+        if missing:
+            raise KeyError(f"{f}: the metrics lack {', '.join(missing)}")
         runs.append(
             {
-                **{k: m[k] for k in ("dataset", "model", "seed", "test_acc")},
+                **{k: m[k] for k in keys},
                 "predictions": read_predictions(Path(f).parent / FILE_NAME),
             }
         )

@@ -3,7 +3,9 @@
 Every sentence is generated from the CSVs the tables are drawn from, so the text can never
 disagree with them: a difference counts as shown only when its 95 % interval excludes 0.
 1. Does neighbour fusion (GIWT) beat the robot's own view (CNN), dataset by dataset (and,
-   in rollouts, in path length against the CNN trained on the same labels)?
+   in rollouts, in path length against the CNN trained on the same labels)? Where is the
+   paper's own gain (its Table I, GIWT minus CNN) excluded, and which gain is excluded on
+   every dataset?
 2. Does training on the planner's own key points (and DAgger) close the gap between offline
    test accuracy and key-point agreement in rollouts?
 3. How much of the turn-left to A* path-length gap does the best policy close?
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 import pandas as pd
@@ -49,10 +52,69 @@ def _sign(lo: float, hi: float) -> str:
     return "indistinguishable"
 
 
-def fusion_verdict(paired: pd.DataFrame, table2: pd.DataFrame | None = None) -> str:
+def paper_gain(paper_table1: Mapping[str, Mapping[str, float]]) -> dict[str, float]:
+    """The paper's GIWT minus CNN per dataset, from its Table I (``report.paper_table1``)."""
+    giwt, cnn = paper_table1.get("giwt", {}), paper_table1.get("cnn", {})
+    return {d: round(float(giwt[d]) - float(cnn[d]), 6) for d in giwt if d in cnn}
+
+
+def least_excluded(upper: float) -> float:
+    """The smallest 3-decimal gain above ``upper``: a gain that large or more is excluded."""
+    return (math.floor(round(upper * 1000, 6)) + 1) / 1000
+
+
+def exclusion_sentence(paired: pd.DataFrame, gains: Mapping[str, float]) -> str:
+    """Which gains the paired intervals exclude: the paper's per dataset, and one for all.
+
+    A gain is excluded on a dataset when the upper end of the 95 % interval of our model
+    minus CNN lies below it. ``gains``: the paper's GIWT minus CNN by dataset.
+    """
+    label = labels()
+    parts = []
+    for model in FUSION_MODELS:
+        rows = paired[paired.model == model]
+        if "baseline" in rows:
+            rows = rows[rows.baseline == "cnn"]
+        if rows.empty:
+            continue
+        n = len(rows)
+        hi = rows.ci_hi.astype(float)
+        matched = [r for r in rows.itertuples() if r.dataset in gains]
+        text = (
+            f"For {label[model]}, a gain over CNN of "
+            f"{_num(least_excluded(float(hi.max())), '+.3f')} or more is excluded on all "
+            f"{n} datasets"
+            if n > 1
+            else f"For {label[model]}, a gain over CNN of "
+            f"{_num(least_excluded(float(hi.max())), '+.3f')} or more is excluded"
+        )
+        if matched:
+            out = sum(float(r.ci_hi) < gains[r.dataset] for r in matched)
+            text += (
+                f"; the paper's own gain is excluded on {out} of {len(matched)} "
+                "(the upper end of our interval lies below it)"
+            )
+        parts.append(text + ".")
+    if not parts:
+        return ""
+    head = ""
+    if gains:
+        shown = "; ".join(
+            f"{d.removeprefix('ds')}: {_num(g, '+.3f')}" for d, g in sorted(gains.items())
+        )
+        head = f"The paper's GIWT minus CNN (its Table I): {shown}. "
+    return head + " ".join(parts)
+
+
+def fusion_verdict(
+    paired: pd.DataFrame,
+    table2: pd.DataFrame | None = None,
+    gains: Mapping[str, float] | None = None,
+) -> str:
     """Question 1 from ``table1_paired.csv``: each GIWT row minus CNN, per dataset.
 
-    With ``table2_rollouts.csv`` it adds each GIWT policy's APL against its own-view CNN.
+    With ``table2_rollouts.csv`` it adds each GIWT policy's APL against its own-view CNN;
+    with the paper's gains (:func:`paper_gain`), the gains that the intervals exclude.
     """
     label = labels()
     parts = []
@@ -83,8 +145,10 @@ def fusion_verdict(paired: pd.DataFrame, table2: pd.DataFrame | None = None) -> 
     head = "\\textbf{Does fusing teammates' perception beat the robot's own view?} " + (
         "On some datasets, yes. " if shown else "Not on any dataset at this profile's power. "
     )
+    excluded = exclusion_sentence(paired, gains or {})
     rollouts = fusion_rollout_sentence(table2) if table2 is not None else ""
-    return head + " ".join(parts) + (f" {rollouts}" if rollouts else "")
+    tail = [t for t in (excluded, rollouts) if t]
+    return head + " ".join(parts) + "".join(f" {t}" for t in tail)
 
 
 def fusion_rollout_sentence(table2: pd.DataFrame) -> str:
@@ -202,8 +266,18 @@ def gap_verdict(table2: pd.DataFrame, designated: str = "giwt_best") -> str:
     )
 
 
-def verdict_paragraphs(paired_csv: str | os.PathLike, table2_csv: str | os.PathLike) -> list[str]:
-    """The three verdicts as LaTeX paragraphs, from the two tables' CSVs."""
+def verdict_paragraphs(
+    paired_csv: str | os.PathLike,
+    table2_csv: str | os.PathLike,
+    paper_table1: Mapping[str, Mapping[str, float]] | None = None,
+) -> list[str]:
+    """The three verdicts as LaTeX paragraphs, from the two tables' CSVs (and the paper's
+    Table I, ``report.paper_table1``, for the gains excluded)."""
     paired = pd.read_csv(Path(paired_csv))
     table2 = pd.read_csv(Path(table2_csv))
-    return [fusion_verdict(paired, table2), agreement_verdict(table2), gap_verdict(table2)]
+    gains = paper_gain(paper_table1) if paper_table1 else None
+    return [
+        fusion_verdict(paired, table2, gains),
+        agreement_verdict(table2),
+        gap_verdict(table2),
+    ]

@@ -413,6 +413,7 @@ def train(
             "seed": int(cfg.seed),
             "variant": {k: model_cfg[k] for k in VARIANT_KEYS if k in model_cfg},
             "r_fov": float(cfg.sensor.r_fov),
+            "r_com": float(cfg.comm.r_com),
             "seconds": time.perf_counter() - t0,
             **rt.describe(),
             "batch_size": bs,

@@ -9,7 +9,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from giwt.config import fov_tag
+from giwt.config import data_tag
 from giwt.data.dataset import dataset_dir
 from giwt.recorded_run import RunRecord
 from giwt.tracking import split_dataset
@@ -18,9 +18,14 @@ from giwt.tracking import split_dataset
 SPLIT_CONTEXTS = ("train", "val", "test")
 
 
+def _tag(cfg: DictConfig) -> str:
+    """The data tag of a run's radii (``r2.5``, ``r2.5c5.0``: giwt.config.data_tag)."""
+    return data_tag(cfg.sensor.r_fov, cfg.comm.r_com)
+
+
 def cell_tags(cfg: DictConfig) -> dict[str, str]:
     """``variant`` and ``cell`` tags of a training run: the seeds of one (dataset, model,
-    variant, r_fov) share ``cell``, so the UI's Group by cell gives Table I's means.
+    variant, r_fov, r_com) share ``cell``, so the UI's Group by cell gives Table I's means.
 
     The variant lists the values of ``logger.ui.variant_keys`` (dotted config keys) that the
     config has (a model config holds only its network's keys, so the CNN has no ``beta``);
@@ -34,7 +39,7 @@ def cell_tags(cfg: DictConfig) -> dict[str, str]:
             continue
         parts.append(f"{name}={str(value).lower() if isinstance(value, bool) else value}")
     variant = ",".join(parts) or "default"
-    cell = f"{cfg.data.name}/{cfg.model.name}/{variant}/{fov_tag(cfg.sensor.r_fov)}"
+    cell = f"{cfg.data.name}/{cfg.model.name}/{variant}/{_tag(cfg)}"
     return {"variant": variant, "cell": cell}
 
 
@@ -50,7 +55,7 @@ def log_split_inputs(mlflow: Any, cfg: DictConfig) -> None:
     """Log every split file of the run's datasets as an input with context train/val/test."""
     for split, files in split_files(cfg).items():
         for name, path in zip(cfg.data.datasets, files, strict=True):
-            label = f"{name}/{fov_tag(cfg.sensor.r_fov)}/{split}"
+            label = f"{name}/{_tag(cfg)}/{split}"
             if isinstance(mlflow, RunRecord):
                 mlflow.log_split_input(path, label, split)
             else:

@@ -21,6 +21,11 @@ from giwt.utils import atomic_path
 FORMAT = "giwt-scene/1"
 
 
+def scene_path(scenes_dir: str | os.PathLike, index: int) -> Path:
+    """The file of scene ``index`` in a scene set's directory (``scene_00007.json``)."""
+    return Path(scenes_dir) / f"scene_{int(index):05d}.json"
+
+
 class SceneFormatError(ValueError):
     """A scene file or dict is malformed; the message names the offending field."""
 
