@@ -711,7 +711,7 @@ def get_rcom_tags():
 def get_rcom_cells():
     """(pool, tag, model) of every training job of the sweep: the compared models at every
     radius, the baseline at the default one (get_fov_tag())."""
-    from giwt.report.fusion_rcom import BASELINE
+    from giwt.config.base import FUSION_BASELINE as BASELINE
 
     cells = [(p, get_fov_tag(), BASELINE) for p in RCOM.pools]
     for pool in RCOM.pools:

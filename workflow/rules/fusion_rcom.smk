@@ -4,7 +4,8 @@
 # comm.r_com = r under the tag r<r_fov>c<r> (sensor.r_fov as it is; the default radius keeps
 # the default data and its tag). Every model of fusion.rcom.models is trained on each pool at
 # each radius with trainer.seeds in one process, the CNN once at the default radius (its
-# input, node 0's map, does not depend on r_com); the figure pairs each with it (helpers: common.smk).
+# input, node 0's map, does not depend on r_com); the figure pairs each with it. The helpers
+# are in common.smk.
 
 
 rule rcom_train:

@@ -52,6 +52,9 @@ GRID_CELLS = 7
 #: What a dataset's 3:1:1 split draws: whole maps (no test map is trained on), or single
 #: graphs, so that graphs of one map, often the same robots' views, land in train and test.
 SPLIT_BY = ("map", "sample")
+#: The model the fusion study compares every other one with (its input, node 0's map, does
+#: not depend on r_com or on the neighbours).
+FUSION_BASELINE = "cnn"
 #: How the fusion oracle reads a cell that no scan has seen (``fusion.oracle.unknown``).
 FUSION_UNKNOWN = ("free", "occupied")
 

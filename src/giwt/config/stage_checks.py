@@ -275,8 +275,8 @@ def _check_fusion(cfg: DictConfig) -> None:
 def _check_rcom(cfg: DictConfig) -> None:
     """The communication-radius sweep needs its baseline and a model to compare with it,
     radii > 0 whose data tags differ, known pools and an epoch budget."""
+    from giwt.config.base import FUSION_BASELINE as BASELINE
     from giwt.config.base import data_tag
-    from giwt.report.fusion_rcom import BASELINE
 
     rc = cfg.fusion.rcom
     models = list(rc.models)
@@ -308,7 +308,7 @@ def _check_rcom(cfg: DictConfig) -> None:
 def _check_split_protocol(cfg: DictConfig) -> None:
     """The split-protocol comparison needs a dataset and its baseline among the models (it
     trains with ``trainer.seeds``, the seeds of the Table I runs it compares with)."""
-    from giwt.report.split_protocol import BASELINE
+    from giwt.config.base import FUSION_BASELINE as BASELINE
 
     sp = cfg.fusion.split_protocol
     require(

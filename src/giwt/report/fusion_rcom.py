@@ -23,10 +23,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from giwt.config.base import FUSION_BASELINE as BASELINE
 from giwt.config.digest import reads
 
-#: The model every gain is taken over (its input, node 0's map, does not depend on r_com).
-BASELINE = "cnn"
 #: The curve of the oracle: A* on the map known from node 0's and its neighbours' scans,
 #: minus from node 0's alone (``gain_neighbours`` of giwt.report.fusion_oracle).
 ORACLE = "oracle"

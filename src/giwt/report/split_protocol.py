@@ -19,14 +19,12 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from giwt.config.base import FUSION_BASELINE as BASELINE
 from giwt.config.base import SPLIT_BY
 from giwt.config.digest import reads
 
-if TYPE_CHECKING:  # pandas loads with the table: the config checks import BASELINE only
+if TYPE_CHECKING:  # pandas loads with the table
     import pandas as pd
-
-#: The model every other one is compared with (it must be in fusion.split_protocol.models).
-BASELINE = "cnn"
 #: Each protocol's column header (``by map``, ``by sample``), in ``SPLIT_BY`` order.
 PROTOCOL_HEADERS = {p: f"by {p}" for p in SPLIT_BY}
 
