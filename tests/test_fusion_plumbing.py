@@ -352,16 +352,3 @@ class TestWorkflow:
         every = snakemake(["-n", "--config", "profile=tiny"], tmp_path, repo_env)
         assert every.returncode == 0, every.stderr[-3000:]
         assert "plumbing" not in every.stdout
-
-    @pytest.mark.slow
-    def test_tiny_check_end_to_end(self, tmp_path, repo_env):
-        """The check's table from scratch at tiny: both models scored, the verdict column."""
-        target = "results/tables/fusion_plumbing.csv"
-        out = snakemake(["-j2", target, "--config", "profile=tiny"], tmp_path, repo_env, 1800)
-        assert out.returncode == 0, out.stderr[-3000:]
-        import pandas as pd
-
-        frame = pd.read_csv(tmp_path / target)
-        models = compose_cfg(["profile=tiny"]).fusion.plumbing.models
-        assert set(frame.model) == set(models) and frame.passes.dtype == bool
-        assert (tmp_path / "data/plumbing/datasets/ds4/r2.5/test.npz").exists()

@@ -48,6 +48,27 @@ FINAL = [
     "results/tables/giwt_best.json",
     "results/paper/main.tex",
 ]
+#: What `fusion` adds (its own target), built in the same directory after `all`.
+FUSION = (
+    [
+        f"results/tables/{name}.{ext}"
+        for name in (
+            "table1_by_neighbours",
+            "neighbour_ablation",
+            "fusion_oracle",
+            "split_protocol",
+            "fusion_plumbing",
+            "tsne_knn",
+        )
+        for ext in ("tex", "csv")
+    ]
+    + [
+        f"results/figures/{name}.{ext}"
+        for name in ("fusion_vs_rcom", "giwt_attention")
+        for ext in ("pdf", "png", "csv")
+    ]
+    + ["results/fusion.md", "results/fusion_provenance.json"]
+)
 
 
 def tiny_models(stage: str) -> set[str]:
@@ -193,6 +214,71 @@ class TestTinyPipeline:
             timeout=300,
         )
         assert "Nothing to be done" in dry.stdout + dry.stderr
+        _check_fusion(tmp_path, repo_env)
+
+
+def _check_fusion(tmp_path: Path, repo_env: dict) -> None:
+    """`fusion` after `all` in the same directory: it reuses the data and Table I runs and
+    writes every part, the summary with a verdict for each, and the split protocol's and
+    the plumbing check's runs in their own MLflow experiments."""
+    import json
+
+    import pandas as pd
+    from mlflow import MlflowClient
+
+    from giwt.config import compose_cfg
+
+    out = subprocess.run(
+        _cmd(tmp_path, "fusion"),
+        cwd=tmp_path,
+        env=repo_env,
+        capture_output=True,
+        text=True,
+        timeout=3000,
+    )
+    assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-4000:]
+    for rel in FUSION:
+        assert (tmp_path / rel).stat().st_size > 0, rel
+    summary = (tmp_path / "results" / "fusion.md").read_text()
+    for heading in (
+        "**What Table I excludes.**",
+        "**Is there anyone to fuse?**",
+        "**Does a graph model use its neighbours' maps?**",
+        "**How much is there to fuse?**",
+        "**Does the split protocol make fusion look better?**",
+        "**Does information flow from a neighbour's map to the decision?**",
+        "**Where do the features separate the turns?**",
+        "## Provenance",
+    ):
+        assert heading in summary, heading
+    cfg = compose_cfg(["profile=tiny"])
+    # the split protocol: both protocols of every dataset and model, no by-map test graph
+    # on a training map, the by-sample merge and runs recorded as such
+    sp = cfg.fusion.split_protocol
+    frame = pd.read_csv(tmp_path / "results/tables/split_protocol.csv", index_col=0)
+    assert len(frame) == len(sp.datasets) * 2 * len(sp.models)
+    assert (frame[frame.split_by == "map"].seen_map_share == 0).all()
+    assert (frame[frame.split_by == "sample"].seen_map_share > 0).all()
+    for d in sp.datasets:
+        (manifest,) = (tmp_path / "data/split_sample/datasets" / d).glob("*/manifest.json")
+        assert json.loads(manifest.read_text())["config"]["data"]["split_by"] == "sample"
+    runs = sorted((tmp_path / "results/runs/split_sample").rglob("metrics.json"))
+    assert len(runs) == len(sp.datasets) * len(sp.models) * len(cfg.trainer.seeds)
+    # the plumbing check: every model scored on the augmented splits, a pass/fail column
+    plumbing = pd.read_csv(tmp_path / "results/tables/fusion_plumbing.csv")
+    assert set(plumbing.model) == set(cfg.fusion.plumbing.models)
+    assert plumbing.passes.dtype == bool
+    client = MlflowClient(f"sqlite:///{tmp_path}/results/mlflow/mlflow.db")
+    split = client.get_experiment_by_name(cfg.logger.experiments.split)
+    logged = client.search_runs([split.experiment_id])
+    assert len(logged) == len(runs)
+    assert all(r.data.params["data.split_by"] == "sample" for r in logged)
+    train = client.get_experiment_by_name(cfg.logger.experiments.train)
+    assert all(
+        r.data.params["data.split_by"] == "map" for r in client.search_runs([train.experiment_id])
+    )
+    plumbed = client.get_experiment_by_name(cfg.logger.experiments.plumbing)
+    assert client.search_runs([plumbed.experiment_id])
 
 
 class TestScaleOut:

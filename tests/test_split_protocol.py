@@ -4,7 +4,6 @@ sample, the table on hand-built runs and stores, and its place in the workflow.
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 
@@ -288,38 +287,3 @@ def test_fusion_schedules_the_split_protocol_and_all_does_not(tmp_path, repo_env
     assert "split_sample" not in every.stdout and "split_by" not in every.stdout
     table1_runs = set(_commands(every, "train"))
     assert set(_commands(fusion, "train")) <= table1_runs
-
-
-@pytest.mark.slow
-def test_tiny_run(tmp_path, repo_env):
-    """At tiny the table is built for real: both protocols of every dataset and model, no
-    by-map test graph on a training map, and the by-sample runs in their own MLflow
-    experiment."""
-    target = "results/tables/split_protocol.csv"
-    out = snakemake(["-j2", target, "--config", "profile=tiny"], tmp_path, repo_env, timeout=1800)
-    assert out.returncode == 0, (out.stdout + out.stderr)[-4000:]
-    cfg = compose_cfg(["profile=tiny"])
-    sp = cfg.fusion.split_protocol
-    frame = pd.read_csv(tmp_path / target, index_col=0)
-    assert len(frame) == len(sp.datasets) * 2 * len(sp.models)
-    assert (frame[frame.split_by == "map"].seen_map_share == 0).all()
-    assert (frame[frame.split_by == "sample"].seen_map_share > 0).all()
-    for d in sp.datasets:
-        manifest = tmp_path / "data" / "split_sample" / "datasets" / d
-        (manifest,) = manifest.glob("*/manifest.json")
-        assert json.loads(manifest.read_text())["config"]["data"]["split_by"] == "sample"
-    runs = sorted((tmp_path / "results" / "runs" / "split_sample").rglob("metrics.json"))
-    assert len(runs) == len(sp.datasets) * len(sp.models) * len(cfg.trainer.seeds)
-    config = (runs[0].parent / "config.yaml").read_text()
-    assert "split_by: sample" in config and "experiment: split" in config
-    from mlflow import MlflowClient
-
-    client = MlflowClient(f"sqlite:///{tmp_path}/results/mlflow/mlflow.db")
-    exp = client.get_experiment_by_name(cfg.logger.experiments.split)
-    logged = client.search_runs([exp.experiment_id])
-    assert len(logged) == len(runs)
-    assert all(r.data.params["data.split_by"] == "sample" for r in logged)
-    assert all(r.data.tags["group"] == "split_sample-tiny" for r in logged)
-    table1_runs = client.get_experiment_by_name(cfg.logger.experiments.train)
-    for r in client.search_runs([table1_runs.experiment_id]):
-        assert r.data.params["data.split_by"] == "map"
