@@ -18,17 +18,16 @@ from torch_geometric.data import Batch, Data
 
 from giwt.data.store import GraphStore
 from giwt.models import GIWTConv
-from giwt.report.fusion_features import (
+from giwt.report.attention import (
     attention_by_cell,
     edge_weights,
     giwt_attention,
     graph_attention,
-    knn_correct,
-    knn_table,
     plot_attention,
     split_attention,
 )
 from giwt.report.tsne import STAGES
+from giwt.report.tsne_knn import knn_correct, knn_table
 from giwt.sensing import cell_index
 
 R_FOV = 2.5  # [m]

@@ -89,6 +89,18 @@ def tiny_table1_runs() -> int:
     return len(cfg.data.catalog) * len(cfg.report.models) * len(cfg.trainer.seeds)
 
 
+def _run(tmp_path, repo_env, *args, timeout: int = 3000) -> subprocess.CompletedProcess:
+    """Run :func:`_cmd` to the end, its output captured."""
+    return subprocess.run(
+        _cmd(tmp_path, *args),
+        cwd=tmp_path,
+        env=repo_env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
 def _cmd(tmp_path, *args):
     """Snakemake on the repository with tmp_path as working directory, profile tiny."""
     return [
@@ -159,14 +171,7 @@ class TestTinyPipeline:
             with np.load(f) as z:
                 assert "maps" in z.files, f
         # the rerun: same command, no cleanup by hand
-        out = subprocess.run(
-            _cmd(tmp_path, "all"),
-            cwd=tmp_path,
-            env=repo_env,
-            capture_output=True,
-            text=True,
-            timeout=3000,
-        )
+        out = _run(tmp_path, repo_env, "all")
         assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-4000:]
         for rel in FINAL:
             assert (tmp_path / rel).stat().st_size > 0, rel
@@ -205,14 +210,7 @@ class TestTinyPipeline:
         assert len(runs) >= tiny_table1_runs()
 
         # nothing left to do: the DAG is complete and consistent
-        dry = subprocess.run(
-            _cmd(tmp_path, "all", "-n"),
-            cwd=tmp_path,
-            env=repo_env,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
+        dry = _run(tmp_path, repo_env, "all", "-n", timeout=300)
         assert "Nothing to be done" in dry.stdout + dry.stderr
         _check_fusion(tmp_path, repo_env)
 
@@ -228,14 +226,7 @@ def _check_fusion(tmp_path: Path, repo_env: dict) -> None:
 
     from giwt.config import compose_cfg
 
-    out = subprocess.run(
-        _cmd(tmp_path, "fusion"),
-        cwd=tmp_path,
-        env=repo_env,
-        capture_output=True,
-        text=True,
-        timeout=3000,
-    )
+    out = _run(tmp_path, repo_env, "fusion")
     assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-4000:]
     for rel in FUSION:
         assert (tmp_path / rel).stat().st_size > 0, rel

@@ -16,7 +16,7 @@ rule tsne_knn:
         f"{LOGS}/benchmarks/fusion/tsne_knn.tsv"
     params:
         overrides=get_overrides(),
-        digest=get_digest("giwt.report.fusion_features:tsne_knn"),
+        digest=get_digest("giwt.report.tsne_knn:tsne_knn"),
     script:
         "../scripts/tsne_knn.py"
 
@@ -38,7 +38,7 @@ rule giwt_attention:
         f"{LOGS}/benchmarks/fusion/giwt_attention.tsv"
     params:
         overrides=get_overrides(),
-        digest=get_digest("giwt.report.fusion_features:giwt_attention"),
+        digest=get_digest("giwt.report.attention:giwt_attention"),
         datasets=DATASETS,
     script:
         "../scripts/giwt_attention.py"

@@ -4,7 +4,7 @@ depths of the t-SNE checkpoint, leave-one-out in the full feature space).
 
 from giwt.config import script_config
 from giwt.report import write_table
-from giwt.report.fusion_features import tsne_knn
+from giwt.report.tsne_knn import tsne_knn
 
 cfg = script_config(snakemake)
 frame, tex = tsne_knn(cfg, snakemake.input.features)
