@@ -13,6 +13,7 @@ from giwt.report.fusion_summary import (
     knn_verdict,
     oracle_verdict,
     plumbing_verdict,
+    rcom_verdict,
     split_verdict,
     strata_verdict,
     write_fusion_summary,
@@ -144,6 +145,23 @@ class TestPartVerdicts:
         text = plumbing_verdict(_with_ci(frame, ["acc"]))
         assert "CNN 0.700 [0.690, 0.710] on ds4 (misses 0.95)" in text
         assert "GIWT (best on val) 0.970 [0.960, 0.980] on ds4 (reaches 0.95)" in text
+
+    def test_rcom_lists_each_curve_by_radius(self):
+        frame = pd.DataFrame(
+            {
+                "pool": ["task2"] * 4,
+                "curve": ["giwt_best", "giwt_best", "oracle", "oracle"],
+                "r_com": [2.5, 5.0, 2.5, 5.0],
+                "mean_neighbours": [2.0, 4.0, 2.0, 4.0],
+                "gain": [-0.02, 0.01, 0.03, 0.04],
+                "ci_lo": [-0.05, -0.02, 0.01, 0.02],
+                "ci_hi": [0.01, 0.04, 0.05, 0.06],
+            }
+        )
+        text = rcom_verdict(frame)
+        assert "task2 (mean neighbours 2.0 at 2.5 m, 4.0 at 5 m)" in text
+        assert "GIWT (best on val): 2.5 m -0.020 [-0.050, +0.010]; 5 m +0.010" in text
+        assert "The oracle (neighbours' scans over node 0's own): 2.5 m +0.030" in text
 
     def test_knn_by_depth(self):
         frame = pd.DataFrame(

@@ -239,6 +239,7 @@ def _check_fusion(tmp_path: Path, repo_env: dict) -> None:
         "**Does the split protocol make fusion look better?**",
         "**Does information flow from a neighbour's map to the decision?**",
         "**Where do the features separate the turns?**",
+        "**Does a longer communication radius give fusion more to use?**",
         "## Provenance",
     ):
         assert heading in summary, heading

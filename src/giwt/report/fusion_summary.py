@@ -183,6 +183,29 @@ def knn_verdict(frame: pd.DataFrame) -> str:
     )
 
 
+def rcom_verdict(frame: pd.DataFrame) -> str:
+    """E3: each model's and the oracle's gain over its baseline as r_com grows."""
+    name = {**labels(), "oracle": "The oracle (neighbours' scans over node 0's own)"}
+    parts = []
+    for pool, rows in frame.groupby("pool", sort=False):
+        radii = sorted(rows.r_com.unique())
+        neighbours = rows.drop_duplicates("r_com").set_index("r_com").mean_neighbours
+        curves = []
+        for curve, cells in rows.groupby("curve", sort=False):
+            cells = cells.sort_values("r_com")
+            shown = "; ".join(
+                f"{r.r_com:g} m {_pm(r.gain)} [{_pm(r.ci_lo)}, {_pm(r.ci_hi)}]"
+                for r in cells.itertuples()
+            )
+            curves.append(f"{name.get(curve, curve)}: {shown}")
+        mean = ", ".join(f"{neighbours[r]:.1f} at {r:g} m" for r in radii)
+        parts.append(f"{pool} (mean neighbours {mean}): " + ". ".join(curves))
+    return (
+        "**Does a longer communication radius give fusion more to use?** Each model's paired "
+        "gain over CNN, and the oracle's, against r_com at a fixed r_fov: " + ". ".join(parts) + "."
+    )
+
+
 #: The verdict of each fusion table, by its CSV's file stem.
 VERDICTS: dict[str, Callable[[pd.DataFrame], str]] = {
     "table1_by_neighbours": strata_verdict,
@@ -191,6 +214,7 @@ VERDICTS: dict[str, Callable[[pd.DataFrame], str]] = {
     "split_protocol": split_verdict,
     "fusion_plumbing": plumbing_verdict,
     "tsne_knn": knn_verdict,
+    "fusion_vs_rcom": rcom_verdict,
 }
 
 
