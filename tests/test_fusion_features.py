@@ -35,15 +35,6 @@ SIZE = 21  # map cells a side
 SELF_TERMS = ["paper", "skip", "root"]
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One intra-op thread: OpenMP threads on tiny tensors contend on a shared CPU."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def clusters(n: int = 6, gap: float = 100.0, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Two tight clusters of n points each, ``gap`` apart, labels 0 then 1."""
     rng = np.random.default_rng(seed)

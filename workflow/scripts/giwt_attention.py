@@ -3,8 +3,8 @@ from the Table I runs' checkpoints and their test splits.
 """
 
 from giwt.config import script_config
-from giwt.report.entry_points import stem_of
 from giwt.report.attention import giwt_attention
+from giwt.report.entry_points import stem_of
 
 cfg = script_config(snakemake)
 inp, out = snakemake.input, snakemake.output
