@@ -102,3 +102,20 @@ def skip_or_fail(reason: str, require_var: str) -> None:
     if os.environ.get(require_var) == "1":
         pytest.fail(f"{reason}; {require_var}=1 forbids skipping these tests")
     pytest.skip(reason)
+
+
+def graph_meta(y) -> dict:
+    """Per-graph store metadata for hand-built graphs: labels ``y``, graph g on map g."""
+    import numpy as np
+
+    n = len(y)
+    return {
+        "y": np.asarray(y).astype(np.int64),
+        "path_length": np.ones(n, dtype=np.float32),
+        "scene_seed": np.arange(n, dtype=np.int64),
+        "scene_index": np.arange(n, dtype=np.int64),
+        "snapshot": np.zeros(n, dtype=np.int64),
+        "robot": np.zeros(n, dtype=np.int64),
+        "pos": np.zeros((n, 2), dtype=np.float32),
+        "goal": np.ones((n, 2), dtype=np.float32),
+    }

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import graph_meta
 
 from giwt.data.store import GraphStore
 from giwt.report.fusion import (
@@ -48,16 +49,7 @@ def write_store(path, bearings_deg, labels=None) -> str:
     store.bearing = np.radians([b for bs in bearings_deg for b in bs]).astype(np.float32)
     store.node_ptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     y = np.arange(n) % 2 if labels is None else np.asarray(labels)
-    store.meta = {
-        "y": y.astype(np.int64),
-        "path_length": np.ones(n, dtype=np.float32),
-        "scene_seed": np.arange(n, dtype=np.int64),
-        "scene_index": np.arange(n, dtype=np.int64),
-        "snapshot": np.zeros(n, dtype=np.int64),
-        "robot": np.zeros(n, dtype=np.int64),
-        "pos": np.zeros((n, 2), dtype=np.float32),
-        "goal": np.ones((n, 2), dtype=np.float32),
-    }
+    store.meta = graph_meta(y)
     store.save(path)
     return str(path)
 

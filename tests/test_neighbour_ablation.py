@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import graph_meta
 from torch import nn
 
 from giwt.data.store import GraphStore
@@ -65,16 +66,7 @@ def make_store(counts, seed: int = 0, labels=None) -> GraphStore:
     store.bearing = rng.uniform(-np.pi, np.pi, edges).astype(np.float32)
     store.node_ptr = ptr
     y = rng.integers(0, 2, n) if labels is None else np.asarray(labels)
-    store.meta = {
-        "y": y.astype(np.int64),
-        "path_length": np.ones(n, dtype=np.float32),
-        "scene_seed": np.arange(n, dtype=np.int64),
-        "scene_index": np.arange(n, dtype=np.int64),
-        "snapshot": np.zeros(n, dtype=np.int64),
-        "robot": np.zeros(n, dtype=np.int64),
-        "pos": np.zeros((n, 2), dtype=np.float32),
-        "goal": np.ones((n, 2), dtype=np.float32),
-    }
+    store.meta = graph_meta(y)
     return store
 
 

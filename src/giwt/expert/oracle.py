@@ -255,7 +255,7 @@ def known_map_turns(cfg: DictConfig, scenes_dir: str | os.PathLike, store) -> di
         cfg: the config the store was built with (``world``, ``robot``, ``task``,
             ``sensor``, ``expert``) and ``fusion.oracle.unknown``; ``comm`` is not read,
             the neighbours are the store's.
-        scenes_dir: the dataset's scene directory (``scene_XXXXX.json``).
+        scenes_dir: the dataset's scene directory (``scene_00000.json`` onwards).
         store: a :class:`giwt.data.store.GraphStore` (e.g. a test split).
 
     Returns:
