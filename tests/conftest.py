@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -93,6 +95,37 @@ def fake_training_run(tmp_path):
         return str(run / "metrics.json")
 
     return write
+
+
+@pytest.fixture(scope="session")
+def tiny_dry_run(tmp_path_factory):
+    """``snakemake -n -p TARGET`` at tiny in an empty directory, run once a session for each
+    target: the scheduling tests read its job table, job listing and printed commands.
+    """
+    runs: dict[str, subprocess.CompletedProcess] = {}
+
+    def dry_run(target: str) -> subprocess.CompletedProcess:
+        if target not in runs:
+            work = tmp_path_factory.mktemp(f"dry_run_{target}")
+            env = dict(
+                os.environ, GIWT_ROOT=str(work), MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR="false"
+            )
+            cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile")]
+            cmd += ["-d", str(work), "-n", "-p", target, "--config", "profile=tiny"]
+            out = subprocess.run(
+                cmd, cwd=work, env=env, capture_output=True, text=True, timeout=600
+            )
+            assert out.returncode == 0, out.stderr[-3000:]
+            runs[target] = out
+        return runs[target]
+
+    return dry_run
+
+
+def job_counts(out: subprocess.CompletedProcess) -> dict[str, int]:
+    """Rule -> job count, from the job table that a dry run prints."""
+    rows = (line.split() for line in out.stdout.splitlines())
+    return {r[0]: int(r[1]) for r in rows if len(r) == 2 and r[1].isdigit()}
 
 
 def skip_or_fail(reason: str, require_var: str) -> None:

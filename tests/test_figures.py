@@ -133,13 +133,15 @@ class TestStyleAndSaving:
             ax.plot([0, 1, 2], [1, 0, 1], color=PALETTE["giwt"])
             return fig
 
-        a = save_figure(draw(), tmp_path / "a", FORMATS)
-        b = save_figure(draw(), tmp_path / "b", FORMATS)
+        fig_a, fig_b = draw(), draw()
+        a = save_figure(fig_a, tmp_path / "a", FORMATS)
+        b = save_figure(fig_b, tmp_path / "b", FORMATS)
         _assert_written(a)
         for pa, pb in zip(a, b, strict=True):
             assert pa.read_bytes() == pb.read_bytes()
         assert sorted(p.name for p in tmp_path.iterdir()) == ["a.pdf", "a.png", "b.pdf", "b.png"]
-        assert plt.get_fignums() == []
+        # each saved figure is closed (other tests' figures may still be open in this process)
+        assert not plt.fignum_exists(fig_a.number) and not plt.fignum_exists(fig_b.number)
 
     def test_dotted_stem_and_formats_required(self, tmp_path):
         """A dot in the stem is kept; without formats (no config default) it is refused."""

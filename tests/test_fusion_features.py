@@ -12,8 +12,8 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from conftest import job_counts
 from omegaconf import OmegaConf
-from test_workflow import snakemake
 from torch_geometric.data import Batch, Data
 
 from giwt.data.store import GraphStore
@@ -360,16 +360,10 @@ class TestEntry:
 class TestJobs:
     """The parts are jobs of the `fusion` target only."""
 
-    def test_fusion_schedules_them(self, tmp_path, repo_env):
+    def test_fusion_schedules_them(self, tiny_dry_run):
         """`fusion` schedules tsne_knn and giwt_attention once each; `all` neither."""
-
-        def jobs(out):
-            assert out.returncode == 0, out.stderr[-3000:]
-            rows = (line.split() for line in out.stdout.splitlines())
-            return {r[0]: r[1] for r in rows if len(r) == 2 and r[1].isdigit()}
-
-        fusion = jobs(snakemake(["-n", "fusion", "--config", "profile=tiny"], tmp_path, repo_env))
-        assert fusion["tsne_knn"] == "1" and fusion["giwt_attention"] == "1", fusion
-        every = jobs(snakemake(["-n", "--config", "profile=tiny"], tmp_path, repo_env))
+        fusion = job_counts(tiny_dry_run("fusion"))
+        assert fusion["tsne_knn"] == 1 and fusion["giwt_attention"] == 1, fusion
+        every = job_counts(tiny_dry_run("all"))
         assert "tsne_features" in every, every
         assert "tsne_knn" not in every and "giwt_attention" not in every, every

@@ -12,9 +12,9 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import job_counts
 from omegaconf import OmegaConf, open_dict
 from scipy import ndimage
-from test_workflow import snakemake
 
 from giwt.config import ConfigError, compose_cfg, fov_tag
 from giwt.data.generate import expert_samples, store_attrs
@@ -451,15 +451,13 @@ class TestTable:
             read_turns(tmp_path / "nosuch.csv")
 
 
-def test_fusion_schedules_the_oracle(tmp_path, repo_env):
+def test_fusion_schedules_the_oracle(tiny_dry_run):
     """`fusion` schedules the table and an oracle job for every dataset at the default
     radii (dry run); the communication-radius sweep may add jobs at its own data tags.
     """
-    out = snakemake(["-n", "fusion", "--config", "profile=tiny"], tmp_path, repo_env)
-    assert out.returncode == 0, out.stderr[-3000:]
-    rows = (line.split() for line in out.stdout.splitlines())
-    jobs = {r[0]: r[1] for r in rows if len(r) == 2 and r[1].isdigit()}
-    assert jobs["fusion_oracle"] == "1" and jobs["fusion"] == "1", jobs
+    out = tiny_dry_run("fusion")
+    jobs = job_counts(out)
+    assert jobs["fusion_oracle"] == 1 and jobs["fusion"] == 1, jobs
     scheduled = re.findall(
         r"rule oracle_turns:\n(?:    .*\n)*?    wildcards: dataset=(\w+), fov=(\S+)\n", out.stdout
     )

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_workflow import snakemake
+from conftest import job_counts
 
 from giwt.config import compose_cfg
 from giwt.data.nodes import append_neighbour, neighbour_counts, node_slots
@@ -336,19 +336,15 @@ def test_config_refuses_a_mark_that_does_not_fit():
 class TestWorkflow:
     """The check's jobs: in the `fusion` target, reading the augmented splits, not in `all`."""
 
-    def test_fusion_schedules_the_check_and_all_does_not(self, tmp_path, repo_env):
-        out = snakemake(["-n", "-p", "fusion", "--config", "profile=tiny"], tmp_path, repo_env)
-        assert out.returncode == 0, out.stderr[-3000:]
-        rows = (line.split() for line in out.stdout.splitlines())
-        jobs = {r[0]: r[1] for r in rows if len(r) == 2 and r[1].isdigit()}
+    def test_fusion_schedules_the_check_and_all_does_not(self, tiny_dry_run):
+        out = tiny_dry_run("fusion")
+        jobs = job_counts(out)
         models = compose_cfg(["profile=tiny"]).fusion.plumbing.models
-        assert jobs["plumbing_data"] == "1" and jobs["fusion_plumbing"] == "1", jobs
-        assert jobs["plumbing_train"] == str(len(models)), jobs
+        assert jobs["plumbing_data"] == 1 and jobs["fusion_plumbing"] == 1, jobs
+        assert jobs["plumbing_train"] == len(models), jobs
         commands = [line for line in out.stdout.splitlines() if "giwt.train.seeds" in line]
         for m in models:  # each trains on the augmented splits into its own run tree
             (command,) = [c for c in commands if f"results/runs/plumbing/ds4/{m} " in c]
             assert "paths.data_dir=data/plumbing " in command and f"model={m} " in command
             assert "trainer.experiment=plumbing " in command, command
-        every = snakemake(["-n", "--config", "profile=tiny"], tmp_path, repo_env)
-        assert every.returncode == 0, every.stderr[-3000:]
-        assert "plumbing" not in every.stdout
+        assert "plumbing" not in tiny_dry_run("all").stdout

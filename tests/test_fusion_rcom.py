@@ -383,11 +383,11 @@ def _outputs(out) -> set[str]:
 class TestWorkflow:
     """The sweep is part of `fusion`, not of `all`, whose DAG it leaves as it was."""
 
-    def test_fusion_schedules_the_sweep(self, tmp_path, repo_env):
+    def test_fusion_schedules_the_sweep(self, tiny_dry_run):
         """At tiny (pool task2, radii 2.5 and 5 m): the expert shards and splits of ds4-ds6
         at r2.5c5.0, GIWT (best) and the fused CNN at both radii, CNN at 2.5 m only, the
         oracle at 5 m, and the figure."""
-        jobs = _jobs(snakemake(["-n", "fusion", "--config", "profile=tiny"], tmp_path, repo_env))
+        jobs = _jobs(tiny_dry_run("fusion"))
         for rule in ("expert_shard", "dataset", "oracle_turns"):
             apart = sorted(w.split(",")[0] for w in jobs[rule] if "fov=r2.5c5.0" in w)
             assert apart == ["dataset=ds4", "dataset=ds5", "dataset=ds6"], (rule, jobs[rule])
@@ -402,13 +402,13 @@ class TestWorkflow:
         )
         assert "fusion_vs_rcom" in jobs and "fusion" in jobs, sorted(jobs)
 
-    def test_all_is_unchanged(self, tmp_path, repo_env):
+    def test_all_is_unchanged(self, tiny_dry_run, tmp_path, repo_env):
         """`all` schedules none of the sweep, no data apart from r_fov, and the same jobs
         whatever the sweep's radii and pools."""
-        args = ["-n", "--config", "profile=tiny"]
-        plain = snakemake(args, tmp_path, repo_env)
+        plain = tiny_dry_run("all")
         moved = snakemake(
-            [*args, "overrides=['fusion.rcom.radii=[3.75,5.0]','fusion.rcom.pools=[task1,task2]']"],
+            ["-n", "-p", "--config", "profile=tiny"]
+            + ["overrides=['fusion.rcom.radii=[3.75,5.0]','fusion.rcom.pools=[task1,task2]']"],
             tmp_path,
             repo_env,
         )

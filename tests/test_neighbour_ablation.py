@@ -6,14 +6,12 @@ See docs/design.md#neighbour-ablation.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from conftest import graph_meta
+from conftest import graph_meta, job_counts
 from torch import nn
 
 from giwt.data.store import GraphStore
@@ -382,19 +380,8 @@ class TestTable:
             ablate(trained)
 
 
-def test_fusion_runs_the_neighbour_ablation(tmp_path, repo_env):
+def test_fusion_runs_the_neighbour_ablation(tiny_dry_run):
     """`fusion` builds the neighbour ablation once, beside the neighbour-strata table."""
-    out = subprocess.run(
-        [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(tmp_path)]
-        + ["-n", "fusion", "--config", "profile=tiny"],
-        cwd=tmp_path,
-        env=repo_env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert out.returncode == 0, out.stderr[-3000:]
-    rows = (line.split() for line in out.stdout.splitlines())
-    jobs = {r[0]: r[1] for r in rows if len(r) == 2 and r[1].isdigit()}
-    assert jobs["neighbour_ablation"] == "1" and jobs["fusion"] == "1", jobs
-    assert jobs["table1_by_neighbours"] == "1" and "train" in jobs, jobs
+    jobs = job_counts(tiny_dry_run("fusion"))
+    assert jobs["neighbour_ablation"] == 1 and jobs["fusion"] == 1, jobs
+    assert jobs["table1_by_neighbours"] == 1 and "train" in jobs, jobs

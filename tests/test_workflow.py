@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import job_counts
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -53,8 +54,11 @@ class TestWorkflowStatic:
             pytest.param("paper", marks=pytest.mark.slow),
         ],
     )
-    def test_dry_run(self, tmp_path, repo_env, profile):
+    def test_dry_run(self, tmp_path, repo_env, tiny_dry_run, profile):
         """Every profile resolves its DAG (tiny in the developer loop, the others slow)."""
+        if profile == "tiny":  # the session's shared dry run, which checks its status
+            tiny_dry_run("all")
+            return
         out = snakemake(["-n", "-q", "--config", f"profile={profile}"], tmp_path, repo_env)
         assert out.returncode == 0, out.stderr[-3000:]
 
@@ -94,21 +98,15 @@ class TestWorkflowStatic:
             "train_dagger": "8",
         }, out.stdout[-2000:]
 
-    def test_fusion_is_its_own_target(self, tmp_path, repo_env):
+    def test_fusion_is_its_own_target(self, tiny_dry_run):
         """`fusion` builds the neighbour-strata table from the Table I runs; `all` does not.
 
         See docs/design.md#neighbour-strata.
         """
-
-        def jobs(out):
-            assert out.returncode == 0, out.stderr[-3000:]
-            rows = (line.split() for line in out.stdout.splitlines())
-            return {r[0]: r[1] for r in rows if len(r) == 2 and r[1].isdigit()}
-
-        fusion = jobs(snakemake(["-n", "fusion", "--config", "profile=tiny"], tmp_path, repo_env))
-        assert fusion["table1_by_neighbours"] == "1" and fusion["fusion"] == "1", fusion
+        fusion = job_counts(tiny_dry_run("fusion"))
+        assert fusion["table1_by_neighbours"] == 1 and fusion["fusion"] == 1, fusion
         assert "train" in fusion and "rollout" not in fusion, fusion
-        every = jobs(snakemake(["-n", "--config", "profile=tiny"], tmp_path, repo_env))
+        every = job_counts(tiny_dry_run("all"))
         assert "summary" in every, every
         assert "table1_by_neighbours" not in every and "fusion" not in every, every
 

@@ -5,6 +5,7 @@ data:
   scenes: 10
   snapshots_per_scene: 3
   shards: 1
+  planner_episodes: {I: 2, II: 1}   # the planner's exploration episodes a map (default 12 and 2)
 trainer:
   max_epochs: 2
   patience: 1
