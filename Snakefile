@@ -13,6 +13,7 @@ include: "workflow/rules/eval.smk"
 include: "workflow/rules/fov.smk"
 include: "workflow/rules/arena.smk"
 include: "workflow/rules/planner.smk"
+include: "workflow/rules/fusion_baselines.smk"
 include: "workflow/rules/fusion.smk"
 include: "workflow/rules/fusion_oracle.smk"
 include: "workflow/rules/fusion_split.smk"
@@ -35,6 +36,7 @@ rule fusion:
     input:
         rules.table1_by_neighbours.output,
         rules.neighbour_ablation.output,
+        BASELINES_OUTPUTS,
         ORACLE_OUTPUTS,
         SPLIT_PROTOCOL_OUTPUTS,
         RCOM_OUTPUTS,

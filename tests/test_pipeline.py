@@ -55,6 +55,8 @@ FUSION = (
         for name in (
             "table1_by_neighbours",
             "neighbour_ablation",
+            "table1_fusion",
+            "table1_fusion_paired",
             "fusion_oracle",
             "split_protocol",
             "fusion_plumbing",
@@ -235,6 +237,7 @@ def _check_fusion(tmp_path: Path, repo_env: dict) -> None:
         "**What Table I excludes.**",
         "**Is there anyone to fuse?**",
         "**Does a graph model use its neighbours' maps?**",
+        "**Do fairer graph baselines, or the simplest fusion, beat CNN?**",
         "**How much is there to fuse?**",
         "**Does the split protocol make fusion look better?**",
         "**Does information flow from a neighbour's map to the decision?**",
@@ -256,6 +259,12 @@ def _check_fusion(tmp_path: Path, repo_env: dict) -> None:
         assert json.loads(manifest.read_text())["config"]["data"]["split_by"] == "sample"
     runs = sorted((tmp_path / "results/runs/split_sample").rglob("metrics.json"))
     assert len(runs) == len(sp.datasets) * len(sp.models) * len(cfg.trainer.seeds)
+    # the fusion baselines: each on its datasets, beside CNN, and ablated like Table I's rows
+    bl = cfg.fusion.baselines
+    paired = pd.read_csv(tmp_path / "results/tables/table1_fusion_paired.csv")
+    assert sorted(paired.model) == sorted(bl.models) and set(paired.dataset) == set(bl.datasets)
+    ablated = pd.read_csv(tmp_path / "results/tables/neighbour_ablation.csv")
+    assert set(bl.models) <= set(ablated.model)
     # the plumbing check: every model scored on the augmented splits, a pass/fail column
     plumbing = pd.read_csv(tmp_path / "results/tables/fusion_plumbing.csv")
     assert set(plumbing.model) == set(cfg.fusion.plumbing.models)

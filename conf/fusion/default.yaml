@@ -4,6 +4,13 @@
 oracle:
   # A* on the map known from scans, against the expert's label (docs/design.md#fusion-oracle)
   unknown: free            # cells no scan has seen: free (the planner's free-space assumption) | occupied
+baselines:
+  # fairer graph baselines and the simplest fusion (docs/design.md#fair-baselines), trained
+  # as Table I's rows are (trainer.seeds, results/runs/train/<dataset>/<model>) and compared with
+  # its CNN runs: results/tables/table1_fusion{,_paired}.{csv,tex}, and rows of the
+  # neighbour ablation
+  models: [cnn_fused, sage_pos, gat_pos]
+  datasets: null           # null: every dataset of Table I (data.catalog)
 split_protocol:
   # the same datasets split by map (Table I) and by sample (data.split_by=sample)
   datasets: [ds1, ds4]

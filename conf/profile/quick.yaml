@@ -36,3 +36,6 @@ fov:
   seeds: [0]
 arena:
   maps: 5
+fusion:
+  baselines:
+    datasets: [ds1, ds4]   # one dataset a task: the fusion target's 20-minute budget

@@ -37,6 +37,9 @@ fov:
 arena:
   maps: 3
 fusion:
+  baselines:
+    models: [cnn_fused, gat_pos]
+    datasets: [ds4]
   split_protocol:
     datasets: [ds4]
     models: [cnn, giwt_best]

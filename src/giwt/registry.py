@@ -44,6 +44,8 @@ _BASE_POLICIES: tuple[Policy, ...] = (
     Policy("cnn_fused", "CNN (early fusion)", "#0173b2", "model", "cnn_fused"),  # blue
     Policy("sage", "GraphSAGE", "#029e73", "model", "sage"),  # green
     Policy("gat", "GAT", "#ca9161", "model", "gat"),  # brown
+    Policy("sage_pos", "GraphSAGE (+ position)", "#66c2a5", "model", "sage_pos"),  # teal
+    Policy("gat_pos", "GAT (+ position)", "#e5c494", "model", "gat_pos"),  # tan
     Policy("giwt_skip", "GIWT (skip)", "#c2a5cf", "model", "giwt_skip"),  # variants
     Policy("giwt_root", "GIWT (root)", "#a6dba0", "model", "giwt_root"),
     Policy("giwt", "GIWT (as published)", "#7b3294", "model", "giwt"),  # the paper's method

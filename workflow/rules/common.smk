@@ -755,3 +755,18 @@ def get_rcom_train_overrides(wildcards, output):
         *get_tag_overrides(wildcards.fov),
         f"trainer.max_epochs={RCOM.max_epochs}",
     )
+
+
+# ---- the fusion baselines (workflow/rules/fusion_baselines.smk; conf/fusion `baselines`) ----
+BASELINES = CFG.fusion.baselines
+#: Their datasets, in Table I's order (null in the config: all of Table I's).
+BASELINE_DATASETS = [d for d in DATASETS if BASELINES.datasets is None or d in BASELINES.datasets]
+
+
+def get_baseline_runs(with_cnn: bool = True):
+    """The wildcards of the baselines' training runs on their datasets (Table I's run tree,
+    so the `train` rule makes them), with those of Table I's CNN that they are paired with."""
+    from giwt.config.base import FUSION_BASELINE
+
+    models = [FUSION_BASELINE] * with_cnn + list(BASELINES.models)
+    return dict(data=BASELINE_DATASETS, model=models, seed=list(CFG.trainer.seeds))

@@ -23,12 +23,14 @@ rule table1_by_neighbours:
         "../scripts/table1_by_neighbours.py"
 
 
-#: The Table I runs of the graph models (report.models but the CNN) that the ablation re-scores.
+#: The Table I runs of the graph models (report.models but the CNN) that the ablation
+#: re-scores, and the fusion baselines' runs on their datasets (fusion_baselines.smk).
 GRAPH_RUNS = dict(
     data=DATASETS,
     model=[m for m in CFG.report.models if m != "cnn"],
     seed=list(CFG.trainer.seeds),
 )
+ABLATED_MODELS = GRAPH_RUNS["model"] + list(BASELINES.models)
 
 
 rule neighbour_ablation:
@@ -36,8 +38,9 @@ rule neighbour_ablation:
     # test splits without, and with swapped, teammates' maps (the training splits' node
     # counts give the batches of trainer.batching=nodes, as in the training's test pass)
     input:
-        metrics=expand(TRAIN_METRICS, **GRAPH_RUNS),
-        checkpoints=expand(TRAIN_CHECKPOINT, **GRAPH_RUNS),
+        metrics=expand(TRAIN_METRICS, **GRAPH_RUNS) + expand(TRAIN_METRICS, **get_baseline_runs(False)),
+        checkpoints=expand(TRAIN_CHECKPOINT, **GRAPH_RUNS)
+        + expand(TRAIN_CHECKPOINT, **get_baseline_runs(False)),
         tests=expand(rules.dataset.output.test, dataset=DATASETS, fov=get_fov_tag()),
         trains=expand(rules.dataset.output.train, dataset=DATASETS, fov=get_fov_tag()),
     output:
@@ -51,6 +54,7 @@ rule neighbour_ablation:
         overrides=get_overrides(),
         digest=get_digest("giwt.report.neighbour_ablation:neighbour_ablation"),
         datasets=DATASETS,
+        models=ABLATED_MODELS,
     script:
         "../scripts/neighbour_ablation.py"
 

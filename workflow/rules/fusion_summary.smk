@@ -8,7 +8,7 @@ rule fusion_summary:
     input:
         tables=get_fusion_csvs(
             rules.table1_by_neighbours.output, rules.neighbour_ablation.output,
-            ORACLE_OUTPUTS, SPLIT_PROTOCOL_OUTPUTS, RCOM_OUTPUTS, PLUMBING_OUTPUTS,
+            BASELINES_OUTPUTS, ORACLE_OUTPUTS, SPLIT_PROTOCOL_OUTPUTS, RCOM_OUTPUTS, PLUMBING_OUTPUTS,
             rules.tsne_knn.output,  # the attention figure's CSV (a row per cell) stays out
         ),
         paired_csv=rules.table1.output.paired_csv,

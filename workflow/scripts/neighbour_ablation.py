@@ -13,7 +13,7 @@ frame, tex = neighbour_ablation(
     inp.metrics,
     dict(zip(datasets, inp.tests, strict=True)),
     train_splits=dict(zip(datasets, inp.trains, strict=True)),
-    models=list(cfg.report.models),
+    models=list(snakemake.params.models),
     profile=cfg.profile,
     n_boot=int(cfg.report.bootstrap),
     seed=int(cfg.seed),

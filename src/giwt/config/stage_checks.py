@@ -245,7 +245,7 @@ def _check_fusion(cfg: DictConfig) -> None:
         unknown,
         f"must be one of {FUSION_UNKNOWN}",
     )
-    for block in ("split_protocol", "rcom"):
+    for block in ("split_protocol", "rcom", "baselines"):
         for name in f[block].models:
             require(
                 name in model_names(),
@@ -255,6 +255,7 @@ def _check_fusion(cfg: DictConfig) -> None:
             )
     _check_rcom(cfg)
     _check_split_protocol(cfg)
+    _check_baselines(cfg)
     for name in f.split_protocol.datasets:
         require(
             name in cfg.data.catalog,
@@ -270,6 +271,37 @@ def _check_fusion(cfg: DictConfig) -> None:
         knn,
         "must be a whole number of neighbours >= 1, below report.tsne_samples (the points)",
     )
+
+
+def _check_baselines(cfg: DictConfig) -> None:
+    """The fusion baselines: models other than CNN (their common baseline) and Table I's
+    datasets, each listed once."""
+    from giwt.config.base import FUSION_BASELINE
+
+    b = cfg.fusion.baselines
+    models = list(b.models)
+    require(
+        len(models) == len(set(models)) and FUSION_BASELINE not in models,
+        "fusion.baselines.models",
+        models,
+        f"must list models once each, without {FUSION_BASELINE} (their paired baseline)",
+    )
+    if b.datasets is None:
+        return
+    datasets = list(b.datasets)
+    require(
+        bool(datasets) and len(datasets) == len(set(datasets)),
+        "fusion.baselines.datasets",
+        datasets,
+        "must be null (every dataset) or a non-empty list, each dataset once",
+    )
+    for name in datasets:
+        require(
+            name in cfg.data.catalog,
+            "fusion.baselines.datasets",
+            datasets,
+            f"unknown dataset {name!r}; known: {list(cfg.data.catalog)}",
+        )
 
 
 def _check_rcom(cfg: DictConfig) -> None:

@@ -99,6 +99,25 @@ def ablation_verdict(frame: pd.DataFrame) -> str:
     )
 
 
+def baselines_verdict(frame: pd.DataFrame) -> str:
+    """E2 and the fair baselines: each fusion baseline minus CNN over its datasets, and the
+    largest gain that its intervals leave open."""
+    name = labels()
+    parts = []
+    for model in dict.fromkeys(frame.model):
+        rows = frame[frame.model == model]
+        parts.append(
+            f"{name[model]}: {_tally(rows)} of {len(rows)} datasets (differences "
+            f"{_pm(rows.diff_mean.min())} to {_pm(rows.diff_mean.max())}; no interval "
+            f"reaches above {_pm(rows.ci_hi.max())})"
+        )
+    return (
+        "**Do fairer graph baselines, or the simplest fusion, beat CNN?** GraphSAGE and GAT "
+        "given GIWT's neighbour position, and the CNN on the team's maps drawn into one "
+        "canvas, each minus Table I's CNN, paired: " + "; ".join(parts) + "."
+    )
+
+
 def _ci(row: Any, column: str, fmt: str = "+.3f") -> str:
     """``value [lo, hi]`` of a row's column and its interval columns."""
     lo, hi = getattr(row, f"{column}_lo"), getattr(row, f"{column}_hi")
@@ -210,6 +229,7 @@ def rcom_verdict(frame: pd.DataFrame) -> str:
 VERDICTS: dict[str, Callable[[pd.DataFrame], str]] = {
     "table1_by_neighbours": strata_verdict,
     "neighbour_ablation": ablation_verdict,
+    "table1_fusion_paired": baselines_verdict,
     "fusion_oracle": oracle_verdict,
     "split_protocol": split_verdict,
     "fusion_plumbing": plumbing_verdict,

@@ -134,6 +134,8 @@ def table1(
     n_boot: int = 1000,
     seed: int = 0,
     manifests: Iterable[str | os.PathLike] = (),
+    label: str = "table:expert_data_performance",
+    title: str = "",
 ) -> tuple[pd.DataFrame, str]:
     """Table I: test accuracy of the models on the six datasets, the mean over seeds with a
     95 % interval from the crossed seed x test-graph bootstrap (:mod:`giwt.stats`).
@@ -192,8 +194,8 @@ def table1(
             )
     frame = pd.DataFrame(rows)
     seeds = int(frame.seeds.max())
-    caption = (
-        f"Test accuracy of the models on the six expert datasets (profile "
+    caption = title + (
+        f"Test accuracy of the models on the expert datasets (profile "
         f"{profile or 'unknown'}, {seeds} seed{'s' if seeds > 1 else ''}): the mean "
         f"over seeds and, in brackets, a 95\\% interval from a bootstrap that "
         f"resamples seeds and test graphs."
@@ -207,7 +209,7 @@ def table1(
         ):
             cells.loc[name] = [f"{splits[d][col]:{fmt}}" if d in splits else "--" for d in datasets]
             bold.loc[name] = False
-    tex = latex_table(cells, bold, caption, "table:expert_data_performance")
+    tex = latex_table(cells, bold, caption, label)
     return frame, tex
 
 
@@ -243,6 +245,8 @@ def table1_paired(
     n_boot: int = 1000,
     seed: int = 0,
     baseline: str = "cnn",
+    label: str = "table:paired_vs_cnn",
+    title: str = "",
 ) -> tuple[pd.DataFrame, str]:
     """Each model minus ``baseline`` (CNN) on the same datasets, seeds and test graphs, with
     a 95 % paired bootstrap interval (seeds and graphs resampled jointly for both).
@@ -289,14 +293,14 @@ def table1_paired(
                 }
             )
     frame = pd.DataFrame(rows)
-    caption = (
+    caption = title + (
         f"Each model's test accuracy minus {model_label[baseline]}'s on the same "
         f"datasets, seeds and test graphs (profile {profile or 'unknown'}), with a "
         f"95\\% paired bootstrap interval; an interval that excludes 0 is a "
         f"difference the data can tell."
     )
     none = pd.DataFrame(False, index=cells.index, columns=cells.columns)
-    return frame, latex_table(cells, none, caption, "table:paired_vs_cnn")
+    return frame, latex_table(cells, none, caption, label)
 
 
 def format_interval(point: float, lo: float, hi: float, fmt: str) -> str:
