@@ -20,6 +20,7 @@ include: "workflow/rules/fusion_split.smk"
 include: "workflow/rules/fusion_rcom.smk"
 include: "workflow/rules/fusion_plumbing.smk"
 include: "workflow/rules/fusion_features.smk"
+include: "workflow/rules/fusion_leave.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/fusion_summary.smk"
 
@@ -42,6 +43,7 @@ rule fusion:
         RCOM_OUTPUTS,
         PLUMBING_OUTPUTS,
         FEATURES_OUTPUTS,
+        LEAVE_OUTPUTS,
         rules.fusion_summary.output,  # results/fusion.md
 
 

@@ -61,6 +61,7 @@ FUSION = (
             "split_protocol",
             "fusion_plumbing",
             "tsne_knn",
+            "leave_rule",
         )
         for ext in ("tex", "csv")
     ]
@@ -243,6 +244,7 @@ def _check_fusion(tmp_path: Path, repo_env: dict) -> None:
         "**Does information flow from a neighbour's map to the decision?**",
         "**Where do the features separate the turns?**",
         "**Does a longer communication radius give fusion more to use?**",
+        "**Does our leave rule lengthen the fixed-turn paths?**",
         "## Provenance",
     ):
         assert heading in summary, heading

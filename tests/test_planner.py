@@ -526,3 +526,58 @@ class TestModelPolicy:
         ).robots[0]
         assert r.reached and r.decisions
         assert all(d["choice"] in (1, -1) and d["expert"] == 1 for d in r.decisions)
+
+
+def first_leave(modes: str) -> int:
+    """Index of the first pose where following (E/F) hands back to A; len(modes) if none."""
+    return next(
+        (i for i in range(1, len(modes)) if modes[i] == "A" and modes[i - 1] in "EF"), len(modes)
+    )
+
+
+class TestLeaveRule:
+    """``planner.leave_rule=paper``: the paper's leave condition alone (goal on the free side,
+    its direction safe), without the distance condition.
+
+    See docs/design.md#planner-and-rollouts.
+    """
+
+    SCENES = {
+        "wall": ((7.0, 10.0), (13.0, 10.3), math.pi, None),
+        "long wall": ((6.0, 10.0), (14.0, 10.0), None, [Box((10.0, 8.0), (0.3, 14.0))]),
+    }
+
+    @pytest.mark.parametrize("name", list(SCENES))
+    @pytest.mark.parametrize("policy", ["left", "right"])
+    def test_paper_rule_leaves_no_later(self, cfg, name, policy):
+        """The same path up to the paper rule's first leave, which comes no later than ours:
+        its condition is a part of ours."""
+        start, goal, yaw, obstacles = self.SCENES[name]
+        scene = wall_scene(start, goal, yaw=yaw, obstacles=obstacles)
+        ours = run_episode(scene, policy, max_time=150.0, cfg=cfg).robots[0]
+        cfg.planner.leave_rule = "paper"
+        paper = run_episode(scene, policy, max_time=150.0, cfg=cfg).robots[0]
+        k = first_leave(paper.modes)
+        assert ours.reached and paper.reached
+        assert k <= first_leave(ours.modes) < len(ours.modes)
+        assert paper.modes[:k] == ours.modes[:k]
+        np.testing.assert_array_equal(paper.trajectory[:k], ours.trajectory[:k])
+
+    @pytest.mark.parametrize("policy", ["left", "right"])
+    def test_paper_rule_circles_in_the_u_trap(self, cfg, policy):
+        """The reason for the distance condition: alone, the paper's rule leaves the bottom
+        of the U toward the goal, meets it again, and circles until the time runs out."""
+        cfg.planner.leave_rule = "paper"
+        scene = wall_scene((5.0, 10.0), (14.0, 10.2), obstacles=TestArrival.U_TRAP)
+        r = run_episode(scene, policy, max_time=120.0, cfg=cfg).robots[0]
+        turn, follow = ("C", "E") if policy == "left" else ("D", "F")
+        assert not r.reached and not r.unreachable
+        assert runs(r.modes).count(f"B{turn}{follow}A") >= 3, runs(r.modes)
+
+    def test_unknown_rule_named(self):
+        from giwt.config import ConfigError, compose_cfg
+
+        with pytest.raises(ConfigError, match=r"planner\.leave_rule"):
+            compose_cfg(["planner.leave_rule=bug2"])
+        assert planner_params(compose_cfg(["planner.leave_rule=paper"])).leave_distance is False
+        assert planner_params(compose_cfg([])).leave_distance is True

@@ -11,6 +11,11 @@ baselines:
   # neighbour ablation
   models: [cnn_fused, sage_pos, gat_pos]
   datasets: null           # null: every dataset of Table I (data.catalog)
+leave_rule:
+  # Table II's fixed-turn rows under the paper's leave rule alone (planner.leave_rule=paper)
+  # beside ours, on the same evaluation maps (docs/design.md#planner-and-rollouts):
+  # results/tables/leave_rule.{csv,tex}
+  policies: [left, right]   # each one of eval.policies, whose rollouts under ours it reuses
 split_protocol:
   # the same datasets split by map (Table I) and by sample (data.split_by=sample)
   datasets: [ds1, ds4]

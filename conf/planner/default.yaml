@@ -10,6 +10,7 @@ v_safe_min: 0.1            # [m/s] a direction is "safe" when its safe speed (eq
 follow_dist: 0.30          # [m] E/F keep this range to the followed obstacle (corridor half-width)
 follow_lookahead: 0.6      # [m] E/F corridor length: steering ~ (range - follow_dist) / lookahead
 w_turn: 1.0                # [rad/s] C/D turn-in-place rate (clipped to robot.w_max)
+leave_rule: distbug        # distbug: the paper's rule and the distance condition below | paper: the paper's rule alone
 leave_margin: 0.1          # [m] leave only this much closer to the goal than the hit point (DistBug/Bug2)
 loop_radius: 0.5           # [m] back this close to the hit point ...
 loop_winding: 300.0        # [deg] ... after turning this far while following ...

@@ -37,6 +37,8 @@ fov:
 arena:
   maps: 3
 fusion:
+  leave_rule:
+    policies: [left]
   baselines:
     models: [cnn_fused, gat_pos]
     datasets: [ds4]

@@ -125,6 +125,7 @@ def _check_planner(cfg: DictConfig) -> None:
         ("safety_dist", pl.safety_dist > 0, "> 0"),
         ("goal_fix_tol", pl.goal_fix_tol > 0, "> 0"),
     ]
+    ranges.append(("leave_rule", pl.leave_rule in ("distbug", "paper"), "distbug or paper"))
     if "disc_horizon" in pl:  # its own key, split from follow_lost_dist
         ranges.append(("disc_horizon", pl.disc_horizon > 0, "> 0"))
     for name, ok, why in ranges:
@@ -256,6 +257,15 @@ def _check_fusion(cfg: DictConfig) -> None:
     _check_rcom(cfg)
     _check_split_protocol(cfg)
     _check_baselines(cfg)
+    policies = list(f.leave_rule.policies)
+    require(
+        bool(policies)
+        and len(policies) == len(set(policies))
+        and all(p in cfg.eval.policies for p in policies),
+        "fusion.leave_rule.policies",
+        policies,
+        f"must list policies once each, each one of eval.policies {list(cfg.eval.policies)}",
+    )
     for name in f.split_protocol.datasets:
         require(
             name in cfg.data.catalog,

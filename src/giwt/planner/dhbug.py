@@ -31,6 +31,8 @@ least ``planner.v_safe_min``. Choices the paper leaves open, each a config value
   obstacle by ``planner.leave_margin`` (DistBug / Bug2). Each leave point is closer to the
   goal than the last hit point and motion in B never moves away from the goal, so hit
   distances strictly decrease and a reachable goal is reached given time.
+  ``planner.leave_rule=paper`` drops the distance condition (and the goal fix it needs):
+  the paper's rule alone, for comparison; it gives up that guarantee.
 - Loops: back within ``planner.loop_radius`` of the hit point after turning
   ``planner.loop_winding`` round the obstacle (and driving ``planner.loop_min_length``)
   reports the goal *unreachable*. A loop closed round another boundary (the follower
@@ -119,6 +121,7 @@ class PlannerParams(NamedTuple):
     follow_dist: float  # [m] E/F corridor half-width: the range kept to the obstacle
     follow_lookahead: float  # [m] E/F corridor length
     w_turn: float  # [rad/s] C/D turn-in-place rate
+    leave_distance: bool  # planner.leave_rule == "distbug": the distance condition applies
     leave_margin: float  # [m]
     loop_radius: float  # [m]
     loop_winding: float  # [rad]
@@ -251,6 +254,7 @@ def planner_params(cfg) -> PlannerParams:
         follow_dist=float(pl.follow_dist),
         follow_lookahead=float(pl.follow_lookahead),
         w_turn=float(pl.w_turn),
+        leave_distance=str(pl.leave_rule) == "distbug",
         leave_margin=float(pl.leave_margin),
         loop_radius=float(pl.loop_radius),
         loop_winding=math.radians(pl.loop_winding),

@@ -441,7 +441,9 @@ def plan_step(inp, team, st, p, out):  # pragma: no cover - compiled
             start, near_side = obstacle_bearing(merged, angles, side, p.follow_lookahead)
             to_hit = math.hypot(x - st.hit[i, 0], y - st.hit[i, 1])
             leave = False
-            if (st.goal_fix[i] > 0 or st.free_leave[i]) and side * tg > 0.0:
+            if not p.leave_distance:  # the paper's rule alone: goal on the free side
+                leave = side * tg > 0.0 and is_safe(tg, pts, n_pts, p)
+            elif (st.goal_fix[i] > 0 or st.free_leave[i]) and side * tg > 0.0:
                 closer = st.free_leave[i]
                 if st.goal_fix[i] > 0:
                     d_now = math.hypot(st.goal_xy[i, 0] - x, st.goal_xy[i, 1] - y)

@@ -225,6 +225,26 @@ def rcom_verdict(frame: pd.DataFrame) -> str:
     )
 
 
+def leave_verdict(frame: pd.DataFrame) -> str:
+    """Item 7: what our leave rule's distance condition costs the fixed-turn policies."""
+    name = labels()
+    parts = []
+    for row in frame.itertuples():
+        parts.append(
+            f"Task {row.task} {name.get(row.policy, row.policy)}: SR "
+            f"{_ci(row, 'sr_distbug', '.3f')} with ours, {_ci(row, 'sr_paper', '.3f')} with "
+            f"the paper's; on the {int(row.paired_robots)} robots both bring home, APL "
+            f"{float(row.apl_common_distbug):.2f} m against {float(row.apl_common_paper):.2f} m, "
+            f"a reduction of {_ci(row, 'apl_reduction')} by the paper's rule"
+        )
+    return (
+        "**Does our leave rule lengthen the fixed-turn paths?** Each fixed turn rolled out on "
+        "the same maps with the paper's leave condition alone (which can circle in a trap "
+        "until the time runs out) and with ours (that condition and being closer to the goal "
+        "than where the obstacle was met): " + "; ".join(parts) + "."
+    )
+
+
 #: The verdict of each fusion table, by its CSV's file stem.
 VERDICTS: dict[str, Callable[[pd.DataFrame], str]] = {
     "table1_by_neighbours": strata_verdict,
@@ -235,6 +255,7 @@ VERDICTS: dict[str, Callable[[pd.DataFrame], str]] = {
     "fusion_plumbing": plumbing_verdict,
     "tsne_knn": knn_verdict,
     "fusion_vs_rcom": rcom_verdict,
+    "leave_rule": leave_verdict,
 }
 
 

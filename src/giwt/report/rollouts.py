@@ -64,7 +64,7 @@ def own_view_policy(name: str) -> str | None:
     return OWN_VIEW if p.source == "snapshot" else f"{OWN_VIEW}_{p.source}"
 
 
-def _by_scene(g: pd.DataFrame, robots: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def lengths_by_scene(g: pd.DataFrame, robots: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Scene ids, robots per scene and (maps, robots) path lengths [m] of one policy.
 
     Rows are sorted by scene; NaN where a robot did not arrive and as padding past a
@@ -189,7 +189,7 @@ def paired_apl_metrics(df: pd.DataFrame, n_boot: int, seed: int) -> pd.DataFrame
     rows = []
     for task, sub in df.groupby("task", sort=False):
         robots = int(sub.moving_lengths.map(len).max())
-        per = {p: _by_scene(g, robots) for p, g in sub.groupby("policy", sort=False)}
+        per = {p: lengths_by_scene(g, robots) for p, g in sub.groupby("policy", sort=False)}
         for policy in per if REFERENCE in per else ():
             _check_pairing(task, policy, per[policy], per[REFERENCE])
         rows += [
