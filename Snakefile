@@ -21,6 +21,7 @@ include: "workflow/rules/fusion_rcom.smk"
 include: "workflow/rules/fusion_plumbing.smk"
 include: "workflow/rules/fusion_features.smk"
 include: "workflow/rules/fusion_leave.smk"
+include: "workflow/rules/fusion_cylinders.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/fusion_summary.smk"
 
@@ -44,6 +45,7 @@ rule fusion:
         PLUMBING_OUTPUTS,
         FEATURES_OUTPUTS,
         LEAVE_OUTPUTS,
+        CYLINDER_OUTPUTS,
         rules.fusion_summary.output,  # results/fusion.md
 
 

@@ -13,14 +13,18 @@ from giwt.report.fusion_summary import VERDICTS, leave_verdict
 from giwt.report.leave_rule import leave_rule_table
 
 
-def write_rollouts(path, task, policy, scenes):
-    """JSON lines of episodes: ``scenes`` maps scene -> [(length, reached) per robot]."""
+def write_rollouts(path, task, policy, scenes, observed=0):
+    """JSON lines of episodes: ``scenes`` maps scene -> [(length, reached) per robot]; the
+    episode's own ``path_length`` and ``reached`` are robot ``observed``'s."""
     lines = [
         json.dumps(
             {
                 "task": task,
                 "policy": policy,
                 "scene": s,
+                "observed": observed,
+                "path_length": robots[observed][0],
+                "reached": robots[observed][1],
                 "moving_lengths": [length for length, _ in robots],
                 "moving_reached": [reached for _, reached in robots],
             }
@@ -66,13 +70,25 @@ class TestTable:
             leave_rule_table([ours], [paper], n_boot=10)
 
 
-def test_verdict(tmp_path):
+def test_task_one_scores_the_observed_robot(tmp_path):
+    """Task I: only the observed robot moves. Robot 0: 10, 20 (ours) and 9, failed (the
+    paper's): SR 1 and 1/2, one robot both bring home, reduction 1/10."""
     ours = write_rollouts(tmp_path / "ours.jsonl", "I", "right", OURS)
     paper = write_rollouts(tmp_path / "paper.jsonl", "I", "right", PAPER)
     frame, _ = leave_rule_table([ours], [paper], n_boot=50)
+    (row,) = frame.to_dict("records")
+    assert (row["robots"], row["sr_distbug"], row["sr_paper"]) == (2, 1.0, 0.5)
+    assert row["apl_distbug"] == pytest.approx(15.0) and row["apl_paper"] == pytest.approx(9.0)
+    assert row["paired_robots"] == 1 and row["apl_reduction"] == pytest.approx(0.1)
+
+
+def test_verdict(tmp_path):
+    ours = write_rollouts(tmp_path / "ours.jsonl", "II", "right", OURS)
+    paper = write_rollouts(tmp_path / "paper.jsonl", "II", "right", PAPER)
+    frame, _ = leave_rule_table([ours], [paper], n_boot=50)
     text = leave_verdict(frame)
     assert VERDICTS["leave_rule"] is leave_verdict
-    assert "Task I turn right: SR 0.750 [" in text
+    assert "Task II turn right: SR 0.750 [" in text
     assert "on the 2 robots both bring home, APL 11.00 m against 10.50 m" in text
     assert "a reduction of +0.045 [" in text
 

@@ -62,6 +62,7 @@ FUSION = (
             "fusion_plumbing",
             "tsne_knn",
             "leave_rule",
+            "cylinder_size",
         )
         for ext in ("tex", "csv")
     ]
@@ -245,6 +246,7 @@ def _check_fusion(tmp_path: Path, repo_env: dict) -> None:
         "**Where do the features separate the turns?**",
         "**Does a longer communication radius give fusion more to use?**",
         "**Does our leave rule lengthen the fixed-turn paths?**",
+        "**Do denser cylinder maps leave more to fuse?**",
         "## Provenance",
     ):
         assert heading in summary, heading

@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from test_workflow import snakemake
 
 from giwt.config import ConfigError, compose_cfg
 from giwt.data.generate import merge_shards
@@ -266,13 +265,14 @@ def _commands(out, rule: str) -> list[str]:
     )
 
 
-def test_fusion_schedules_the_split_protocol_and_all_does_not(tmp_path, repo_env):
+def test_fusion_schedules_the_split_protocol_and_all_does_not(tiny_dry_run):
     """`fusion` merges each split-protocol dataset by sample, trains each model on it (every
     seed in one job) and writes the table, reusing the Table I runs for the split by map;
-    `all` has none of these jobs and the same Table I trainings."""
+    `all` has none of these jobs and the same Table I trainings (the fusion baselines'
+    runs, in Table I's run tree, are the fusion target's own)."""
     cfg = compose_cfg(["profile=tiny"])
     sp = cfg.fusion.split_protocol
-    fusion = snakemake(["-n", "-p", "fusion", "--config", "profile=tiny"], tmp_path, repo_env)
+    fusion = tiny_dry_run("fusion")
     jobs = _jobs(fusion)
     assert jobs["dataset_by_sample"] == len(sp.datasets)
     assert jobs["train_by_sample"] == len(sp.datasets) * len(sp.models)
@@ -282,8 +282,10 @@ def test_fusion_schedules_the_split_protocol_and_all_does_not(tmp_path, repo_env
     for cmd in by_sample:
         assert "data.split_by=sample" in cmd and "paths.data_dir=data/split_sample" in cmd
         assert "trainer.experiment=split" in cmd and "trainer.group=split_sample-tiny" in cmd
-    every = snakemake(["-n", "-p", "--config", "profile=tiny"], tmp_path, repo_env)
+    every = tiny_dry_run("all")
     assert not {"dataset_by_sample", "train_by_sample", "split_protocol"} & set(_jobs(every))
     assert "split_sample" not in every.stdout and "split_by" not in every.stdout
     table1_runs = set(_commands(every, "train"))
-    assert set(_commands(fusion, "train")) <= table1_runs
+    baselines = [f"model={m} " for m in cfg.fusion.baselines.models]
+    table1_in_fusion = [c for c in _commands(fusion, "train") if not any(b in c for b in baselines)]
+    assert table1_in_fusion and set(table1_in_fusion) <= table1_runs

@@ -105,7 +105,12 @@ class TestWorkflowStatic:
         """
         fusion = job_counts(tiny_dry_run("fusion"))
         assert fusion["table1_by_neighbours"] == 1 and fusion["fusion"] == 1, fusion
-        assert "train" in fusion and "rollout" not in fusion, fusion
+        assert "train" in fusion, fusion
+        # the only rollouts: Table II's of the fixed turns that the leave-rule part compares
+        from giwt.config import compose_cfg
+
+        cfg = compose_cfg(["profile=tiny"])
+        assert fusion["rollout"] == 2 * len(cfg.fusion.leave_rule.policies) * cfg.eval.shards
         every = job_counts(tiny_dry_run("all"))
         assert "summary" in every, every
         assert "table1_by_neighbours" not in every and "fusion" not in every, every

@@ -11,6 +11,13 @@ baselines:
   # neighbour ablation
   models: [cnn_fused, sage_pos, gat_pos]
   datasets: null           # null: every dataset of Table I (data.catalog)
+cylinders:
+  # the paper's literal cylinder size, the base radius (world.cylinder_size=radius): new
+  # maps, expert data and training of these models (trainer.seeds) under
+  # data/cylinder_radius, beside their Table I runs (docs/design.md#cylinder-size):
+  # results/tables/cylinder_size.{csv,tex}
+  datasets: [ds2, ds5]      # the cylinder maps (type B) of each task
+  models: [cnn, giwt_best]  # cnn: the baseline of the paired differences
 leave_rule:
   # Table II's fixed-turn rows under the paper's leave rule alone (planner.leave_rule=paper)
   # beside ours, on the same evaluation maps (docs/design.md#planner-and-rollouts):

@@ -37,6 +37,8 @@ fov:
 arena:
   maps: 3
 fusion:
+  cylinders:
+    datasets: [ds5]
   leave_rule:
     policies: [left]
   baselines:

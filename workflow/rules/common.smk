@@ -770,3 +770,50 @@ def get_baseline_runs(with_cnn: bool = True):
 
     models = [FUSION_BASELINE] * with_cnn + list(BASELINES.models)
     return dict(data=BASELINE_DATASETS, model=models, seed=list(CFG.trainer.seeds))
+
+
+# ---- the cylinder size (workflow/rules/fusion_cylinders.smk; conf/fusion `cylinders`) ----
+#: The paper's literal reading, its data directory (the default layout below it) and runs.
+RADIUS = "world.cylinder_size=radius"
+RADIUS_DATA = f"{DATA}/cylinder_radius"
+RADIUS_METRICS = f"{RUNS}/cylinder_radius/{{data}}/{{model}}/seed{{seed}}/metrics.json"
+RADIUS_CHECKPOINT = f"{RUNS}/cylinder_radius/{{data}}/{{model}}/seed{{seed}}/checkpoint.pt"
+
+
+def get_radius_overrides(wildcards):
+    """A data job's overrides (its data tag's radii) with the cylinders drawn by radius."""
+    return get_fov_overrides(wildcards) + [RADIUS]
+
+
+def get_radius_runs(pattern):
+    """``pattern`` for every dataset, model and seed of fusion.cylinders."""
+    c = CFG.fusion.cylinders
+    return expand(pattern, data=list(c.datasets), model=list(c.models), seed=list(CFG.trainer.seeds))
+
+
+def get_radius_train_overrides(wildcards, input, output):
+    """Hydra CLI arguments of the job that trains every seed of one model on the radius
+    data (its data directory read from its inputs; MLflow runs of giwt-train, tagged by
+    their group)."""
+    return get_seeds_overrides(
+        CFG.trainer.seeds, seeds_root(output.metrics[0]), "cylinder-radius",
+        f"data={wildcards.data}",
+        f"model={wildcards.model}",
+        f"paths.data_dir={plumbing_data_dir(input.splits[0])}",
+        RADIUS,
+    )
+
+
+# ---- the leave rule (workflow/rules/fusion_leave.smk; conf/fusion `leave_rule`) ----
+LEAVE_PAPER = "planner.leave_rule=paper"
+
+
+def get_leave_rollouts(outputs):
+    """The episodes files of a rollout rule's ``outputs`` (rollout or leave_rollout) for
+    the compared policies."""
+    return expand(
+        outputs.episodes,
+        task=list(TASK_POOLS),
+        policy=list(CFG.fusion.leave_rule.policies),
+        shard=range(CFG.eval.shards),
+    )

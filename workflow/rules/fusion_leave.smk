@@ -2,8 +2,6 @@
 # the fixed-turn policies under the paper's leave rule alone, on Table II's evaluation maps,
 # beside their Table II rollouts under ours.
 
-LEAVE_PAPER = "planner.leave_rule=paper"
-
 
 rule leave_rollout:
     input:
@@ -22,17 +20,6 @@ rule leave_rollout:
         digest=get_digest("giwt.sim.evaluate:run_shard_tracked", planner__leave_rule="paper"),
     script:
         "../scripts/rollout.py"
-
-
-def get_leave_rollouts(outputs):
-    """The episodes files of a rollout rule's ``outputs`` (rollout or leave_rollout) for
-    the compared policies."""
-    return expand(
-        outputs.episodes,
-        task=list(TASK_POOLS),
-        policy=list(CFG.fusion.leave_rule.policies),
-        shard=range(CFG.eval.shards),
-    )
 
 
 rule leave_rule:

@@ -10,7 +10,7 @@ rule fusion_summary:
             rules.table1_by_neighbours.output, rules.neighbour_ablation.output,
             BASELINES_OUTPUTS, ORACLE_OUTPUTS, SPLIT_PROTOCOL_OUTPUTS, RCOM_OUTPUTS, PLUMBING_OUTPUTS,
             rules.tsne_knn.output,  # the attention figure's CSV (a row per cell) stays out
-            LEAVE_OUTPUTS,
+            LEAVE_OUTPUTS, CYLINDER_OUTPUTS,
         ),
         paired_csv=rules.table1.output.paired_csv,
     output:

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 from omegaconf import DictConfig, OmegaConf
 
+import giwt.config.fusion_checks  # noqa: F401 - registers the fusion study's section checks
 import giwt.config.stage_checks  # noqa: F401 - registers the stages' section checks
 from giwt.config.base import CONF_DIR, ConfigError, available
 from giwt.config.checks import SECTION_CHECKS

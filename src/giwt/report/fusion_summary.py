@@ -245,6 +245,26 @@ def leave_verdict(frame: pd.DataFrame) -> str:
     )
 
 
+def cylinder_verdict(frame: pd.DataFrame) -> str:
+    """Item 7: the graph models' paired gain over CNN under both readings of the size."""
+    name = labels()
+    parts = []
+    rows = frame[frame.model != "cnn"]
+    for (dataset, model), g in rows.groupby(["dataset", "model"], sort=False):
+        by = {r.cylinder_size: r for r in g.itertuples()}
+        text = "; ".join(
+            f"{_ci(r, 'diff')} by {size} ({float(r.test_mean_nodes):.2f} nodes a graph)"
+            for size, r in by.items()
+        )
+        parts.append(f"{dataset}, {name[model]} minus CNN: {text}")
+    return (
+        "**Do denser cylinder maps leave more to fuse?** The cylinders drawn by base radius "
+        "(the paper's words) against by diameter (ours), paired on seeds and test graphs: "
+        + ". ".join(parts)
+        + "."
+    )
+
+
 #: The verdict of each fusion table, by its CSV's file stem.
 VERDICTS: dict[str, Callable[[pd.DataFrame], str]] = {
     "table1_by_neighbours": strata_verdict,
@@ -256,6 +276,7 @@ VERDICTS: dict[str, Callable[[pd.DataFrame], str]] = {
     "tsne_knn": knn_verdict,
     "fusion_vs_rcom": rcom_verdict,
     "leave_rule": leave_verdict,
+    "cylinder_size": cylinder_verdict,
 }
 
 

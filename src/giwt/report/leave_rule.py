@@ -28,8 +28,21 @@ from giwt.stats import apl_reduction_interval, ratio_intervals
 RULES = ("distbug", "paper")
 
 
+def _moving(g: pd.DataFrame) -> pd.DataFrame:
+    """Task I moves the observed robot only (its teammates stand as sensors): its episode's
+    own length and arrival become the one moving robot of the map."""
+    if g.task.iloc[0] != "I":
+        return g
+    return g.assign(
+        moving_lengths=[[float(x)] for x in g.path_length],
+        moving_reached=[[bool(x)] for x in g.reached],
+    )
+
+
 def _paired(ours: pd.DataFrame, paper: pd.DataFrame, where: str):
-    """The (maps, robots) path lengths of one task and policy under both rules."""
+    """The (maps, robots) path lengths of one task and policy under both rules: every
+    robot in Task II, the observed one in Task I."""
+    ours, paper = _moving(ours), _moving(paper)
     robots = int(max(ours.moving_lengths.map(len).max(), paper.moving_lengths.map(len).max()))
     a, b = lengths_by_scene(ours, robots), lengths_by_scene(paper, robots)
     if not (np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])):
