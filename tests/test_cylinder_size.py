@@ -83,5 +83,6 @@ def test_fusion_builds_the_radius_chain(tiny_dry_run):
             "world.cylinder_size=radius" in command
             and "paths.data_dir=data/cylinder_radius " in command
         )
+        assert "trainer.experiment=cylinders" in command
     every = tiny_dry_run("all").stdout
     assert "cylinder_radius" not in every and "cylinder_size" not in every

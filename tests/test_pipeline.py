@@ -284,6 +284,12 @@ def _check_fusion(tmp_path: Path, repo_env: dict) -> None:
     )
     plumbed = client.get_experiment_by_name(cfg.logger.experiments.plumbing)
     assert client.search_runs([plumbed.experiment_id])
+    # the cylinder-size runs: their own experiment, one run a seed, cylinders by radius
+    cyl = cfg.fusion.cylinders
+    radius = client.get_experiment_by_name(cfg.logger.experiments.cylinders)
+    logged = client.search_runs([radius.experiment_id])
+    assert len(logged) == len(cyl.datasets) * len(cyl.models) * len(cfg.trainer.seeds)
+    assert all(r.data.params["world.cylinder_size"] == "radius" for r in logged)
 
 
 class TestScaleOut:

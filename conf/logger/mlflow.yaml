@@ -13,6 +13,7 @@ experiments:               # one experiment per stage
   fov: giwt-fov
   plumbing: giwt-plumbing  # the plumbing check (docs/design.md#plumbing-check)
   split: giwt-split         # the runs on datasets split by sample (docs/design.md#splits-by-map)
+  cylinders: giwt-cylinders  # the runs on cylinders drawn by radius (docs/design.md#cylinder-size)
 # What `mlflow ui` shows (README "Comparing runs in MLflow"); giwt.tracking.init_store writes
 # these as experiment tags.
 ui:

@@ -793,14 +793,14 @@ def get_radius_runs(pattern):
 
 def get_radius_train_overrides(wildcards, input, output):
     """Hydra CLI arguments of the job that trains every seed of one model on the radius
-    data (its data directory read from its inputs; MLflow runs of giwt-train, tagged by
-    their group)."""
+    data (its data directory read from its inputs; MLflow runs of giwt-cylinders)."""
     return get_seeds_overrides(
         CFG.trainer.seeds, seeds_root(output.metrics[0]), "cylinder-radius",
         f"data={wildcards.data}",
         f"model={wildcards.model}",
         f"paths.data_dir={plumbing_data_dir(input.splits[0])}",
         RADIUS,
+        "trainer.experiment=cylinders",
     )
 
 
