@@ -256,12 +256,13 @@ def _commands(out, rule: str) -> list[str]:
     """The shell commands that a dry run with -p prints for ``rule``'s jobs."""
     blocks = out.stdout.split("\nrule ")[1:]
     prefix = "Shell command: "
+    # a job whose params wait on a checkpoint's output may print "None" in a dry run
     return sorted(
         line[len(prefix) :]
         for b in blocks
         if b.startswith(f"{rule}:")
         for line in b.splitlines()
-        if line.startswith(prefix)
+        if line.startswith(prefix) and line != f"{prefix}None"
     )
 
 
