@@ -7,7 +7,7 @@ maps: 10
 # Scene seed of arena map k: seed + k. Expert data use data.seed + 1e6 * dataset + k
 # (1.1e6..6.1e6 + k) and evaluation maps eval.seed + 1e6 * task + k (9.01e8.. + k): disjoint.
 seed: 950000000
-policies: [left, right, random, cnn, giwt]   # Table IV columns, in order
+policies: [left, right, random, cnn, giwt, giwt_best]   # Table IV columns, in order
 scene:
   world:
     # x is the traversal axis of the Task II generator (column at task.column_x, goals at
