@@ -29,6 +29,15 @@ def require(ok: bool, field: str, value: Any, why: str) -> None:
         refuse(field, value, why)
 
 
+def require_known(values: Sequence[Any], known: Sequence[Any], field: str, what: str) -> None:
+    """Refuse the first of ``values`` that is not one of ``known``, naming ``field``, the
+    whole list, and the known ``what`` (dataset, model, pool)."""
+    for name in values:
+        require(
+            name in known, field, list(values), f"unknown {what} {name!r}; known: {list(known)}"
+        )
+
+
 def refuse(field: str, value: Any, why: str) -> None:
     """Raise the :class:`ConfigError` of a bad ``field=value``, saying ``why``."""
     raise ConfigError(f"config field {field}={value!r}: {why}")

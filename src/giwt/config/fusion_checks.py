@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
-from giwt.config.checks import require, section_check
+from giwt.config.checks import require, require_known, section_check
 
 
 @section_check("fusion")
@@ -23,13 +23,7 @@ def _check_fusion(cfg: DictConfig) -> None:
         f"must be one of {FUSION_UNKNOWN}",
     )
     for block in ("split_protocol", "rcom", "baselines", "cylinders"):
-        for name in f[block].models:
-            require(
-                name in model_names(),
-                f"fusion.{block}.models",
-                list(f[block].models),
-                f"unknown model {name!r}; known: {model_names()}",
-            )
+        require_known(f[block].models, model_names(), f"fusion.{block}.models", "model")
     _check_rcom(cfg)
     _check_split_protocol(cfg)
     _check_baselines(cfg)
@@ -40,13 +34,7 @@ def _check_fusion(cfg: DictConfig) -> None:
         list(cyl.models),
         f"must hold {FUSION_BASELINE} (the baseline) and a model to compare with it",
     )
-    for name in cyl.datasets:
-        require(
-            name in cfg.data.catalog,
-            "fusion.cylinders.datasets",
-            list(cyl.datasets),
-            f"unknown dataset {name!r}; known: {list(cfg.data.catalog)}",
-        )
+    require_known(cyl.datasets, cfg.data.catalog, "fusion.cylinders.datasets", "dataset")
     policies = list(f.leave_rule.policies)
     require(
         bool(policies)
@@ -56,13 +44,9 @@ def _check_fusion(cfg: DictConfig) -> None:
         policies,
         f"must list policies once each, each one of eval.policies {list(cfg.eval.policies)}",
     )
-    for name in f.split_protocol.datasets:
-        require(
-            name in cfg.data.catalog,
-            "fusion.split_protocol.datasets",
-            list(f.split_protocol.datasets),
-            f"unknown dataset {name!r}; known: {list(cfg.data.catalog)}",
-        )
+    require_known(
+        f.split_protocol.datasets, cfg.data.catalog, "fusion.split_protocol.datasets", "dataset"
+    )
     _check_plumbing(cfg)
     knn = f.features.knn
     require(
@@ -95,13 +79,7 @@ def _check_baselines(cfg: DictConfig) -> None:
         datasets,
         "must be null (every dataset) or a non-empty list, each dataset once",
     )
-    for name in datasets:
-        require(
-            name in cfg.data.catalog,
-            "fusion.baselines.datasets",
-            datasets,
-            f"unknown dataset {name!r}; known: {list(cfg.data.catalog)}",
-        )
+    require_known(datasets, cfg.data.catalog, "fusion.baselines.datasets", "dataset")
 
 
 def _check_rcom(cfg: DictConfig) -> None:
@@ -127,13 +105,7 @@ def _check_rcom(cfg: DictConfig) -> None:
     )
     tags = {data_tag(cfg.sensor.r_fov, r) for r in radii}
     require(len(tags) == len(radii), "fusion.rcom.radii", radii, "must differ by at least 1 cm")
-    for name in rc.pools:
-        require(
-            name in cfg.data.pools,
-            "fusion.rcom.pools",
-            list(rc.pools),
-            f"unknown pool {name!r}; known: {list(cfg.data.pools)}",
-        )
+    require_known(rc.pools, cfg.data.pools, "fusion.rcom.pools", "pool")
     require(rc.max_epochs >= 1, "fusion.rcom.max_epochs", rc.max_epochs, "must be >= 1")
 
 
@@ -177,12 +149,6 @@ def _check_plumbing(cfg: DictConfig) -> None:
         f"must be a whole number of cells in [1, {room}] (half a local map)",
     )
     require(len(p.models) >= 1, "fusion.plumbing.models", list(p.models), "must list a model")
-    for name in p.models:
-        require(
-            name in model_names(),
-            "fusion.plumbing.models",
-            list(p.models),
-            f"unknown model {name!r}; known: {model_names()}",
-        )
+    require_known(p.models, model_names(), "fusion.plumbing.models", "model")
     require(0 < p.threshold <= 1, "fusion.plumbing.threshold", p.threshold, "must be in (0, 1]")
     require(p.max_epochs >= 1, "fusion.plumbing.max_epochs", p.max_epochs, "must be >= 1")
