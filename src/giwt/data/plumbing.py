@@ -69,15 +69,15 @@ def draw_positions(
     x0 = -r_com + width * (cell % GRID_CELLS)
     y0 = -r_com + width * (cell // GRID_CELLS)
     dist, bearing = np.zeros(n, np.float32), np.zeros(n, np.float32)
-    todo = np.arange(n)
-    while len(todo):
-        x = x0[todo] + width * rng.random(len(todo))
-        y = y0[todo] + width * rng.random(len(todo))
+    pending = np.arange(n)
+    while len(pending):
+        x = x0[pending] + width * rng.random(len(pending))
+        y = y0[pending] + width * rng.random(len(pending))
         d, b = np.hypot(x, y).astype(np.float32), np.arctan2(y, x).astype(np.float32)
         back = np.stack([d * np.cos(b.astype(np.float64)), d * np.sin(b.astype(np.float64))], -1)
-        ok = (d <= r_com) & (cell_index(back, r_com) == cell[todo])
-        dist[todo[ok]], bearing[todo[ok]] = d[ok], b[ok]
-        todo = todo[~ok]
+        ok = (d <= r_com) & (cell_index(back, r_com) == cell[pending])
+        dist[pending[ok]], bearing[pending[ok]] = d[ok], b[ok]
+        pending = pending[~ok]
     return cell.astype(np.int8), dist, bearing
 
 
