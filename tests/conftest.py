@@ -97,6 +97,14 @@ def fake_training_run(tmp_path):
     return write
 
 
+def snakemake(args, tmp_path, env, timeout=600) -> subprocess.CompletedProcess:
+    """Run snakemake on the repository's Snakefile with tmp_path as working directory."""
+    cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(tmp_path)]
+    return subprocess.run(
+        [*cmd, *args], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=timeout
+    )
+
+
 @pytest.fixture(scope="session")
 def tiny_dry_run(tmp_path_factory):
     """``snakemake -n -p TARGET`` at tiny in an empty directory, run once a session for each
@@ -110,11 +118,7 @@ def tiny_dry_run(tmp_path_factory):
             env = dict(
                 os.environ, GIWT_ROOT=str(work), MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR="false"
             )
-            cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile")]
-            cmd += ["-d", str(work), "-n", "-p", target, "--config", "profile=tiny"]
-            out = subprocess.run(
-                cmd, cwd=work, env=env, capture_output=True, text=True, timeout=600
-            )
+            out = snakemake(["-n", "-p", target, "--config", "profile=tiny"], work, env)
             assert out.returncode == 0, out.stderr[-3000:]
             runs[target] = out
         return runs[target]

@@ -11,8 +11,8 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import snakemake
 from omegaconf import OmegaConf, open_dict
-from test_workflow import snakemake
 
 from giwt.config import ConfigError, compose_cfg, data_tag, parse_data_tag
 from giwt.data.dataset import dataset_dir

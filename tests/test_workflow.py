@@ -4,31 +4,12 @@ from __future__ import annotations
 
 import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from conftest import job_counts
+from conftest import job_counts, snakemake
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def snakemake(args, tmp_path, env, timeout=600):
-    """Run snakemake on the repository's Snakefile with tmp_path as working directory."""
-    cmd = [
-        sys.executable,
-        "-m",
-        "snakemake",
-        "-s",
-        str(ROOT / "Snakefile"),
-        "-d",
-        str(tmp_path),
-        *args,
-    ]
-    return subprocess.run(
-        cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=timeout
-    )
 
 
 class TestWorkflowStatic:

@@ -51,7 +51,7 @@ use rule dataset as radius_dataset with:
         digest=get_digest("giwt.data.generate:merge_shards_tracked", world__cylinder_size="radius"),
 
 
-rule radius_train:
+use rule train as radius_train with:
     # every seed of trainer.seeds of one model on one radius dataset, in one process
     input:
         ready=rules.mlflow_init.output.ready,
@@ -68,8 +68,6 @@ rule radius_train:
     params:
         overrides=get_radius_train_overrides,
         digest=get_digest("giwt.train.loop:train", world__cylinder_size="radius"),
-    shell:
-        "python -m giwt.train.seeds {params.overrides} > {log} 2>&1"
 
 
 rule cylinder_size:

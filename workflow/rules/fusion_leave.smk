@@ -3,11 +3,7 @@
 # beside their Table II rollouts under ours.
 
 
-rule leave_rollout:
-    input:
-        ready=rules.mlflow_init.output.ready,
-        scenes=rules.eval_scenes.output.scenes,
-        checkpoint=get_policy_checkpoint,
+use rule rollout as leave_rollout with:
     output:
         episodes=f"{RUNS}/eval_leave_paper/{{task}}/{{policy}}/shard{{shard}}.jsonl",
         trajectories=f"{RUNS}/eval_leave_paper/{{task}}/{{policy}}/shard{{shard}}_trajectories.json",
@@ -18,8 +14,6 @@ rule leave_rollout:
     params:
         overrides=get_overrides(LEAVE_PAPER),
         digest=get_digest("giwt.sim.evaluate:run_shard_tracked", planner__leave_rule="paper"),
-    script:
-        "../scripts/rollout.py"
 
 
 rule leave_rule:
