@@ -791,14 +791,14 @@ def get_radius_runs(pattern):
     return expand(pattern, data=list(c.datasets), model=list(c.models), seed=list(CFG.trainer.seeds))
 
 
-def get_radius_train_overrides(wildcards, input, output):
+def get_radius_train_overrides(wildcards, output):
     """Hydra CLI arguments of the job that trains every seed of one model on the radius
-    data (its data directory read from its inputs; MLflow runs of giwt-cylinders)."""
+    data (in RADIUS_DATA; MLflow runs of giwt-cylinders)."""
     return get_seeds_overrides(
         CFG.trainer.seeds, seeds_root(output.metrics[0]), "cylinder-radius",
         f"data={wildcards.data}",
         f"model={wildcards.model}",
-        f"paths.data_dir={plumbing_data_dir(input.splits[0])}",
+        f"paths.data_dir={RADIUS_DATA}",
         RADIUS,
         "trainer.experiment=cylinders",
     )
