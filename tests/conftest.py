@@ -141,6 +141,15 @@ def skip_or_fail(reason: str, require_var: str) -> None:
     pytest.skip(reason)
 
 
+def with_values(cfg, **values):
+    """A copy of ``cfg`` with dotted keys (``__`` for dots) set."""
+    out = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
+    with open_dict(out):
+        for key, value in values.items():
+            OmegaConf.update(out, key.replace("__", "."), value)
+    return out
+
+
 def graph_meta(y) -> dict:
     """Per-graph store metadata for hand-built graphs: labels ``y``, graph g on map g."""
     import numpy as np

@@ -12,8 +12,7 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import job_counts
-from omegaconf import OmegaConf, open_dict
+from conftest import job_counts, with_values
 from scipy import ndimage
 
 from giwt.config import ConfigError, compose_cfg, fov_tag
@@ -44,15 +43,6 @@ from giwt.world import Box, Robot, Scene, generate_scene, occupancy_grid, scene_
 from giwt.world.scene import scene_path
 
 RES, R_FOV = 0.05, 2.5  # [m] the tiny profile's world.resolution and sensor.r_fov
-
-
-def with_values(cfg, **values):
-    """A copy of ``cfg`` with dotted keys (``__`` for dots) set."""
-    out = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
-    with open_dict(out):
-        for key, value in values.items():
-            OmegaConf.update(out, key.replace("__", "."), value)
-    return out
 
 
 def snapshot_of(scene: Scene, starts, goals, cfg) -> Snapshot:

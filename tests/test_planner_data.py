@@ -9,7 +9,8 @@ import json
 
 import numpy as np
 import pytest
-from omegaconf import OmegaConf, open_dict
+from conftest import with_values
+from omegaconf import open_dict
 
 from giwt.config import ConfigError, compose_cfg
 from giwt.data.generate import generate_scenes, split_of_scenes
@@ -26,15 +27,6 @@ from giwt.imitation.recording import ExpertMixTurn, LabelCache, RecordingTurn
 from giwt.planner.policies import DecisionContext, ExpertOracle, WorldSnapshot
 from giwt.sensing import comm_neighbours, lidar_from_cfg
 from giwt.world import Box, Robot, Scene, generate_scene
-
-
-def with_values(cfg, **values):
-    """A copy of ``cfg`` with dotted keys set (``data__expert_mix`` -> data.expert_mix)."""
-    out = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
-    with open_dict(out):
-        for key, value in values.items():
-            OmegaConf.update(out, key.replace("__", "."), value)
-    return out
 
 
 def explore(mix):
