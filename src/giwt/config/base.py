@@ -55,6 +55,9 @@ SPLIT_BY = ("map", "sample")
 #: The model the fusion study compares every other one with (its input, node 0's map, does
 #: not depend on r_com or on the neighbours).
 FUSION_BASELINE = "cnn"
+#: planner.leave_rule: ours (the paper's condition and DistBug's distance condition) first,
+#: then the paper's condition alone (docs/design.md#planner-and-rollouts).
+LEAVE_RULES = ("distbug", "paper")
 #: How the fusion oracle reads a cell that no scan has seen (``fusion.oracle.unknown``).
 FUSION_UNKNOWN = ("free", "occupied")
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 from omegaconf import DictConfig, OmegaConf
 
 from giwt.config.base import (
+    LEAVE_RULES,
     TASKS,
     TRAIN_BATCHING,
     TRAIN_DEVICES,
@@ -125,7 +126,7 @@ def _check_planner(cfg: DictConfig) -> None:
         ("safety_dist", pl.safety_dist > 0, "> 0"),
         ("goal_fix_tol", pl.goal_fix_tol > 0, "> 0"),
     ]
-    ranges.append(("leave_rule", pl.leave_rule in ("distbug", "paper"), "distbug or paper"))
+    ranges.append(("leave_rule", pl.leave_rule in LEAVE_RULES, f"one of {LEAVE_RULES}"))
     if "disc_horizon" in pl:  # its own key, split from follow_lost_dist
         ranges.append(("disc_horizon", pl.disc_horizon > 0, "> 0"))
     for name, ok, why in ranges:

@@ -24,9 +24,6 @@ from giwt.report.tables import format_interval, latex_table
 from giwt.sim.evaluate import read_episodes
 from giwt.stats import apl_reduction_interval, ratio_intervals
 
-#: The two rules, as ``planner.leave_rule`` names them, ours first.
-RULES = ("distbug", "paper")
-
 
 def _moving(g: pd.DataFrame) -> pd.DataFrame:
     """Task I moves the observed robot only (its teammates stand as sensors): its episode's
