@@ -7,6 +7,8 @@ device: auto               # auto|cpu|cuda (auto: CUDA when present); cuda witho
 precision: bf16            # fp32|bf16 autocast of training steps; bf16 falls back to fp32 (warning)
                            # where the CPU/GPU lacks it; evaluation always runs fp32
 channels_last: true        # encoder convolutions in the channels-last layout (faster in oneDNN/cuDNN)
+lookup_stem: true          # the encoder's first conv, batch norm and pooling by table lookup on binary
+                           # CPU maps (same values and gradients; false: the layers themselves)
 cuda_batch_size: null      # graphs per batch on a GPU; null = data.batch_size
 threads: 1                 # torch intra-op threads on CPU, in training and in the rollouts' model
 batching: nodes            # nodes: training batches of a fixed node count (batch_size x mean nodes

@@ -1,9 +1,11 @@
-"""Training throughput: the old path (fp32, contiguous, eager, per-graph collate) against the
-new one (``trainer.precision``, channels-last, index-gather collate), side by side in one
-process on the same batches, for every model at the ``quick`` and ``paper`` widths.
+"""Training throughput of three paths, side by side in one process on the same batches, for
+every model at the ``quick`` and default widths: the old path (fp32, contiguous, eager,
+per-graph collate), the layout path (``trainer.precision``, channels-last with the narrow-layer
+kernels, index-gather collate, ``trainer.lookup_stem=false``) and the new one (the layout path
+with the encoder's lookup stem).
 
-Rounds alternate old and new on the same batches, so CPU time taken by other processes
-hits both alike; each path's figure is its best round and the ratio is taken per round
+Rounds alternate the paths on the same batches, so CPU time taken by other processes hits
+them alike; each path's figure is its best round and each ratio is taken per round
 (median). The bench measures, it asserts nothing (docs/design.md#performance-targets).
 """
 
@@ -14,6 +16,7 @@ import resource
 import statistics
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -70,7 +73,7 @@ def graph_r_fov(model: dict) -> float:
 
 
 class _Path:
-    """One model trained along one path: its collate, runtime and optimizer."""
+    """One model trained along one path: its collate, runtime, encoder stem and optimizer."""
 
     def __init__(
         self,
@@ -123,8 +126,9 @@ def compare(
     compile_model: bool = False,
     map_size: int | None = None,
 ) -> dict[str, Any]:
-    """Old and new training path of model ``name`` at ``widths``, alternated ``rounds``
-    times on the same ``batches`` batches; graphs/s of each, their ratio, the peak RSS.
+    """The old, layout and new training paths of model ``name`` at ``widths``, alternated
+    ``rounds`` times on the same ``batches`` batches; graphs/s of each, the ratios new /
+    layout and layout / old, the peak RSS.
     """
     from giwt.models.build import model_cfg
 
@@ -138,23 +142,32 @@ def compare(
     rng = np.random.default_rng(seed)
     index_batches = [rng.permutation(len(store))[:batch_size] for _ in range(batches)]
     prec, why = resolve_precision(precision, device)
-    old = _Path(name, cfg, store, Runtime(device, "fp32", False, "old path"), True, seed)
-    new = _Path(name, cfg, store, Runtime(device, prec, True, why), False, seed, compile_model)
-    old.run(index_batches[:1])  # warm-up: allocator, kernels (and the compile)
-    new.run(index_batches[:1])
-    t_old, t_new = [], []
+    paths = {
+        "old": _Path(name, cfg, store, Runtime(device, "fp32", False, "old", False), True, seed),
+        "layout": _Path(name, cfg, store, Runtime(device, prec, True, why, False), False, seed),
+        "new": _Path(
+            name, cfg, store, Runtime(device, prec, True, why, True), False, seed, compile_model
+        ),
+    }
+    for path in paths.values():  # warm-up: allocator, kernels (and the compile)
+        path.run(index_batches[:1])
+    times: dict[str, list[float]] = {k: [] for k in paths}
     for _ in range(rounds):
-        t_old.append(old.run(index_batches))
-        t_new.append(new.run(index_batches))
+        for key, path in paths.items():
+            times[key].append(path.run(index_batches))
     graphs = batch_size * batches
+
+    def ratio(slow: str, fast: str) -> float:
+        return statistics.median(a / b for a, b in zip(times[slow], times[fast], strict=True))
+
     return {
         "model": name,
         "widths": list(widths),
         "device": device.type,
         "precision": prec,
-        "old_graphs_per_s": graphs / min(t_old),
-        "new_graphs_per_s": graphs / min(t_new),
-        "ratio": statistics.median(o / n for o, n in zip(t_old, t_new, strict=True)),
+        **{f"{k}_graphs_per_s": graphs / min(t) for k, t in times.items()},
+        "ratio": ratio("layout", "new"),
+        "layout_ratio": ratio("old", "layout"),
         "peak_rss_mb": peak_rss_mb(),
         "batch_size": batch_size,
         "nodes_per_graph": nodes_per_graph,
@@ -217,11 +230,15 @@ def benchmark_throughput(
 
 
 def profile_widths() -> dict[str, list[int]]:
-    """Encoder widths of the ``quick`` and ``paper`` profiles (read from ``conf/``)."""
-    from giwt.config import compose_cfg
+    """Encoder widths of the ``quick`` profile and of the default model (read from ``conf/``)."""
+    from omegaconf import OmegaConf
 
+    from giwt.config import CONF_DIR, compose_cfg
+
+    shared = OmegaConf.load(Path(CONF_DIR) / "model" / "shared" / "turnnet.yaml")
     return {
-        p: list(compose_cfg([f"profile={p}"]).model.encoder_channels) for p in ("quick", "paper")
+        "quick": list(compose_cfg(["profile=quick"]).model.encoder_channels),
+        "default": list(shared.encoder_channels),  # the models' own, before a profile's override
     }
 
 
@@ -235,19 +252,22 @@ def bench_train(
     threads: int | None = None,
     printer=print,
 ) -> dict:
-    """Old vs new training path of every model at the quick and paper widths."""
+    """The old, layout and new training paths of every model at the quick and default widths."""
     dev = pick_device(device)
     if dev.type == "cpu":
         torch.set_num_threads(int(cfg.trainer.threads) if threads is None else threads)
         tune_cpu_allocator()
+    from giwt.report.summary import machine
     from giwt.train.loop import batch_size_for
 
     bs = batch_size_for(cfg, dev)
-    out: dict[str, Any] = {}
+    host = machine()
+    out: dict[str, Any] = {"machine": host}
+    flags = ", ".join(k for k in ("avx512", "amx") if host[k]) or "no AVX-512, no AMX"
     printer(
-        f"{'model':6} {'profile':7} {'widths':12} {'old g/s':>9} {'new g/s':>9} "
-        f"{'ratio':>6} {'peak RSS MB':>11}  ({dev.type}, {torch.get_num_threads()} "
-        f"thread(s), batch {bs})"
+        f"{'model':6} {'widths':7} {'':12} {'old g/s':>9} {'layout g/s':>10} {'new g/s':>9} "
+        f"{'new/layout':>10} {'layout/old':>10} {'peak RSS MB':>11}  ({dev.type}, "
+        f"{torch.get_num_threads()} thread(s), batch {bs}, {host['cpu']}: {flags})"
     )
     for profile, widths in profile_widths().items():
         for name in models:
@@ -265,7 +285,8 @@ def bench_train(
             out[f"{name}_{profile}"] = r
             printer(
                 f"{name:6} {profile:7} {str(widths):12} {r['old_graphs_per_s']:9.1f} "
-                f"{r['new_graphs_per_s']:9.1f} {r['ratio']:6.2f} {r['peak_rss_mb']:11.0f}"
+                f"{r['layout_graphs_per_s']:10.1f} {r['new_graphs_per_s']:9.1f} "
+                f"{r['ratio']:10.2f} {r['layout_ratio']:10.2f} {r['peak_rss_mb']:11.0f}"
                 f"  {r['precision']}"
             )
     return out
@@ -276,7 +297,7 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--device", default="cpu", choices=["cpu", "cuda"], help="where it runs (cuda: needs a GPU)"
     )
-    parser.add_argument("--rounds", type=int, default=5, help="old/new alternations")
+    parser.add_argument("--rounds", type=int, default=5, help="alternations of the paths")
     parser.add_argument("--models", nargs="+", default=list(MODELS), choices=list(MODELS))
     parser.add_argument("--compile", action="store_true", help="torch.compile the new path")
 

@@ -76,6 +76,12 @@ def _check_trainer(cfg: DictConfig) -> None:
         "must be true or false",
     )
     require(
+        isinstance(t.lookup_stem, bool),
+        "trainer.lookup_stem",
+        t.lookup_stem,
+        "must be true or false",
+    )
+    require(
         t.cuda_batch_size is None
         or (isinstance(t.cuda_batch_size, int) and t.cuda_batch_size >= 1),
         "trainer.cuda_batch_size",

@@ -8,6 +8,7 @@ import torch
 from torch import Tensor, nn
 
 from giwt.models.fast_layers import NARROW_CHANNELS, LayoutBatchNorm2d, PairMaxPool2d
+from giwt.models.lookup_stem import lookup_stem, stem_applies
 
 
 class MiniVGG(nn.Module):
@@ -21,7 +22,10 @@ class MiniVGG(nn.Module):
     contiguous copy instead (:class:`LayoutBatchNorm2d`), and so does the max pooling
     right after it (:class:`PairMaxPool2d`). Values and gradients are the same in every
     layout. uint8 maps are converted once, straight to the compute dtype (bf16 inside a
-    bf16 autocast region, else float32) and memory format, in one copy.
+    bf16 autocast region, else float32) and memory format, in one copy. With
+    :attr:`use_lookup_stem` set, binary uint8 maps on the CPU skip that copy: the first
+    ``Conv3x3-BN-MaxPool2-ReLU`` runs by table lookup (:mod:`giwt.models.lookup_stem`), with
+    the same values and gradients.
 
     Args:
         in_channels (int): channels of the local map (occupied, observed free).
@@ -70,6 +74,7 @@ class MiniVGG(nn.Module):
         self.fc = nn.Linear(self.flat_dim, feature_dim)
         self.channels_last = True
         self.set_channels_last(True)
+        self.use_lookup_stem = True
 
     def set_channels_last(self, enabled: bool) -> MiniVGG:
         """Run the convolutions (inputs and weights) channels-last, or contiguous; narrow
@@ -108,6 +113,11 @@ class MiniVGG(nn.Module):
                 f"expected maps of shape (N, {self.in_channels}, {self.map_size}, "
                 f"{self.map_size}), got {tuple(x.shape)}"
             )
+        conv, bn = self.features[0], self.features[1]
+        if self.use_lookup_stem and stem_applies(conv, bn, x):
+            stem = lookup_stem(conv, bn, x)
+            if stem is not None:  # None: a value not 0 or 1, the layers run instead
+                return self.fc(self.features[4:](stem).flatten(1))
         return self.fc(self.features(self.input_tensor(x)).flatten(1))
 
     def extra_repr(self) -> str:

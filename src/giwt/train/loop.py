@@ -304,6 +304,7 @@ def _confusion_figure(cm, path: Path, title: str) -> None:
     "trainer.weight_decay",
     "trainer.precision",
     "trainer.channels_last",
+    "trainer.lookup_stem",
     "trainer.cuda_batch_size",
     "trainer.device",
     "trainer.threads",

@@ -1,6 +1,7 @@
 """Where and how a model runs: the device (``trainer.device``), the autocast precision
-(``trainer.precision``) and the memory format (``trainer.channels_last``), resolved and
-checked once at start-up with the reason logged.
+(``trainer.precision``), the memory format (``trainer.channels_last``) and the encoder's
+lookup stem (``trainer.lookup_stem``), resolved and checked once at start-up with the reason
+logged.
 """
 
 from __future__ import annotations
@@ -64,12 +65,15 @@ def resolve_precision(name: str, device: torch.device) -> tuple[str, str]:
 
 @dataclass(frozen=True)
 class Runtime:
-    """The resolved device, training precision and memory format of one training job."""
+    """The resolved device, training precision, memory format and encoder stem of one
+    training job.
+    """
 
     device: torch.device
     precision: str
     channels_last: bool
     reason: str
+    lookup_stem: bool = True
 
     @property
     def pin_memory(self) -> bool:
@@ -86,11 +90,12 @@ class Runtime:
         return torch.autocast(self.device.type, dtype=torch.bfloat16)
 
     def prepare(self, model: torch.nn.Module) -> torch.nn.Module:
-        """Move ``model`` to the device and set its encoder's memory format."""
+        """Move ``model`` to the device and set its encoder's memory format and stem."""
         model = model.to(self.device)
         encoder = getattr(model, "encoder", None)
         if encoder is not None and hasattr(encoder, "set_channels_last"):
             encoder.set_channels_last(self.channels_last)
+            encoder.use_lookup_stem = self.lookup_stem
         return model
 
     def describe(self) -> dict:
@@ -99,25 +104,30 @@ class Runtime:
             "device": self.device.type,
             "precision": self.precision,
             "channels_last": self.channels_last,
+            "lookup_stem": self.lookup_stem,
             "precision_reason": self.reason,
         }
 
 
 def resolve_runtime(cfg: DictConfig) -> Runtime:
-    """Check ``trainer.device``, ``trainer.precision`` and ``trainer.channels_last`` and log
-    what the job will use and why.
+    """Check ``trainer.device``, ``trainer.precision``, ``trainer.channels_last`` and
+    ``trainer.lookup_stem`` and log what the job will use and why.
     """
     device = resolve_device(cfg)
     precision, why = resolve_precision(str(cfg.trainer.precision), device)
     cl = cfg.trainer.channels_last
     if not isinstance(cl, bool):
         raise ConfigError(f"config field trainer.channels_last={cl!r}: must be true or false")
-    rt = Runtime(device=device, precision=precision, channels_last=cl, reason=why)
+    stem = cfg.trainer.lookup_stem
+    if not isinstance(stem, bool):
+        raise ConfigError(f"config field trainer.lookup_stem={stem!r}: must be true or false")
+    rt = Runtime(device=device, precision=precision, channels_last=cl, reason=why, lookup_stem=stem)
     log.info(
-        "training on %s, precision %s (%s), channels_last=%s, evaluation in fp32",
+        "training on %s, precision %s (%s), channels_last=%s, lookup_stem=%s, evaluation in fp32",
         device,
         precision,
         why,
         cl,
+        stem,
     )
     return rt
