@@ -47,6 +47,7 @@ rule fusion:
         LEAVE_OUTPUTS,
         CYLINDER_OUTPUTS,
         rules.fusion_summary.output,  # results/fusion.md
+        get_fusion_paper_outputs(),  # results/paper/fusion.{tex,pdf}
 
 
 # the jobs' MLflow runs are recorded as JSON; they reach the store here, whatever the outcome

@@ -221,3 +221,61 @@ def test_a_missing_table_is_named(cfg, tmp_path):
             patterns={},
         )
     assert not (tmp_path / "f.md").exists()
+
+
+def test_markdown_verdicts_become_latex():
+    from giwt.report.paper import markdown_to_latex
+
+    assert markdown_to_latex("**Q?** 35 % of r_com & more") == (
+        "\\textbf{Q?} 35 \\% of r\\_com \\& more"
+    )
+    with pytest.raises(ValueError, match="unbalanced"):
+        markdown_to_latex("**open")
+
+
+def test_fusion_document_holds_tables_figures_and_the_summary_verdicts(cfg, tmp_path):
+    """results/paper/fusion.tex inputs each table, includes each figure with its caption
+    file's text, and states the verdicts that fusion.md states, as LaTeX.
+    """
+    from giwt.report.entry_points import build_fusion_paper
+    from giwt.report.paper import markdown_to_latex
+
+    strata = tmp_path / "tables" / "table1_by_neighbours.csv"
+    strata.parent.mkdir()
+    _strata().to_csv(strata)
+    table = strata.with_suffix(".tex")
+    table.write_text("\\begin{table}\\end{table}\n")
+    paired = tmp_path / "table1_paired.csv"
+    pd.DataFrame(
+        {"model": ["giwt_best"], "baseline": ["cnn"], "dataset": ["ds1"], "ci_hi": [0.02]}
+    ).to_csv(paired)
+    figure, caption = tmp_path / "fusion_vs_rcom.pdf", tmp_path / "fusion_vs_rcom.rst"
+    figure.write_bytes(b"%PDF-1.4\n")
+    caption.write_text("Gain against r_com, 95 % intervals.\n")
+    out = build_fusion_paper(
+        cfg,
+        [str(table)],
+        [(str(figure), str(caption))],
+        [str(strata)],
+        str(paired),
+        tmp_path / "paper" / "fusion.tex",
+    )
+    text = out.read_text()
+    assert "\\input{../tables/table1_by_neighbours.tex}" in text
+    assert "Gain against r\\_com, 95 \\% intervals" in text and "../fusion_vs_rcom.pdf" in text
+    summary = tmp_path / "fusion.md"
+    write_fusion_summary(
+        cfg,
+        [strata],
+        paired_csv=paired,
+        out_md=summary,
+        out_json=tmp_path / "f.json",
+        source_dir=tmp_path,
+        bench_dir=tmp_path,
+        patterns={},
+    )
+    verdicts = summary.read_text().split("## Verdicts")[1].split("## Provenance")[0]
+    paragraphs = [p for p in verdicts.split("\n\n") if p.strip()]
+    assert len(paragraphs) == 2  # the exclusion and the strata
+    for paragraph in paragraphs:
+        assert markdown_to_latex(paragraph.strip()) in text

@@ -71,7 +71,7 @@ FUSION = (
         for name in ("fusion_vs_rcom", "giwt_attention")
         for ext in ("pdf", "png", "csv")
     ]
-    + ["results/fusion.md", "results/fusion_provenance.json"]
+    + ["results/fusion.md", "results/fusion_provenance.json", "results/paper/fusion.tex"]
 )
 
 
@@ -234,6 +234,11 @@ def _check_fusion(tmp_path: Path, repo_env: dict) -> None:
     assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-4000:]
     for rel in FUSION:
         assert (tmp_path / rel).stat().st_size > 0, rel
+    document = (tmp_path / "results" / "paper" / "fusion.tex").read_text()
+    for name in ("table1_by_neighbours", "leave_rule", "cylinder_size"):  # a table of each kind
+        assert f"\\input{{../tables/{name}.tex}}" in document, name
+    if shutil.which("latexmk"):
+        assert (tmp_path / "results" / "paper" / "fusion.pdf").stat().st_size > 0
     summary = (tmp_path / "results" / "fusion.md").read_text()
     for heading in (
         "**What Table I excludes.**",

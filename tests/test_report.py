@@ -247,3 +247,18 @@ def test_fov_sweep_frame(tmp_path):
         files.append(f)
     frame = fov_sweep_frame(files)
     assert frame.r_fov.tolist() == [1.0, 2.5] and frame.test_acc.tolist() == [0.7, 0.8]
+
+
+def test_table_csv_keeps_only_a_labelling_index(tmp_path):
+    """A table frame with a 0..n-1 index gets no row-number column in its CSV; one whose
+    index names the rows keeps it.
+    """
+    from giwt.report.tables import write_table
+
+    plain = pd.DataFrame({"model": ["cnn", "giwt"], "acc": [0.8, 0.9]})
+    write_table(tmp_path / "plain.tex", plain, "tex")
+    assert (tmp_path / "plain.csv").read_text().splitlines()[0] == "model,acc"
+    labelled = plain.set_index("model")
+    write_table(tmp_path / "labelled.tex", labelled, "tex")
+    assert pd.read_csv(tmp_path / "labelled.csv", index_col=0).equals(labelled)
+    assert (tmp_path / "labelled.tex").read_text() == "tex"

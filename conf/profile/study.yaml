@@ -1,9 +1,10 @@
 # @package _global_
 # study: the power the reported results need, on 2 cores: 3 training seeds, at least 600 test
 # graphs per dataset (100 maps x 17 robot redraws; each redraw adds about 40-50 test graphs a
-# dataset), the paper's 500 evaluation maps per task, the 6-cell GIWT ablation (self term x beta, embedding on), and the FOV
-# sweep at one seed and three models; the planner-key-point and DAgger rows of Table II cover
-# CNN and the val-chosen GIWT.
+# dataset), the paper's 500 evaluation maps per task, the 6-cell GIWT ablation (self term x
+# beta, embedding on), and the FOV sweep of every Table I model at 3 seeds on three radii
+# (the default's 1.0, 2.0 cut: the sweep trains every model at every radius); the
+# planner-key-point and DAgger rows of Table II cover CNN and the val-chosen GIWT.
 profile: study
 data:
   scenes: 100
@@ -29,5 +30,6 @@ report:
       beta: [paper, learned]
       pos_embedding: [true]
 fov:
-  models: [cnn, giwt, giwt_best]
-  seeds: [0]
+  radii: [1.5, 2.5, 3.0]
+  models: [cnn, sage, gat, giwt, giwt_best]
+  seeds: [0, 1, 2]

@@ -414,7 +414,7 @@ def get_latexmk(wildcards):
     path = latexmk_path()
     if path is None:
         raise WorkflowError(
-            "results/paper/main.pdf needs latexmk, which is not installed: "
+            "the results documents' PDFs (results/paper/*.pdf) need latexmk, which is not installed: "
             "apt-get install latexmk texlive-latex-recommended (or build main.tex only)"
         )
     return path
@@ -692,9 +692,15 @@ def get_split_protocol_stores(split_by, split):
                   fov=get_fov_tag())
 
 
-def get_fusion_csvs(*outputs):
-    """The CSV files among the fusion parts' outputs, in part order."""
-    return [str(f) for out in outputs for f in out if str(f).endswith(".csv")]
+def get_fusion_files(suffix, outputs):
+    """The files ending in ``suffix`` (``.csv``, ``.tex``) among the fusion parts' outputs,
+    in part order."""
+    return [str(f) for out in outputs for f in out if str(f).endswith(suffix)]
+
+
+def get_fusion_paper_outputs():
+    """The fusion study's results document: its LaTeX, and its PDF where latexmk is here."""
+    return rules.fusion_paper_tex.output + (rules.fusion_paper.output if has_latexmk() else [])
 
 
 # ---- the communication radius (workflow/rules/fusion_rcom.smk; conf/fusion `rcom`) ----

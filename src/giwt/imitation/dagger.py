@@ -39,6 +39,7 @@ from giwt.imitation.planner_data import (
 from giwt.tracking import tracked_call
 from giwt.utils import atomic_dir, atomic_path, write_json
 from giwt.world import Scene
+from giwt.world.scene import scene_files
 
 log = logging.getLogger(__name__)
 
@@ -137,10 +138,7 @@ def dagger_round(
                 f"DAgger round {round_k}: {prev}/manifest.json missing (base data of {name})"
             )
         manifest = json.loads((prev / "manifest.json").read_text())
-        files = {
-            int(Path(f).stem.split("_")[1]): Path(f)
-            for f in Path(scenes_dirs[name]).glob("scene_*.json")
-        }
+        files = scene_files(scenes_dirs[name])
         maps = train_maps(manifest)
         missing = [int(k) for k in maps if int(k) not in files]
         if missing:

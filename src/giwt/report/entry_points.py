@@ -50,7 +50,9 @@ def tsne_features_file(
     return save_features(out_npz, feats)
 
 
-@reads(
+#: What a results document reads: the profile's sizes (:func:`profile_sizes`) and the
+#: paper's Table I for the verdicts.
+DOCUMENT_READS = (
     "data.scenes",
     "data.snapshots_per_scene",
     "trainer.seeds",
@@ -60,6 +62,32 @@ def tsne_features_file(
     "profile",
     "report.paper_table1",
 )
+
+
+def profile_sizes(cfg: DictConfig, manifests: Sequence[str] = ()) -> dict[str, object]:
+    """The profile's sizes that a results document states (with the datasets' graph counts
+    when their manifests are given).
+    """
+    sizes: dict[str, object] = {
+        "maps per dataset": int(cfg.data.scenes),
+        "snapshots per map": int(cfg.data.snapshots_per_scene),
+    }
+    if manifests:
+        graphs = {
+            Path(m).parent.parent.name: json.loads(Path(m).read_text())["total"]["graphs"]
+            for m in manifests
+        }
+        sizes["graphs per dataset"] = ", ".join(f"{k} {v}" for k, v in sorted(graphs.items()))
+    sizes |= {
+        "training seeds": len(cfg.trainer.seeds),
+        "max epochs": int(cfg.trainer.max_epochs),
+        "evaluation maps per task": ", ".join(f"{task} {eval_maps(cfg, task)}" for task in TASKS),
+        "FOV radii": ", ".join(f"{r:g}" for r in cfg.fov.radii),
+    }
+    return sizes
+
+
+@reads(*DOCUMENT_READS)
 def build_paper(
     cfg: DictConfig,
     tables: Sequence[str],
@@ -76,19 +104,7 @@ def build_paper(
     from giwt.report.summary import paper_table1_of
     from giwt.report.verdicts import verdict_paragraphs
 
-    graphs = {
-        Path(m).parent.parent.name: json.loads(Path(m).read_text())["total"]["graphs"]
-        for m in manifests
-    }
-    sizes = {
-        "maps per dataset": int(cfg.data.scenes),
-        "snapshots per map": int(cfg.data.snapshots_per_scene),
-        "graphs per dataset": ", ".join(f"{k} {v}" for k, v in sorted(graphs.items())),
-        "training seeds": len(cfg.trainer.seeds),
-        "max epochs": int(cfg.trainer.max_epochs),
-        "evaluation maps per task": ", ".join(f"{task} {eval_maps(cfg, task)}" for task in TASKS),
-        "FOV radii": ", ".join(f"{r:g}" for r in cfg.fov.radii),
-    }
+    sizes = profile_sizes(cfg, manifests)
     figs = [(path, figure(name).caption) for name, path in figures.items()]
     verdicts = verdict_paragraphs(*verdict_csvs, paper_table1_of(cfg)) if verdict_csvs else []
     return write_paper(
@@ -99,4 +115,35 @@ def build_paper(
         str(cfg.profile),
         sizes,
         verdicts,
+    )
+
+
+@reads(*DOCUMENT_READS)
+def build_fusion_paper(
+    cfg: DictConfig,
+    tables: Sequence[str],
+    figures: Sequence[tuple[str, str]],
+    csvs: Sequence[str],
+    paired_csv: str,
+    out_tex: str | Path,
+) -> Path:
+    """Write ``results/paper/fusion.tex``: the fusion study's tables, its figures (PDF and
+    caption-file pairs) and the verdicts of ``results/fusion.md``, written from the same CSVs.
+    """
+    from giwt.report.fusion_summary import fusion_verdicts
+    from giwt.report.paper import latex_escape, markdown_to_latex, write_paper
+    from giwt.report.summary import paper_table1_of, read_table
+    from giwt.report.verdicts import paper_gain
+
+    frames = {str(path): read_table(path) for path in csvs}
+    verdicts = fusion_verdicts(frames, read_table(paired_csv), paper_gain(paper_table1_of(cfg)))
+    figs = [(pdf, latex_escape(Path(caption).read_text().strip())) for pdf, caption in figures]
+    return write_paper(
+        out_tex,
+        list(tables),
+        figs,
+        "GIWT reproduction: when does fusion help?",
+        str(cfg.profile),
+        profile_sizes(cfg),
+        [markdown_to_latex(v) for v in verdicts],
     )

@@ -60,10 +60,11 @@ def _trajectory_arguments(inputs: Mapping[str, Any], cfg: DictConfig) -> dict:
 
 def _gallery_arguments(inputs: Mapping[str, Any], cfg: DictConfig) -> dict:
     from giwt.world import Scene
+    from giwt.world.scene import scene_files
 
     files = {}
     for d in inputs["scenes"]:
-        first = sorted(Path(d).glob("scene_*.json"))[0]
+        first = next(iter(scene_files(d).values()))
         files[Scene.load(first).map_type] = first
     return {"scene_files": dict(sorted(files.items()))}
 

@@ -77,6 +77,16 @@ def latex_escape(text: str) -> str:
     return "".join(LATEX_SPECIALS.get(c, c) for c in str(text))
 
 
+def markdown_to_latex(text: str) -> str:
+    """A verdict's Markdown (plain text with ``**bold**`` spans) as LaTeX: escaped, bold kept."""
+    parts = str(text).split("**")
+    if len(parts) % 2 == 0:
+        raise ValueError(f"unbalanced ** in {text[:80]!r}")
+    return "".join(
+        f"\\textbf{{{latex_escape(p)}}}" if k % 2 else latex_escape(p) for k, p in enumerate(parts)
+    )
+
+
 def sizes_text(profile: str, sizes: Mapping[str, object]) -> str:
     """``profile quick; eval maps per task 30, ...`` (escaped), the note every caption ends
     with.

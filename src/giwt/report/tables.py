@@ -72,9 +72,12 @@ def latex_table(cells: pd.DataFrame, bold: pd.DataFrame, caption: str, label: st
 
 
 def write_table(tex_path: str | os.PathLike, csv_frame: pd.DataFrame, tex: str) -> None:
-    """Write the LaTeX table and its CSV beside it, atomically."""
+    """Write the LaTeX table and its CSV beside it, atomically; the CSV keeps the frame's
+    index only where it labels the rows (a plain 0..n-1 range would be a column of row numbers).
+    """
     write_text(tex_path, tex)
-    write_text(Path(tex_path).with_suffix(".csv"), csv_frame.to_csv(index=True))
+    labelled = not isinstance(csv_frame.index, pd.RangeIndex)
+    write_text(Path(tex_path).with_suffix(".csv"), csv_frame.to_csv(index=labelled))
 
 
 def dataset_column(dataset: str) -> str:

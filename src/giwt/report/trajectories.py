@@ -31,16 +31,12 @@ from giwt.report.figures import (  # noqa: E402
     set_paper_style,
 )
 from giwt.world import Scene  # noqa: E402
+from giwt.world.scene import scene_path  # noqa: E402
 
 #: Task of an episode from its ``moving`` field (docs/design.md#planner-and-rollouts).
 TASK_OF_MOVING = {"observed": "I", "all": "II"}
 #: Decision markers: left turns point up, right turns down.
 DECISION_MARKERS = {1: "^", -1: "v"}
-
-
-def scene_path(scenes_dir: str | os.PathLike, index: int) -> Path:
-    """The evaluation scene file of an episode (giwt.sim.evaluate.generate_eval_scenes)."""
-    return Path(scenes_dir) / f"scene_{int(index):05d}.json"
 
 
 def pose_at(robot: dict, time: float, dt: float) -> np.ndarray:

@@ -23,6 +23,7 @@ from giwt.config import reads
 from giwt.tracking import tracked_call
 from giwt.utils import atomic_dir
 from giwt.world import generate_scene
+from giwt.world.scene import scene_files
 
 log = logging.getLogger(__name__)
 
@@ -93,7 +94,7 @@ def run_arena(
     """
     from giwt.sim.evaluate import run_shard
 
-    if not sorted(Path(scenes_dir).glob("scene_*.json")):
+    if not scene_files(scenes_dir):
         raise FileNotFoundError(f"{scenes_dir}: no arena scene_*.json files")
     return run_shard(arena_cfg(cfg), TASK, policy, 0, scenes_dir, checkpoint, trajectories)
 

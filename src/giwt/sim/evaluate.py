@@ -25,6 +25,7 @@ from giwt.registry import model_policies
 from giwt.tracking import tracked_call
 from giwt.utils import atomic_dir, write_text
 from giwt.world import Scene, generate_scene
+from giwt.world.scene import scene_files
 
 log = logging.getLogger(__name__)
 
@@ -80,12 +81,10 @@ def run_shard(
     """Run one policy on the shard's evaluation maps; returns episodes and a few trajectories."""
     from giwt.sim import run_episode
 
-    files = sorted(Path(scenes_dir).glob("scene_*.json"))
-    mine = files[shard :: int(cfg.eval.shards)]
+    mine = list(scene_files(scenes_dir).items())[shard :: int(cfg.eval.shards)]
     episodes, kept = [], []
     t0 = time.perf_counter()
-    for path in tqdm(mine, desc=f"rollouts {task} {policy} {shard}", mininterval=2):
-        index = int(path.stem.split("_")[1])
+    for index, path in tqdm(mine, desc=f"rollouts {task} {policy} {shard}", mininterval=2):
         scene = Scene.load(path)
         obs = observed_robot(index, len(scene.robots))
         result = run_episode(

@@ -21,9 +21,19 @@ from giwt.utils import atomic_path
 FORMAT = "giwt-scene/1"
 
 
+#: The file name of scene ``index`` in a scene set's directory, and its glob.
+SCENE_FILE, SCENE_GLOB = "scene_{:05d}.json", "scene_*.json"
+
+
 def scene_path(scenes_dir: str | os.PathLike, index: int) -> Path:
     """The file of scene ``index`` in a scene set's directory (``scene_00007.json``)."""
-    return Path(scenes_dir) / f"scene_{int(index):05d}.json"
+    return Path(scenes_dir) / SCENE_FILE.format(int(index))
+
+
+def scene_files(scenes_dir: str | os.PathLike) -> dict[int, Path]:
+    """Every scene file of a scene set's directory by its index, in index order."""
+    found = {int(f.stem.split("_")[1]): f for f in Path(scenes_dir).glob(SCENE_GLOB)}
+    return dict(sorted(found.items()))
 
 
 class SceneFormatError(ValueError):
