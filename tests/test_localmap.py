@@ -63,7 +63,7 @@ class TestKnownGeometry:
         np.testing.assert_array_equal(a, local_map(none, 0.0, 0.0, 2.5, 101, 0.05))
         assert not a[0].any() and a[1].sum() > 0.7 * math.pi * 50**2
 
-    def test_config_map_is_the_spec_map(self, cfg):
+    def test_config_map_is_the_101_cell_5cm_map(self, cfg):
         """conf/sensor's map (r_fov, map_size, map_resolution) is the 101 x 101, 5 cm map."""
         s = cfg.sensor
         img = local_map(wall_scan(), 0.0, 0.0, s.r_fov, s.map_size, s.map_resolution)
