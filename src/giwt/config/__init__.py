@@ -43,7 +43,11 @@ from giwt.config.checks import (
 )
 from giwt.config.compose import compose_cfg, default_cfg, script_config, validate_cfg
 from giwt.config.digest import config_digest, declared_reads, reads
-from giwt.config.stage_checks import check_device_name, check_precision_name
+from giwt.config.stage_checks import (
+    check_device_name,
+    check_precision_name,
+    check_trainer_switches,
+)
 
 __all__ = [
     "ARENA_SCENE_SECTIONS",
@@ -65,6 +69,7 @@ __all__ = [
     "check_arena_cfg",
     "check_device_name",
     "check_precision_name",
+    "check_trainer_switches",
     "compose_cfg",
     "config_digest",
     "data_tag",

@@ -31,6 +31,17 @@ def check_precision_name(name: str) -> None:
     )
 
 
+#: The trainer's on/off switches of speed (layout and kernels), each true or false.
+TRAINER_SWITCHES = ("channels_last", "lookup_stem")
+
+
+def check_trainer_switches(trainer: DictConfig) -> None:
+    """Refuse a :data:`TRAINER_SWITCHES` value of ``trainer`` that is not a boolean."""
+    for key in TRAINER_SWITCHES:
+        value = trainer[key]
+        require(isinstance(value, bool), f"trainer.{key}", value, "must be true or false")
+
+
 @section_check("model")
 def _check_model(cfg: DictConfig) -> None:
     from giwt.model_options import validate_model_cfg  # self_term, beta, pos_embedding
@@ -69,18 +80,7 @@ def _check_trainer(cfg: DictConfig) -> None:
         f"must be one of {TRAIN_BATCHING}",
     )
     check_precision_name(t.precision)
-    require(
-        isinstance(t.channels_last, bool),
-        "trainer.channels_last",
-        t.channels_last,
-        "must be true or false",
-    )
-    require(
-        isinstance(t.lookup_stem, bool),
-        "trainer.lookup_stem",
-        t.lookup_stem,
-        "must be true or false",
-    )
+    check_trainer_switches(t)
     require(
         t.cuda_batch_size is None
         or (isinstance(t.cuda_batch_size, int) and t.cuda_batch_size >= 1),

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import torch
 from omegaconf import DictConfig
 
-from giwt.config import ConfigError, check_device_name, check_precision_name
+from giwt.config import ConfigError, check_device_name, check_precision_name, check_trainer_switches
 
 log = logging.getLogger(__name__)
 
@@ -115,12 +115,8 @@ def resolve_runtime(cfg: DictConfig) -> Runtime:
     """
     device = resolve_device(cfg)
     precision, why = resolve_precision(str(cfg.trainer.precision), device)
-    cl = cfg.trainer.channels_last
-    if not isinstance(cl, bool):
-        raise ConfigError(f"config field trainer.channels_last={cl!r}: must be true or false")
-    stem = cfg.trainer.lookup_stem
-    if not isinstance(stem, bool):
-        raise ConfigError(f"config field trainer.lookup_stem={stem!r}: must be true or false")
+    check_trainer_switches(cfg.trainer)
+    cl, stem = cfg.trainer.channels_last, cfg.trainer.lookup_stem
     rt = Runtime(device=device, precision=precision, channels_last=cl, reason=why, lookup_stem=stem)
     log.info(
         "training on %s, precision %s (%s), channels_last=%s, lookup_stem=%s, evaluation in fp32",
