@@ -265,7 +265,7 @@ def bench_train(
     out: dict[str, Any] = {"machine": host}
     flags = ", ".join(k for k in ("avx512", "amx") if host[k]) or "no AVX-512, no AMX"
     printer(
-        f"{'model':6} {'widths':7} {'':12} {'old g/s':>9} {'layout g/s':>10} {'new g/s':>9} "
+        f"{'model':6} {'profile':7} {'widths':12} {'old g/s':>9} {'layout g/s':>10} {'new g/s':>9} "
         f"{'new/layout':>10} {'layout/old':>10} {'peak RSS MB':>11}  ({dev.type}, "
         f"{torch.get_num_threads()} thread(s), batch {bs}, {host['cpu']}: {flags})"
     )
