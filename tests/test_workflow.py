@@ -96,6 +96,37 @@ class TestWorkflowStatic:
         assert "summary" in every, every
         assert "table1_by_neighbours" not in every and "fusion" not in every, every
 
+    def test_fov_sweep_reads_table1_at_the_default_radius(self, tiny_dry_run):
+        """A sweep point that Table I trains alike (the default radius, a Table I dataset,
+        model and seed, the same epochs) is read from Table I's run, not trained again; the
+        other radii get sweep jobs of their own."""
+        from giwt.config import compose_cfg, fov_tag
+
+        cfg = compose_cfg(["profile=tiny"])
+        assert cfg.fov.max_epochs == cfg.trainer.max_epochs  # tiny sweeps with Table I's epochs
+        assert float(cfg.sensor.r_fov) in [float(r) for r in cfg.fov.radii]
+        text = tiny_dry_run("all").stdout
+        block = text.split("rule fov_sweep:", 1)[1]
+        sweep_inputs = block.split("input:", 1)[1].splitlines()[0].split(", ")
+        expected, jobs = [], set()
+        for dataset in cfg.fov.datasets:
+            for r in cfg.fov.radii:
+                for model in cfg.fov.models:
+                    for seed in cfg.fov.seeds:
+                        if float(r) == float(cfg.sensor.r_fov):
+                            run = f"results/runs/train/{dataset}/{model}/seed{seed}"
+                        else:
+                            run = f"results/runs/fov/{dataset}/{fov_tag(r)}/{model}/seed{seed}"
+                            jobs.add(f"dataset={dataset}, fov={fov_tag(r)}, model={model}")
+                        expected.append(f"{run}/metrics.json")
+        assert sorted(s.strip() for s in sweep_inputs) == sorted(expected)
+        listed = {
+            job.split("wildcards:", 1)[1].splitlines()[0].strip()
+            for job in text.split("rule fov_train:")[1:]
+        }
+        assert listed == jobs
+        assert job_counts(tiny_dry_run("all"))["fov_train"] == len(jobs)
+
     def test_unknown_profile(self, tmp_path, repo_env):
         """An unknown profile is refused before any job runs, naming the known ones."""
         from giwt.config import available_profiles

@@ -4,6 +4,7 @@
 
 
 rule ablation_train:
+    priority: CHAIN_PRIORITY
     input:
         ready=rules.mlflow_init.output.ready,
         splits=get_ablation_train_inputs,
@@ -28,6 +29,7 @@ rule ablation_train:
 # unchanged choice file as it was (update(): not deleted before the job), its checksum is
 # the one those jobs recorded, and they do not rerun; a changed choice reruns them.
 checkpoint giwt_choice:
+    priority: CHAIN_PRIORITY
     input:
         metrics=get_ablation_metrics(),
     output:

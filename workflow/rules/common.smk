@@ -1,5 +1,6 @@
 # Config and helpers of the workflow: the Hydra config is composed once at parse
 # time; rules get their parameters as Hydra override strings, never as a second copy.
+import itertools
 import os
 import shlex
 import sys
@@ -152,6 +153,12 @@ def get_train_inputs(wildcards):
     return get_split_files(get_pool(wildcards.data), get_fov_tag())
 
 
+#: Scheduling priority of the workflow's longest chain (the ablation and the choice of
+#: giwt_best, then the planner key points and the DAgger rounds that train on it): its jobs
+#: start first, so that the other jobs fill the second core beside it rather than the
+#: chain running alone at the end.
+CHAIN_PRIORITY = 10
+
 #: One training run's files; a job that trains every seed of a cell writes one set a seed.
 TRAIN_METRICS = f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/metrics.json"
 TRAIN_CHECKPOINT = f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/checkpoint.pt"
@@ -271,15 +278,30 @@ def get_fov_train_overrides(wildcards, output):
     )
 
 
-def get_fov_metrics():
-    """Metrics of every FOV-sweep point."""
-    return expand(
-        FOV_METRICS,
-        dataset=list(CFG.fov.datasets),
-        fov=[get_fov_tag(r) for r in CFG.fov.radii],
-        model=list(CFG.fov.models),
-        seed=list(CFG.fov.seeds),
+def is_table1_point(dataset, fov, model, seed):
+    """Whether a FOV-sweep point trains what a Table I cell trains (the default radius, a
+    Table I dataset, model and seed, the same epochs): its run is then Table I's, not a copy."""
+    return (
+        fov == get_fov_tag()
+        and dataset in DATASETS
+        and model in CFG.report.models
+        and int(seed) in [int(s) for s in CFG.trainer.seeds]
+        and int(CFG.fov.max_epochs) == int(CFG.trainer.max_epochs)
     )
+
+
+def get_fov_metrics():
+    """Metrics of every FOV-sweep point; those of the default radius that Table I trains
+    alike are read from Table I's runs (is_table1_point)."""
+    files = []
+    for dataset, fov, model, seed in itertools.product(
+        CFG.fov.datasets, [get_fov_tag(r) for r in CFG.fov.radii], CFG.fov.models, CFG.fov.seeds
+    ):
+        if is_table1_point(dataset, fov, model, seed):
+            files.append(TRAIN_METRICS.format(data=dataset, model=model, seed=int(seed)))
+        else:
+            files.append(FOV_METRICS.format(dataset=dataset, fov=fov, model=model, seed=int(seed)))
+    return files
 
 
 def get_trajectory_files():

@@ -1,10 +1,10 @@
 # Planner key points (docs/design.md#planner-key-points) and DAgger (docs/design.md#dagger):
 # datasets labelled where DHbug itself stops, the per-task pools trained on them, and a
-# chain of data.dagger_rounds DAgger rounds.
-# Not part of `all` yet: `snakemake -j2 dagger` builds them (README "Planner key points").
+# chain of data.dagger_rounds DAgger rounds; Table II's planner and DAgger rows roll them out.
 
 
 rule planner_shard:
+    priority: CHAIN_PRIORITY
     input:
         ready=rules.mlflow_init.output.ready,
         scenes=rules.scenes.output.scenes,
@@ -22,6 +22,7 @@ rule planner_shard:
 
 
 rule planner_dataset:
+    priority: CHAIN_PRIORITY
     input:
         ready=rules.mlflow_init.output.ready,
         shards=get_planner_shards,
@@ -42,6 +43,7 @@ rule planner_dataset:
 
 
 rule train_planner:
+    priority: CHAIN_PRIORITY
     input:
         ready=rules.mlflow_init.output.ready,
         splits=get_planner_train_inputs,
@@ -61,6 +63,7 @@ rule train_planner:
 
 
 rule dagger_round:
+    priority: CHAIN_PRIORITY
     input:
         ready=rules.mlflow_init.output.ready,
         checkpoint=get_dagger_checkpoint,
@@ -81,6 +84,7 @@ rule dagger_round:
 
 
 rule train_dagger:
+    priority: CHAIN_PRIORITY
     input:
         ready=rules.mlflow_init.output.ready,
         root=rules.dagger_round.output.root,
