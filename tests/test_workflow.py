@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -10,6 +11,12 @@ import pytest
 from conftest import job_counts, snakemake
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _field(block: str, name: str) -> str:
+    """The value of a ``name:`` line in one job's listing of a dry run ('' when absent)."""
+    found = re.search(rf"^\s+{name}: (.*)$", block, flags=re.M)
+    return found.group(1).strip() if found else ""
 
 
 class TestWorkflowStatic:
@@ -126,6 +133,40 @@ class TestWorkflowStatic:
         }
         assert listed == jobs
         assert job_counts(tiny_dry_run("all"))["fov_train"] == len(jobs)
+
+    def test_the_longest_chain_is_scheduled_first(self, tmp_path, repo_env):
+        """The chain that ends the run (the ablation's data, the ablation, the choice of
+        giwt_best, the planner key points, DAgger) carries a scheduling priority, every
+        other job none: the other jobs then fill the second core beside it."""
+        from giwt.config import compose_cfg, fov_tag
+
+        cfg = compose_cfg(["profile=tiny"])
+        out = snakemake(["-n", "--verbose", "--config", "profile=tiny"], tmp_path, repo_env)
+        assert out.returncode == 0, out.stderr[-3000:]
+        jobs = []  # (rule, wildcards, priority) of each job the dry run lists
+        for block in re.split(r"^(?:local)?(?:rule|checkpoint) ", out.stdout, flags=re.M)[1:]:
+            rule = block.split(":", 1)[0]
+            wildcards = dict(re.findall(r"(\w+)=([^,\s]+)", _field(block, "wildcards")))
+            jobs.append((rule, wildcards, _field(block, "priority")))
+        chain = {
+            "ablation_train",
+            "giwt_choice",
+            "planner_shard",
+            "planner_dataset",
+            "train_planner",
+            "dagger_round",
+            "train_dagger",
+        }
+        data = {"scenes", "expert_shard", "dataset"}
+        default = fov_tag(cfg.sensor.r_fov)
+        assert {rule for rule, _, _ in jobs} >= chain | data
+        for rule, wildcards, priority in jobs:
+            on_chain = rule in chain or (
+                rule in data
+                and wildcards["dataset"] == cfg.report.ablation.data
+                and wildcards.get("fov", default) == default
+            )
+            assert priority == ("10" if on_chain else ""), (rule, wildcards, priority)
 
     def test_unknown_profile(self, tmp_path, repo_env):
         """An unknown profile is refused before any job runs, naming the known ones."""
@@ -268,8 +309,6 @@ RERUNS = [
 
 def _set_value(path: Path, key: str, value: str) -> None:
     """Replace the value of the last ``key:`` line of a YAML file (its comment kept)."""
-    import re
-
     lines = path.read_text().splitlines()
     hits = [k for k, line in enumerate(lines) if re.match(rf"^{key}:", line)]
     assert hits, (path, key)

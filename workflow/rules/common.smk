@@ -153,11 +153,21 @@ def get_train_inputs(wildcards):
     return get_split_files(get_pool(wildcards.data), get_fov_tag())
 
 
-#: Scheduling priority of the workflow's longest chain (the ablation and the choice of
-#: giwt_best, then the planner key points and the DAgger rounds that train on it): its jobs
-#: start first, so that the other jobs fill the second core beside it rather than the
-#: chain running alone at the end.
+#: Scheduling priority of the workflow's longest chain (the ablation's data, the ablation and
+#: the choice of giwt_best, then the planner key points and the DAgger rounds that train on
+#: it): its jobs start first, so that the other jobs fill the second core beside it rather
+#: than the chain running alone at the end.
 CHAIN_PRIORITY = 10
+
+
+def get_chain_data_priority(wildcards):
+    """CHAIN_PRIORITY for the scenes and expert data of the ablation's dataset at the
+    default radius, where the chain starts (a rule's priority does not pass to the jobs it
+    waits on); 0 for the other data jobs."""
+    fov = getattr(wildcards, "fov", get_fov_tag())
+    on_chain = wildcards.dataset == CFG.report.ablation.data and fov == get_fov_tag()
+    return CHAIN_PRIORITY if on_chain else 0
+
 
 #: One training run's files; a job that trains every seed of a cell writes one set a seed.
 TRAIN_METRICS = f"{RUNS}/train/{{data}}/{{model}}/seed{{seed}}/metrics.json"

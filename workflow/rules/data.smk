@@ -17,6 +17,7 @@ rule mlflow_init:
 
 
 rule scenes:
+    priority: get_chain_data_priority
     input:
         ready=rules.mlflow_init.output.ready,
     output:
@@ -33,6 +34,7 @@ rule scenes:
 
 
 rule expert_shard:
+    priority: get_chain_data_priority
     input:
         ready=rules.mlflow_init.output.ready,
         scenes=rules.scenes.output.scenes,
@@ -51,6 +53,7 @@ rule expert_shard:
 
 
 rule dataset:
+    priority: get_chain_data_priority
     input:
         ready=rules.mlflow_init.output.ready,
         shards=get_expert_shards,
