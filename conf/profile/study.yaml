@@ -4,7 +4,9 @@
 # dataset), the paper's 500 evaluation maps per task, the 6-cell GIWT ablation (self term x
 # beta, embedding on), and the FOV sweep of every Table I model at 3 seeds on three radii
 # (the default's 1.0, 2.0 cut: the sweep trains every model at every radius); the
-# planner-key-point and DAgger rows of Table II cover CNN and the val-chosen GIWT.
+# planner-key-point and DAgger rows of Table II cover CNN and the val-chosen GIWT. The fusion
+# target's fair baselines (GraphSAGE and GAT with the neighbour position, the early-fusion CNN)
+# train on one dataset a task, as at quick, to fit its 100-minute budget on 2 cores.
 profile: study
 data:
   scenes: 100
@@ -33,3 +35,6 @@ fov:
   radii: [1.5, 2.5, 3.0]
   models: [cnn, sage, gat, giwt, giwt_best]
   seeds: [0, 1, 2]
+fusion:
+  baselines:
+    datasets: [ds1, ds4]   # one dataset a task (the fusion target's budget)
